@@ -1,0 +1,1 @@
+//! Criterion benches of cpsgd's hot paths live in `benches/`.

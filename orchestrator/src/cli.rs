@@ -1,0 +1,55 @@
+//! Command-line arguments.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Decentralized stochastic optimization with compressed communication,
+/// one OS process per agent over shared memory.
+#[derive(Debug, Parser)]
+#[command(name = "cpsgd", version, about, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the experiments of a config (default: the paper's experiment).
+    Run(RunArgs),
+    /// Validate a config and print what it would run.
+    Check {
+        /// The config file.
+        config: PathBuf,
+    },
+}
+
+/// Which engine runs the agents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Engine {
+    /// Every agent in one process, one thread per experiment.
+    InProcess,
+}
+
+/// `cpsgd run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Config file; without one, the embedded paper config.
+    pub config: Option<PathBuf>,
+    /// Output folder (default: runs/<config name>-<UTC time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Engine.
+    #[arg(long, value_enum, default_value_t = Engine::InProcess)]
+    pub engine: Engine,
+    /// Override `rounds`.
+    #[arg(long)]
+    pub rounds: Option<u64>,
+    /// Override `seed`.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}

@@ -1,0 +1,270 @@
+//! `cpsgd run`: plan, run every experiment, write the run folder.
+
+use super::{Loaded, load_config, resolve};
+use crate::claims::{self, Verdict};
+use crate::cli::{Engine, RunArgs};
+use crate::failure::{Classify, CmdResult, Failure};
+use crate::output::{self, TraceWriter};
+use crate::summary::{ExperimentSummary, GraphSummary, Summary};
+use shared::engine::{EngineError, Instance, run_experiment};
+use shared::metrics::Progress;
+use shared::wire::HEADER_LEN;
+use std::ops::ControlFlow;
+use std::path::Path;
+use std::time::Instant;
+
+pub fn run(args: RunArgs) -> CmdResult {
+    let mut loaded = load_config(args.config.as_deref())?;
+    apply_overrides(&mut loaded, &args);
+    let plan = resolve(&loaded)?;
+    let started = Instant::now();
+    let inst = Instance::new(plan).run_ctx("cannot compute the optimum x*")?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| output::default_out_dir(&loaded.name));
+    std::fs::create_dir_all(&out).run_ctx(format!("cannot create {}", out.display()))?;
+    output::write_atomic(
+        &out.join("config.toml"),
+        inst.plan.config.to_toml().as_bytes(),
+    )
+    .map_err(Failure::Run)?;
+    let experiments = match args.engine {
+        Engine::InProcess => run_in_process(&inst, &out),
+    };
+    let target = inst.plan.config.report.target_residual;
+    let claims = claims::assess(&experiments, target);
+    let summary = build_summary(
+        &inst,
+        &loaded,
+        "in-process",
+        "none",
+        experiments,
+        claims,
+        started,
+    );
+    let json = serde_json::to_string_pretty(&summary).expect("a summary serializes");
+    output::write_atomic(&out.join("summary.json"), json.as_bytes()).map_err(Failure::Run)?;
+    if !args.quiet {
+        print_summary(&summary, &out);
+    }
+    let failed: Vec<String> = summary
+        .experiments
+        .iter()
+        .filter(|e| e.status != "ok")
+        .map(|e| format!("{}: {}", e.name, e.error.as_deref().unwrap_or(&e.status)))
+        .collect();
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(Failure::Run(anyhow::anyhow!(
+            "{} of {} experiments failed: {}",
+            failed.len(),
+            summary.experiments.len(),
+            failed.join("; ")
+        )))
+    }
+}
+
+fn apply_overrides(loaded: &mut Loaded, args: &RunArgs) {
+    if let Some(r) = args.rounds {
+        loaded.config.rounds = r;
+    }
+    if let Some(s) = args.seed {
+        loaded.config.seed = s;
+    }
+}
+
+/// Runs every experiment in-process, several at once on a multi-core host.
+fn run_in_process(inst: &Instance, out: &Path) -> Vec<ExperimentSummary> {
+    let n = inst.plan.experiments.len();
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |p| p.get())
+        .min(n);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<Option<ExperimentSummary>> = vec![None; n];
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if i >= n {
+                            break;
+                        }
+                        mine.push((
+                            i,
+                            run_one(inst, i, &out.join(&inst.plan.experiments[i].name)),
+                        ));
+                    }
+                    mine
+                })
+            })
+            .collect();
+        for h in handles {
+            for (i, r) in h.join().expect("an experiment thread panicked") {
+                results[i] = Some(r);
+            }
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| r.expect("every experiment ran"))
+        .collect()
+}
+
+fn run_one(inst: &Instance, index: usize, dir: &Path) -> ExperimentSummary {
+    let started = Instant::now();
+    let target = inst.plan.config.report.target_residual;
+    let mut progress = Progress::new(target);
+    let mut write_error = None;
+    let result = match TraceWriter::create(dir) {
+        Err(e) => Err(e),
+        Ok(mut w) => {
+            let r = run_experiment(inst, index, &mut |row| {
+                progress.observe(row);
+                match w.row(row) {
+                    Ok(()) => ControlFlow::Continue(()),
+                    Err(e) => {
+                        write_error = Some(e);
+                        ControlFlow::Break(())
+                    }
+                }
+            });
+            w.finish().and(Ok(r))
+        }
+    };
+    let (status, error) = match (result, write_error) {
+        (_, Some(e)) | (Err(e), _) => ("failed", Some(format!("{e:#}"))),
+        (Ok(Ok(_)), None) => ("ok", None),
+        (Ok(Err(EngineError::Diverged(e))), None) => ("diverged", Some(e.to_string())),
+        (Ok(Err(e)), None) => ("failed", Some(e.to_string())),
+    };
+    experiment_summary(
+        inst,
+        index,
+        &progress,
+        status,
+        error,
+        started.elapsed().as_secs_f64(),
+    )
+}
+
+/// The summary entry of experiment `index` from what its trace showed.
+pub fn experiment_summary(
+    inst: &Instance,
+    index: usize,
+    progress: &Progress,
+    status: &str,
+    error: Option<String>,
+    wall_seconds: f64,
+) -> ExperimentSummary {
+    let spec = &inst.plan.experiments[index];
+    let codec = spec
+        .compressor
+        .build(inst.plan.problem.dim, inst.plan.config.wire_float)
+        .expect("validated by the plan");
+    let last = progress.last;
+    ExperimentSummary {
+        name: spec.name.clone(),
+        algorithm: spec.kind.name().into(),
+        compressor: spec.compressor.label(),
+        status: status.into(),
+        error,
+        rounds: inst.plan.rounds(),
+        rounds_completed: last.map_or(0, |r| r.round),
+        final_residual: last.map_or(f64::NAN, |r| r.residual),
+        min_residual: last.map_or(f64::NAN, |r| r.min_residual),
+        bits: last.map_or(0, |r| r.bits),
+        wire_bytes: last.map_or(0, |r| r.wire_bytes),
+        payload_bytes: codec.payload_len(),
+        message_bytes: codec.payload_len() + HEADER_LEN,
+        message_bits: codec.nominal_bits(),
+        rounds_to_target: progress.hit.map(|h| h.round),
+        bits_to_target: progress.hit.map(|h| h.bits),
+        wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
+        wall_seconds,
+    }
+}
+
+fn build_summary(
+    inst: &Instance,
+    loaded: &Loaded,
+    engine: &str,
+    transport: &str,
+    experiments: Vec<ExperimentSummary>,
+    claims: Vec<claims::Claim>,
+    started: Instant,
+) -> Summary {
+    let plan = &inst.plan;
+    let s = plan.graph.spectrum();
+    let partial = experiments.iter().any(|e| e.status == "stopped");
+    Summary {
+        cpsgd_version: env!("CARGO_PKG_VERSION").into(),
+        partial,
+        reason: None,
+        engine: engine.into(),
+        transport: transport.into(),
+        config_source: loaded.source.clone(),
+        agents: plan.agents(),
+        dim: plan.problem.dim,
+        rounds: plan.rounds(),
+        seed: plan.config.seed,
+        graph: GraphSummary {
+            kind: plan.config.graph.kind.clone(),
+            edges: plan.graph.edge_count(),
+            max_degree: plan.graph.max_degree(),
+            laplacian_lambda2: s.laplacian_lambda2,
+            mixing_spectral_gap: s.mixing_spectral_gap,
+        },
+        x_star: inst.optimum.x_star.clone(),
+        f_star: inst.optimum.f_star,
+        optimum_grad_norm: inst.optimum.grad_norm,
+        target_residual: plan.config.report.target_residual,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        experiments,
+        claims,
+    }
+}
+
+fn print_summary(s: &Summary, out: &Path) {
+    println!(
+        "{} agents, d = {}, {} rounds; f* = {:.6}, ‖∇f(x*)‖ = {:.1e}",
+        s.agents, s.dim, s.rounds, s.f_star, s.optimum_grad_norm
+    );
+    println!(
+        "{:<22} {:<10} {:<8} {:>11} {:>11} {:>9} {:>11} {:>8}",
+        "experiment", "algorithm", "comp.", "final R_k", "min R_k", "to target", "bits", "status"
+    );
+    for e in &s.experiments {
+        println!(
+            "{:<22} {:<10} {:<8} {:>11.3e} {:>11.3e} {:>9} {:>11} {:>8}",
+            e.name,
+            e.algorithm,
+            e.compressor,
+            e.final_residual,
+            e.min_residual,
+            e.rounds_to_target
+                .map_or("never".to_string(), |r| r.to_string()),
+            e.bits,
+            e.status
+        );
+    }
+    for c in &s.claims {
+        let mark = match c.verdict {
+            Verdict::Holds => c.verdict.words().to_string(),
+            _ => c.verdict.words().to_uppercase(),
+        };
+        let label = if c.as_printed {
+            "as printed"
+        } else {
+            "tuned row, not in the paper"
+        };
+        println!(
+            "claim: {} [{}, {label}]: {mark}\n       {}",
+            c.claim, c.subject, c.evidence
+        );
+    }
+    println!("wrote {} in {:.2} s", out.display(), s.wall_seconds);
+}

@@ -1,0 +1,63 @@
+//! Choco-SGD (Koloskova, Stich, Jaggi 2019, Algorithm 2), `x̂_0 = 0`:
+//! `x^{+½} = x − η g`; `q_i = C(x^{+½} − x̂_i)`; `x̂_j ← x̂_j + q_j` for
+//! `j ∈ N_i ∪ {i}`; `x ← x^{+½} + γ Σ_j w_ij (x̂_j − x̂_i)`.
+
+use super::Rule;
+use crate::schedule::Schedule;
+
+#[derive(Debug)]
+pub(super) struct Choco {
+    xhat_own: Vec<f64>,
+    xhat: Vec<Vec<f64>>,
+    x_half: Vec<f64>,
+    w: Vec<f64>,
+    eta: Schedule,
+    gamma: Schedule,
+}
+
+impl Choco {
+    pub(super) fn new(d: usize, w: Vec<f64>, eta: Schedule, gamma: Schedule) -> Self {
+        Self {
+            xhat_own: vec![0.0; d],
+            xhat: super::vecs(w.len(), d),
+            x_half: vec![0.0; d],
+            w,
+            eta,
+            gamma,
+        }
+    }
+}
+
+impl Rule for Choco {
+    fn message(&mut self, t: u64, x: &[f64], g: &[f64], out: &mut [f64]) {
+        let eta = self.eta.at(t);
+        for ((h, xs), gs) in self.x_half.iter_mut().zip(x).zip(g) {
+            *h = xs - eta * gs;
+        }
+        super::sub(out, &self.x_half, &self.xhat_own);
+    }
+
+    fn absorb_own(&mut self, _t: u64, q: &[f64]) {
+        for (h, qs) in self.xhat_own.iter_mut().zip(q) {
+            *h += qs;
+        }
+    }
+
+    fn absorb(&mut self, _t: u64, slot: usize, q: &[f64]) {
+        for (h, qs) in self.xhat[slot].iter_mut().zip(q) {
+            *h += qs;
+        }
+    }
+
+    fn step(&mut self, t: u64, x: &mut [f64], _g: &[f64]) -> Option<&'static str> {
+        let gamma = self.gamma.at(t);
+        x.copy_from_slice(&self.x_half);
+        for (y, w) in self.xhat.iter().zip(&self.w) {
+            let c = gamma * w;
+            for ((xs, v), own) in x.iter_mut().zip(y).zip(&self.xhat_own) {
+                *xs += c * (v - own);
+            }
+        }
+        None
+    }
+}

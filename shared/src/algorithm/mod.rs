@@ -1,0 +1,373 @@
+//! The algorithms as per-agent state machines.
+//!
+//! An [`Agent`] holds its own state and, per neighbour slot, whatever it
+//! derives from that neighbour's compressed messages. One round `t`:
+//!
+//! 1. [`Agent::compute_gradient`]: stochastic gradient at `x_t`;
+//! 2. [`Agent::encode`]: the outgoing message `C(…)` straight into the
+//!    caller's bytes; the agent then decodes its own bytes, so it sees
+//!    itself exactly as its neighbours do;
+//! 3. [`Agent::absorb`], once per neighbour slot, in any order: decode
+//!    that neighbour's round-`t` payload and fold it into the slot's state;
+//! 4. [`Agent::finish_round`]: the update to `x_{t+1}`, reducing over
+//!    slots in neighbour order.
+//!
+//! No clock, no I/O, no sleeping: both engines drive exactly this code.
+
+mod choco;
+mod cpsgd;
+mod dsgd;
+mod pdsgd;
+
+use crate::compress::{CodecId, Compressor, CompressorSpec, DecodeError, EncodeError, WireFloat};
+use crate::graph::Graph;
+use crate::problem::{LocalProblem, Oracle, OracleKind};
+use crate::rng::{self, Purpose, Rng};
+use crate::schedule::Schedule;
+use std::sync::Arc;
+use thiserror::Error;
+
+/// The algorithm of an experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlgorithmKind {
+    /// Compressed primal–dual SGD, eqs. (eq:iterationxp2)–(citerationxc).
+    CpSgd,
+    /// Primal–dual SGD without compression, eqs. (iterationxp)–(iterationv).
+    PdSgd,
+    /// Decentralized SGD with Metropolis weights.
+    Dsgd,
+    /// Choco-SGD (Koloskova et al. 2019, Algorithm 2).
+    ChocoSgd,
+}
+
+impl AlgorithmKind {
+    /// Names accepted in configs.
+    pub const NAMES: [&'static str; 4] = ["cp-sgd", "pd-sgd", "dsgd", "choco-sgd"];
+
+    /// Parses a config name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Some(match s {
+            "cp-sgd" => Self::CpSgd,
+            "pd-sgd" => Self::PdSgd,
+            "dsgd" => Self::Dsgd,
+            "choco-sgd" => Self::ChocoSgd,
+            _ => return None,
+        })
+    }
+
+    /// The config name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::CpSgd => "cp-sgd",
+            Self::PdSgd => "pd-sgd",
+            Self::Dsgd => "dsgd",
+            Self::ChocoSgd => "choco-sgd",
+        }
+    }
+}
+
+/// Parameters of an experiment; which are set depends on the algorithm
+/// (checked by the config).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    /// Step size η.
+    pub eta: Schedule,
+    /// γ: consensus gain (CP-SGD, PD-SGD), or Choco's consensus step.
+    pub gamma: Option<Schedule>,
+    /// ω: dual gain (CP-SGD, PD-SGD).
+    pub omega: Option<Schedule>,
+    /// α_x: the reference point's tracking rate (CP-SGD).
+    pub alpha_x: Option<Schedule>,
+}
+
+/// Everything an experiment fixes for its agents.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentSpec {
+    /// Name (also the output folder).
+    pub name: String,
+    /// Algorithm.
+    pub kind: AlgorithmKind,
+    /// Compressor of the messages.
+    pub compressor: CompressorSpec,
+    /// Parameters.
+    pub params: Params,
+}
+
+/// Why an agent could not step.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum StepError {
+    /// The iterate became NaN or infinite.
+    #[error("agent {agent} diverged in round {round}: {what} is not finite")]
+    Diverged {
+        agent: usize,
+        round: u64,
+        what: &'static str,
+    },
+    /// The agent's own message failed to decode (a codec bug).
+    #[error("agent {agent} could not decode its own message in round {round}: {source}")]
+    OwnMessage {
+        agent: usize,
+        round: u64,
+        source: DecodeError,
+    },
+    /// The caller's buffer has the wrong size.
+    #[error("agent {agent}: {source}")]
+    Buffer { agent: usize, source: EncodeError },
+}
+
+/// Where each algorithm differs: what it sends and how it updates.
+trait Rule: Send + std::fmt::Debug {
+    /// The vector to compress and send at iteration `t` into `out`.
+    fn message(&mut self, t: u64, x: &[f64], g: &[f64], out: &mut [f64]);
+    /// Fold in the agent's own decoded message.
+    fn absorb_own(&mut self, t: u64, q: &[f64]);
+    /// Fold in neighbour `slot`'s decoded message.
+    fn absorb(&mut self, t: u64, slot: usize, q: &[f64]);
+    /// `x_t → x_{t+1}`; returns the name of a non-finite state, if any.
+    fn step(&mut self, t: u64, x: &mut [f64], g: &[f64]) -> Option<&'static str>;
+}
+
+/// One agent of one experiment.
+#[derive(Debug)]
+pub struct Agent {
+    id: usize,
+    rule: Box<dyn Rule>,
+    compressor: Box<dyn Compressor>,
+    compressor_rng: Rng,
+    oracle: Oracle,
+    local: Arc<LocalProblem>,
+    x: Vec<f64>,
+    g: Vec<f64>,
+    work: Vec<f64>,
+    q: Vec<f64>,
+    t: u64,
+}
+
+/// Inputs to build one agent.
+#[derive(Debug)]
+pub struct AgentSetup<'a> {
+    /// Agent index.
+    pub id: usize,
+    /// The graph.
+    pub graph: &'a Graph,
+    /// The experiment.
+    pub spec: &'a ExperimentSpec,
+    /// The agent's objective.
+    pub local: Arc<LocalProblem>,
+    /// Initial iterate.
+    pub x0: &'a [f64],
+    /// Gradient oracle.
+    pub oracle: OracleKind,
+    /// Run seed.
+    pub seed: u64,
+    /// Float width on the wire.
+    pub wire: WireFloat,
+}
+
+fn vecs(count: usize, d: usize) -> Vec<Vec<f64>> {
+    vec![vec![0.0; d]; count]
+}
+
+impl Agent {
+    /// Builds the agent; the config has validated the spec.
+    pub fn new(s: AgentSetup<'_>) -> Result<Self, String> {
+        let d = s.local.dim;
+        let compressor = s.spec.compressor.build(d, s.wire)?;
+        let nb = s.graph.neighbors(s.id);
+        let p = s.spec.params;
+        let need = |v: Option<Schedule>, key: &str| {
+            v.ok_or_else(|| format!("{key}: required by {}", s.spec.kind.name()))
+        };
+        let weights: Vec<f64> = nb
+            .iter()
+            .map(|&j| s.graph.metropolis_weight(s.id, j))
+            .collect();
+        let rule: Box<dyn Rule> = match s.spec.kind {
+            AlgorithmKind::CpSgd => Box::new(cpsgd::CpSgd::new(
+                d,
+                nb.len(),
+                p.eta,
+                need(p.gamma, "gamma")?,
+                need(p.omega, "omega")?,
+                need(p.alpha_x, "alpha_x")?,
+            )),
+            AlgorithmKind::PdSgd => Box::new(pdsgd::PdSgd::new(
+                d,
+                nb.len(),
+                p.eta,
+                need(p.gamma, "gamma")?,
+                need(p.omega, "omega")?,
+            )),
+            AlgorithmKind::Dsgd => Box::new(dsgd::Dsgd::new(
+                d,
+                weights,
+                s.graph.metropolis_self_weight(s.id),
+                p.eta,
+            )),
+            AlgorithmKind::ChocoSgd => Box::new(choco::Choco::new(
+                d,
+                weights,
+                p.eta,
+                need(p.gamma, "gamma")?,
+            )),
+        };
+        if s.x0.len() != d {
+            return Err(format!("x0 has dimension {}, expected {d}", s.x0.len()));
+        }
+        Ok(Self {
+            id: s.id,
+            rule,
+            compressor,
+            compressor_rng: rng::stream(s.seed, s.id as u64, Purpose::Compressor),
+            oracle: Oracle::new(s.oracle, s.local.samples(), s.seed, s.id),
+            local: s.local,
+            x: s.x0.to_vec(),
+            g: vec![0.0; d],
+            work: vec![0.0; d],
+            q: vec![0.0; d],
+            t: 0,
+        })
+    }
+
+    /// Agent index.
+    pub fn id(&self) -> usize {
+        self.id
+    }
+
+    /// The round the agent is in: it holds `x_t`.
+    pub fn round(&self) -> u64 {
+        self.t
+    }
+
+    /// Current iterate `x_t`.
+    pub fn x(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// Exact payload length of every message.
+    pub fn payload_len(&self) -> usize {
+        self.compressor.payload_len()
+    }
+
+    /// The paper's bits per message.
+    pub fn nominal_bits(&self) -> u64 {
+        self.compressor.nominal_bits()
+    }
+
+    /// Codec id of the messages.
+    pub fn codec(&self) -> CodecId {
+        self.compressor.id()
+    }
+
+    /// Float width of the messages.
+    pub fn wire_float(&self) -> WireFloat {
+        self.compressor.wire_float()
+    }
+
+    /// Phase 1: the stochastic gradient at `x_t`.
+    pub fn compute_gradient(&mut self) {
+        self.oracle.sample(&self.local, &self.x, &mut self.g);
+    }
+
+    /// Phase 2: writes this round's payload into `out` (exactly
+    /// [`Agent::payload_len`] bytes), then absorbs it itself.
+    pub fn encode(&mut self, out: &mut [u8]) -> Result<(), StepError> {
+        let (agent, round) = (self.id, self.t);
+        self.rule.message(self.t, &self.x, &self.g, &mut self.work);
+        self.compressor
+            .encode(&self.work, &mut self.compressor_rng, out)
+            .map_err(|e| match e {
+                EncodeError::NonFinite { .. } => StepError::Diverged {
+                    agent,
+                    round,
+                    what: "the outgoing message",
+                },
+                e @ EncodeError::Buffer { .. } => StepError::Buffer { agent, source: e },
+            })?;
+        self.compressor
+            .decode(out, &mut self.q)
+            .map_err(|source| StepError::OwnMessage {
+                agent,
+                round,
+                source,
+            })?;
+        self.rule.absorb_own(self.t, &self.q);
+        Ok(())
+    }
+
+    /// Phase 3: decodes neighbour `slot`'s round-`t` payload and folds it
+    /// in. On error nothing of the payload is used.
+    pub fn absorb(&mut self, slot: usize, payload: &[u8]) -> Result<(), DecodeError> {
+        self.compressor.decode(payload, &mut self.q)?;
+        self.rule.absorb(self.t, slot, &self.q);
+        Ok(())
+    }
+
+    /// Phase 4: the update to `x_{t+1}`.
+    pub fn finish_round(&mut self) -> Result<(), StepError> {
+        if let Some(what) = self.rule.step(self.t, &mut self.x, &self.g) {
+            return Err(StepError::Diverged {
+                agent: self.id,
+                round: self.t + 1,
+                what,
+            });
+        }
+        if self.x.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::Diverged {
+                agent: self.id,
+                round: self.t + 1,
+                what: "the iterate",
+            });
+        }
+        self.t += 1;
+        Ok(())
+    }
+}
+
+/// `out = a - b` elementwise.
+#[inline]
+fn sub(out: &mut [f64], a: &[f64], b: &[f64]) {
+    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+        *o = x - y;
+    }
+}
+
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// `lap = deg · own − Σ_slots nb[slot]`, slots in order: `Σ_j L_ij y_j`.
+#[inline]
+fn laplacian_row(lap: &mut [f64], own: &[f64], nb: &[Vec<f64>]) {
+    let deg = nb.len() as f64;
+    for (l, o) in lap.iter_mut().zip(own) {
+        *l = deg * o;
+    }
+    for y in nb {
+        for (l, v) in lap.iter_mut().zip(y) {
+            *l -= v;
+        }
+    }
+}
+
+/// The primal–dual update shared by CP-SGD and PD-SGD:
+/// `x ← x − η(γ lap + ω v + g)`, `v ← v + ηω lap`.
+#[inline]
+fn primal_dual_update(
+    x: &mut [f64],
+    v: &mut [f64],
+    lap: &[f64],
+    g: &[f64],
+    eta: f64,
+    gamma: f64,
+    omega: f64,
+) {
+    let eo = eta * omega;
+    for (((xs, vs), l), gs) in x.iter_mut().zip(v.iter_mut()).zip(lap).zip(g) {
+        *xs -= eta * (gamma * l + omega * *vs + gs);
+        *vs += eo * l;
+    }
+}
+
+#[cfg(test)]
+mod tests;

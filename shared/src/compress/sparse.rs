@@ -1,0 +1,323 @@
+//! Sparsifiers: Top-k (the paper's C1) and rand-k.
+//!
+//! Format v1 (both): `k` floats, the kept values in increasing index order,
+//! then the `k` indices, strictly increasing, packed with `⌈log₂ d⌉` bits
+//! each (see [`super::bits`]); unused bits of the last byte are zero.
+
+use super::bits::{BitReader, BitWriter, index_bits, packed_len};
+use super::{
+    CodecId, Compressor, Contraction, DecodeError, EncodeError, NOMINAL_FLOAT_BITS, WireFloat,
+    check_decode_args, check_encode_args,
+};
+use crate::rng::Rng;
+use rand::RngExt as _;
+
+/// Shared layout of the two sparse formats.
+#[derive(Debug, Clone)]
+struct SparseFormat {
+    d: usize,
+    k: usize,
+    wire: WireFloat,
+    index_bits: u32,
+}
+
+impl SparseFormat {
+    fn new(d: usize, k: usize, wire: WireFloat) -> Self {
+        Self {
+            d,
+            k,
+            wire,
+            index_bits: index_bits(d),
+        }
+    }
+
+    fn payload_len(&self) -> usize {
+        self.k * self.wire.width() + packed_len(self.k, self.index_bits)
+    }
+
+    fn nominal_bits(&self) -> u64 {
+        self.k as u64 * (NOMINAL_FLOAT_BITS + self.index_bits as u64)
+    }
+
+    /// Writes `x[idx]` for ascending `idx`.
+    fn write(&self, x: &[f64], idx: &[u32], out: &mut [u8]) -> Result<(), EncodeError> {
+        let w = self.wire.width();
+        let (vals, packed) = out.split_at_mut(self.k * w);
+        for (j, &i) in idx.iter().enumerate() {
+            if !self.wire.write(x[i as usize], &mut vals[j * w..]) {
+                return Err(EncodeError::NonFinite {
+                    coordinate: i as usize,
+                });
+            }
+        }
+        let mut bw = BitWriter::new(packed);
+        if self.index_bits > 0 {
+            for &i in idx {
+                bw.put(i, self.index_bits);
+            }
+        }
+        bw.finish();
+        Ok(())
+    }
+
+    fn read(&self, bytes: &[u8], out: &mut [f64]) -> Result<(), DecodeError> {
+        let w = self.wire.width();
+        let (vals, packed) = bytes.split_at(self.k * w);
+        out.fill(0.0);
+        let mut br = BitReader::new(packed);
+        let mut prev: Option<u32> = None;
+        let result = (|| {
+            for j in 0..self.k {
+                let i = if self.index_bits > 0 {
+                    br.get(self.index_bits)
+                } else {
+                    0
+                };
+                if i as usize >= self.d {
+                    return Err(DecodeError::IndexOutOfRange {
+                        index: i,
+                        position: j,
+                        dim: self.d,
+                    });
+                }
+                if prev.is_some_and(|p| i <= p) {
+                    return Err(DecodeError::IndicesNotIncreasing { position: j });
+                }
+                prev = Some(i);
+                let v = self.wire.read(&vals[j * w..]);
+                if !v.is_finite() {
+                    return Err(DecodeError::NonFinite { position: j });
+                }
+                out[i as usize] = v;
+            }
+            if !br.rest_is_zero() {
+                return Err(DecodeError::NonZeroPadding);
+            }
+            Ok(())
+        })();
+        if result.is_err() {
+            out.fill(0.0);
+        }
+        result
+    }
+}
+
+/// Top-k: keeps the `k` coordinates of largest magnitude; ties go to the
+/// lower index. `(r, φ) = (1, k/d)`.
+///
+/// Selection is O(d): a radix histogram of the magnitudes' top bits finds
+/// the bucket holding the k-th largest, and only that bucket is selected
+/// exactly. Small inputs use a plain selection.
+#[derive(Debug, Clone)]
+pub struct TopK {
+    fmt: SparseFormat,
+    idx: Vec<u32>,
+    above: Vec<u32>,
+    cands: Vec<(u64, u32)>,
+    hist: Vec<u32>,
+}
+
+/// Magnitude key: for finite floats, the bit pattern without the sign bit
+/// orders like `|x|`.
+#[inline(always)]
+fn key(v: f64) -> u64 {
+    v.to_bits() & !(1u64 << 63)
+}
+
+/// Orders candidates: larger magnitude first, then lower index.
+#[inline(always)]
+fn rank(a: &(u64, u32), b: &(u64, u32)) -> std::cmp::Ordering {
+    b.0.cmp(&a.0).then(a.1.cmp(&b.1))
+}
+
+const RADIX_SHIFT: u32 = 48;
+const RADIX_BUCKETS: usize = 1 << (64 - RADIX_SHIFT - 1);
+const SMALL_D: usize = 4096;
+
+impl TopK {
+    /// Top-k on `R^d`; `1 <= k <= d` (validated by the config).
+    pub fn new(d: usize, k: usize, wire: WireFloat) -> Self {
+        Self {
+            fmt: SparseFormat::new(d, k, wire),
+            idx: Vec::with_capacity(k),
+            above: Vec::with_capacity(k),
+            cands: Vec::new(),
+            hist: Vec::new(),
+        }
+    }
+
+    /// Indices of the `k` largest magnitudes, ascending, into `self.idx`.
+    fn select(&mut self, x: &[f64]) {
+        let k = self.fmt.k;
+        self.idx.clear();
+        if k == x.len() {
+            self.idx.extend(0..x.len() as u32);
+            return;
+        }
+        if x.len() <= SMALL_D {
+            self.cands.clear();
+            self.cands
+                .extend(x.iter().enumerate().map(|(i, &v)| (key(v), i as u32)));
+            self.cands.select_nth_unstable_by(k - 1, rank);
+            self.idx.extend(self.cands[..k].iter().map(|c| c.1));
+            self.idx.sort_unstable();
+            return;
+        }
+        // Pass 1: histogram of the top magnitude bits.
+        self.hist.clear();
+        self.hist.resize(RADIX_BUCKETS, 0);
+        for &v in x {
+            self.hist[(key(v) >> RADIX_SHIFT) as usize] += 1;
+        }
+        let mut above = 0usize;
+        let mut bucket = RADIX_BUCKETS - 1;
+        loop {
+            let h = self.hist[bucket] as usize;
+            if above + h >= k {
+                break;
+            }
+            above += h;
+            bucket -= 1;
+        }
+        let need = k - above;
+        // Pass 2: everything in higher buckets is kept; the threshold bucket
+        // is selected exactly.
+        self.above.clear();
+        self.cands.clear();
+        for (i, &v) in x.iter().enumerate() {
+            let kv = key(v);
+            let b = (kv >> RADIX_SHIFT) as usize;
+            if b > bucket {
+                self.above.push(i as u32);
+            } else if b == bucket {
+                self.cands.push((kv, i as u32));
+            }
+        }
+        if need < self.cands.len() {
+            self.cands.select_nth_unstable_by(need - 1, rank);
+        }
+        let chosen = &mut self.cands[..need];
+        chosen.sort_unstable_by_key(|c| c.1);
+        // Merge two ascending lists.
+        let (mut a, mut c) = (0, 0);
+        while a < self.above.len() || c < chosen.len() {
+            let take_above =
+                c == chosen.len() || (a < self.above.len() && self.above[a] < chosen[c].1);
+            if take_above {
+                self.idx.push(self.above[a]);
+                a += 1;
+            } else {
+                self.idx.push(chosen[c].1);
+                c += 1;
+            }
+        }
+    }
+}
+
+impl Compressor for TopK {
+    fn id(&self) -> CodecId {
+        CodecId::TopK
+    }
+    fn dim(&self) -> usize {
+        self.fmt.d
+    }
+    fn wire_float(&self) -> WireFloat {
+        self.fmt.wire
+    }
+    fn payload_len(&self) -> usize {
+        self.fmt.payload_len()
+    }
+    fn nominal_bits(&self) -> u64 {
+        self.fmt.nominal_bits()
+    }
+    fn contraction(&self) -> Contraction {
+        Contraction {
+            r: 1.0,
+            phi: self.fmt.k as f64 / self.fmt.d as f64,
+        }
+    }
+
+    fn encode(&mut self, x: &[f64], _rng: &mut Rng, out: &mut [u8]) -> Result<(), EncodeError> {
+        check_encode_args(self, x, out)?;
+        if let Some(coordinate) = x.iter().position(|v| !v.is_finite()) {
+            return Err(EncodeError::NonFinite { coordinate });
+        }
+        self.select(x);
+        let idx = std::mem::take(&mut self.idx);
+        let r = self.fmt.write(x, &idx, out);
+        self.idx = idx;
+        r
+    }
+
+    fn decode(&self, bytes: &[u8], out: &mut [f64]) -> Result<(), DecodeError> {
+        check_decode_args(self, bytes, out)?;
+        self.fmt.read(bytes, out)
+    }
+}
+
+/// rand-k: keeps `k` coordinates drawn uniformly without replacement,
+/// unscaled (biased, contractive). `(r, φ) = (1, k/d)`.
+#[derive(Debug, Clone)]
+pub struct RandK {
+    fmt: SparseFormat,
+    perm: Vec<u32>,
+    idx: Vec<u32>,
+}
+
+impl RandK {
+    /// rand-k on `R^d`; `1 <= k <= d`.
+    pub fn new(d: usize, k: usize, wire: WireFloat) -> Self {
+        Self {
+            fmt: SparseFormat::new(d, k, wire),
+            perm: (0..d as u32).collect(),
+            idx: Vec::with_capacity(k),
+        }
+    }
+}
+
+impl Compressor for RandK {
+    fn id(&self) -> CodecId {
+        CodecId::RandK
+    }
+    fn dim(&self) -> usize {
+        self.fmt.d
+    }
+    fn wire_float(&self) -> WireFloat {
+        self.fmt.wire
+    }
+    fn payload_len(&self) -> usize {
+        self.fmt.payload_len()
+    }
+    fn nominal_bits(&self) -> u64 {
+        self.fmt.nominal_bits()
+    }
+    fn contraction(&self) -> Contraction {
+        Contraction {
+            r: 1.0,
+            phi: self.fmt.k as f64 / self.fmt.d as f64,
+        }
+    }
+
+    fn encode(&mut self, x: &[f64], rng: &mut Rng, out: &mut [u8]) -> Result<(), EncodeError> {
+        check_encode_args(self, x, out)?;
+        let d = self.fmt.d;
+        // Partial Fisher–Yates on a persistent permutation: O(k) per call,
+        // and the permutation stays valid from one call to the next.
+        for j in 0..self.fmt.k {
+            let r = rng.random_range(j..d);
+            self.perm.swap(j, r);
+        }
+        self.idx.clear();
+        self.idx.extend_from_slice(&self.perm[..self.fmt.k]);
+        self.idx.sort_unstable();
+        let idx = std::mem::take(&mut self.idx);
+        let r = self.fmt.write(x, &idx, out);
+        self.idx = idx;
+        r
+    }
+
+    fn decode(&self, bytes: &[u8], out: &mut [f64]) -> Result<(), DecodeError> {
+        check_decode_args(self, bytes, out)?;
+        self.fmt.read(bytes, out)
+    }
+}

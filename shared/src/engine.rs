@@ -1,0 +1,189 @@
+//! The in-process engine: every agent of an experiment in one thread,
+//! driven through the same step code and the same wire encode/decode as
+//! the process runtime.
+
+use crate::algorithm::{Agent, AgentSetup, StepError};
+use crate::config::Plan;
+use crate::metrics::{Evaluator, TraceBuilder, TraceRow};
+use crate::problem::{Optimum, OptimumError, Problem, newton_cg};
+use crate::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
+use std::ops::ControlFlow;
+use thiserror::Error;
+
+/// A plan with its data loaded and its optimum computed.
+#[derive(Debug)]
+pub struct Instance {
+    /// The plan.
+    pub plan: Plan,
+    /// All agents' objectives.
+    pub problem: Problem,
+    /// Initial points.
+    pub x0: Vec<Vec<f64>>,
+    /// `x*` and `f*`.
+    pub optimum: Optimum,
+}
+
+impl Instance {
+    /// Loads the data and computes the optimum, starting Newton-CG from the
+    /// mean initial point.
+    pub fn new(plan: Plan) -> Result<Self, OptimumError> {
+        let problem = plan.global_problem();
+        let x0: Vec<Vec<f64>> = (0..plan.agents()).map(|i| plan.initial_point(i)).collect();
+        let d = plan.problem.dim;
+        let mut start = vec![0.0; d];
+        for x in &x0 {
+            for (s, v) in start.iter_mut().zip(x) {
+                *s += v / x0.len() as f64;
+            }
+        }
+        let optimum = newton_cg(&problem, &start, plan.problem.optimum_tolerance)?;
+        Ok(Self {
+            plan,
+            problem,
+            x0,
+            optimum,
+        })
+    }
+
+    /// Builds the agents of experiment `index`.
+    pub fn agents(&self, index: usize) -> Result<Vec<Agent>, EngineError> {
+        let plan = &self.plan;
+        (0..plan.agents())
+            .map(|i| {
+                Agent::new(AgentSetup {
+                    id: i,
+                    graph: &plan.graph,
+                    spec: &plan.experiments[index],
+                    local: self.problem.locals[i].clone(),
+                    x0: &self.x0[i],
+                    oracle: plan.problem.oracle,
+                    seed: plan.config.seed,
+                    wire: plan.config.wire_float,
+                })
+                .map_err(EngineError::Setup)
+            })
+            .collect()
+    }
+
+    /// Whether round `round` gets a trace row.
+    pub fn logs_round(&self, round: u64) -> bool {
+        round.is_multiple_of(self.plan.config.log_every) || round == self.plan.rounds()
+    }
+}
+
+/// Why an experiment stopped early.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum EngineError {
+    /// An iterate became NaN or infinite.
+    #[error(transparent)]
+    Diverged(#[from] StepError),
+    /// A message broke the protocol (never happens in-process unless a
+    /// codec is broken).
+    #[error("agent {receiver}: message from agent {sender} for round {round}: {source}")]
+    Protocol {
+        receiver: usize,
+        sender: usize,
+        round: u64,
+        source: ProtocolError,
+    },
+    /// Agents could not be built.
+    #[error("{0}")]
+    Setup(String),
+    /// The observer asked to stop after round `round`.
+    #[error("stopped after round {round}")]
+    Stopped { round: u64 },
+}
+
+/// Totals of a completed experiment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// The last row.
+    pub last: TraceRow,
+    /// Smallest residual seen.
+    pub min_residual: f64,
+}
+
+/// Runs experiment `index`, calling `observer` with each logged row,
+/// from round 0 (the initial point) to the last. The observer may stop the
+/// run; rows already observed stay valid.
+pub fn run_experiment(
+    inst: &Instance,
+    index: usize,
+    observer: &mut dyn FnMut(&TraceRow) -> ControlFlow<()>,
+) -> Result<Outcome, EngineError> {
+    let mut agents = inst.agents(index)?;
+    let n = agents.len();
+    let graph = &inst.plan.graph;
+    let mut payloads: Vec<Vec<u8>> = agents.iter().map(|a| vec![0u8; a.payload_len()]).collect();
+    let mut headers = vec![MessageHeader::default(); n];
+    let round_bits: u64 = agents.iter().map(|a| a.nominal_bits()).sum();
+    let round_wire: u64 = agents
+        .iter()
+        .map(|a| (HEADER_LEN + a.payload_len()) as u64)
+        .sum();
+    let mut eval = Evaluator::new(&inst.problem, &inst.optimum);
+    let mut trace = TraceBuilder::default();
+    let mut emit = |round: u64, agents: &[Agent], trace: &mut TraceBuilder| {
+        let snap = eval.evaluate(agents.iter().map(|a| a.x()));
+        let row = trace.row(round, snap);
+        (row, observer(&row))
+    };
+    let (mut last, flow) = emit(0, &agents, &mut trace);
+    if flow.is_break() {
+        return Err(EngineError::Stopped { round: 0 });
+    }
+    let experiment = index as u32;
+    for t in 0..inst.plan.rounds() {
+        for (i, a) in agents.iter_mut().enumerate() {
+            a.compute_gradient();
+            a.encode(&mut payloads[i])?;
+            headers[i] = MessageHeader::new(
+                i as u32,
+                experiment,
+                t,
+                a.codec(),
+                a.wire_float(),
+                payloads[i].len(),
+                0,
+            );
+        }
+        for (i, a) in agents.iter_mut().enumerate() {
+            for (slot, &j) in graph.neighbors(i).iter().enumerate() {
+                let want = Expected {
+                    sender: j as u32,
+                    experiment,
+                    round: t,
+                    codec: a.codec(),
+                    payload_len: a.payload_len(),
+                    wire: a.wire_float(),
+                };
+                let protocol = |source| EngineError::Protocol {
+                    receiver: i,
+                    sender: j,
+                    round: t,
+                    source,
+                };
+                headers[j]
+                    .check(&want, payloads[j].len())
+                    .map_err(protocol)?;
+                a.absorb(slot, &payloads[j])
+                    .map_err(|e| protocol(ProtocolError::Decode(e)))?;
+            }
+        }
+        for a in agents.iter_mut() {
+            a.finish_round()?;
+        }
+        trace.count(round_bits, round_wire);
+        if inst.logs_round(t + 1) {
+            let (row, flow) = emit(t + 1, &agents, &mut trace);
+            last = row;
+            if flow.is_break() {
+                return Err(EngineError::Stopped { round: t + 1 });
+            }
+        }
+    }
+    Ok(Outcome {
+        last,
+        min_residual: last.min_residual,
+    })
+}

@@ -1,0 +1,257 @@
+//! Per-round metrics and the trace row format shared by both engines.
+
+use crate::problem::{Optimum, Problem};
+
+/// Convergence figures of one round.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Snapshot {
+    /// `r_k = Σ_i ‖x_i − x*‖²`.
+    pub residual: f64,
+    /// `(1/n) Σ_i ‖x_i − x̄‖²`.
+    pub consensus_error: f64,
+    /// `‖∇f(x̄)‖²`.
+    pub grad_norm_sq: f64,
+    /// `f(x̄) − f*`.
+    pub suboptimality: f64,
+}
+
+/// Computes [`Snapshot`]s; owns its scratch space.
+#[derive(Debug)]
+pub struct Evaluator<'a> {
+    problem: &'a Problem,
+    optimum: &'a Optimum,
+    xbar: Vec<f64>,
+    grad: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl<'a> Evaluator<'a> {
+    /// An evaluator of `problem` against `optimum`.
+    pub fn new(problem: &'a Problem, optimum: &'a Optimum) -> Self {
+        let d = problem.dim();
+        Self {
+            problem,
+            optimum,
+            xbar: vec![0.0; d],
+            grad: vec![0.0; d],
+            scratch: vec![0.0; d],
+        }
+    }
+
+    /// Figures of the iterates `xs` (one per agent, in agent order).
+    pub fn evaluate<'x>(&mut self, xs: impl Iterator<Item = &'x [f64]> + Clone) -> Snapshot {
+        let n = xs.clone().count() as f64;
+        self.xbar.fill(0.0);
+        let mut residual = 0.0;
+        for x in xs.clone() {
+            for ((b, v), s) in self.xbar.iter_mut().zip(x).zip(&self.optimum.x_star) {
+                *b += v;
+                residual += (v - s) * (v - s);
+            }
+        }
+        for b in &mut self.xbar {
+            *b /= n;
+        }
+        let mut consensus = 0.0;
+        for x in xs {
+            for (v, b) in x.iter().zip(&self.xbar) {
+                consensus += (v - b) * (v - b);
+            }
+        }
+        let f = self
+            .problem
+            .value_and_gradient(&self.xbar, &mut self.grad, &mut self.scratch);
+        Snapshot {
+            residual,
+            consensus_error: consensus / n,
+            grad_norm_sq: self.grad.iter().map(|g| g * g).sum(),
+            suboptimality: f - self.optimum.f_star,
+        }
+    }
+}
+
+/// Header of `trace.csv`.
+pub const TRACE_HEADER: &str =
+    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes";
+
+/// One row of `trace.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow {
+    /// Round `k` (0 is the initial point).
+    pub round: u64,
+    /// `r_k`.
+    pub residual: f64,
+    /// `R_k = min_{t ≤ k} r_t` over the logged rounds.
+    pub min_residual: f64,
+    /// Consensus error.
+    pub consensus_error: f64,
+    /// `‖∇f(x̄)‖²`.
+    pub grad_norm_sq: f64,
+    /// `f(x̄) − f*`.
+    pub suboptimality: f64,
+    /// Cumulative nominal bits of all messages sent before round `k`.
+    pub bits: u64,
+    /// Cumulative wire bytes (header included) of those messages.
+    pub wire_bytes: u64,
+}
+
+impl TraceRow {
+    /// The CSV line (no newline). Floats use Rust's shortest round-trip
+    /// form, so equal values give equal bytes.
+    pub fn csv(&self) -> String {
+        format!(
+            "{},{:e},{:e},{:e},{:e},{:e},{},{}",
+            self.round,
+            self.residual,
+            self.min_residual,
+            self.consensus_error,
+            self.grad_norm_sq,
+            self.suboptimality,
+            self.bits,
+            self.wire_bytes
+        )
+    }
+
+    /// Parses [`TraceRow::csv`].
+    pub fn parse(line: &str) -> Result<Self, String> {
+        let f: Vec<&str> = line.trim_end().split(',').collect();
+        if f.len() < 8 {
+            return Err(format!("expected 8 columns, got {}", f.len()));
+        }
+        let fl = |i: usize| {
+            f[i].parse::<f64>()
+                .map_err(|_| format!("column {} is not a number: {:?}", i + 1, f[i]))
+        };
+        let int = |i: usize| {
+            f[i].parse::<u64>()
+                .map_err(|_| format!("column {} is not an integer: {:?}", i + 1, f[i]))
+        };
+        Ok(Self {
+            round: int(0)?,
+            residual: fl(1)?,
+            min_residual: fl(2)?,
+            consensus_error: fl(3)?,
+            grad_norm_sq: fl(4)?,
+            suboptimality: fl(5)?,
+            bits: int(6)?,
+            wire_bytes: int(7)?,
+        })
+    }
+}
+
+/// Running state of a trace: the minimum residual and the byte counters.
+#[derive(Debug, Clone, Default)]
+pub struct TraceBuilder {
+    min_residual: Option<f64>,
+    /// Cumulative nominal bits.
+    pub bits: u64,
+    /// Cumulative wire bytes.
+    pub wire_bytes: u64,
+}
+
+impl TraceBuilder {
+    /// Adds one round's traffic.
+    pub fn count(&mut self, bits: u64, wire_bytes: u64) {
+        self.bits += bits;
+        self.wire_bytes += wire_bytes;
+    }
+
+    /// The row of round `round` with figures `s`.
+    pub fn row(&mut self, round: u64, s: Snapshot) -> TraceRow {
+        let m = match self.min_residual {
+            Some(m) if m <= s.residual => m,
+            _ => s.residual,
+        };
+        self.min_residual = Some(m);
+        TraceRow {
+            round,
+            residual: s.residual,
+            min_residual: m,
+            consensus_error: s.consensus_error,
+            grad_norm_sq: s.grad_norm_sq,
+            suboptimality: s.suboptimality,
+            bits: self.bits,
+            wire_bytes: self.wire_bytes,
+        }
+    }
+}
+
+/// When an experiment first reached the residual target.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TargetHit {
+    /// First logged round with `R_k < target`.
+    pub round: u64,
+    /// Cumulative nominal bits at that round.
+    pub bits: u64,
+    /// Cumulative wire bytes at that round.
+    pub wire_bytes: u64,
+}
+
+/// Follows a trace: its last row and when it first fell below a target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// The residual target.
+    pub target: f64,
+    /// First row below the target.
+    pub hit: Option<TargetHit>,
+    /// Last row seen.
+    pub last: Option<TraceRow>,
+}
+
+impl Progress {
+    /// Nothing seen yet.
+    pub fn new(target: f64) -> Self {
+        Self {
+            target,
+            hit: None,
+            last: None,
+        }
+    }
+
+    /// Sees the next row.
+    pub fn observe(&mut self, row: &TraceRow) {
+        if self.hit.is_none() && row.min_residual < self.target {
+            self.hit = Some(TargetHit {
+                round: row.round,
+                bits: row.bits,
+                wire_bytes: row.wire_bytes,
+            });
+        }
+        self.last = Some(*row);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trace_row_round_trips() {
+        let r = TraceRow {
+            round: 12,
+            residual: 1.0 / 3.0,
+            min_residual: 1e-300,
+            consensus_error: 0.0,
+            grad_norm_sq: 5e-17,
+            suboptimality: -1e-16,
+            bits: 1234,
+            wire_bytes: 99,
+        };
+        assert_eq!(TraceRow::parse(&r.csv()).unwrap(), r);
+        assert_eq!(TRACE_HEADER.split(',').count(), 8);
+    }
+
+    #[test]
+    fn min_residual_is_running_minimum() {
+        let mut b = TraceBuilder::default();
+        let s = |r| Snapshot {
+            residual: r,
+            consensus_error: 0.0,
+            grad_norm_sq: 0.0,
+            suboptimality: 0.0,
+        };
+        assert_eq!(b.row(0, s(3.0)).min_residual, 3.0);
+        assert_eq!(b.row(1, s(1.0)).min_residual, 1.0);
+        assert_eq!(b.row(2, s(2.0)).min_residual, 1.0);
+    }
+}

@@ -1,0 +1,256 @@
+//! Parsers of the input files a config may name: LIBSVM data and x0 CSV.
+//! Every error names the file and, where there is one, the line.
+
+use super::Loss;
+use thiserror::Error;
+
+/// A problem with an input file.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DataError {
+    /// A file holds no sample.
+    #[error("{file}: no samples (the file is empty)")]
+    Empty { file: String },
+    /// A line that is not valid LIBSVM / CSV.
+    #[error("{file}:{line}: {reason}")]
+    Line {
+        file: String,
+        line: usize,
+        reason: String,
+    },
+    /// A file's shape disagrees with the config or with another file.
+    #[error("{file}: {reason}")]
+    Shape { file: String, reason: String },
+}
+
+/// Samples parsed from one LIBSVM file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LibsvmData {
+    /// Row-major `m × dim` features.
+    pub features: Vec<f64>,
+    /// Labels mapped to `±1` (logistic) or raw targets (squared loss).
+    pub targets: Vec<f64>,
+    /// Largest 1-based feature index seen.
+    pub max_index: usize,
+}
+
+fn line_err(file: &str, line: usize, reason: impl Into<String>) -> DataError {
+    DataError::Line {
+        file: file.to_string(),
+        line,
+        reason: reason.into(),
+    }
+}
+
+/// Parses LIBSVM text `label idx:val idx:val …` (1-based, increasing
+/// indices; `#` starts a comment). With `dim = None` the dimension is the
+/// largest index of the file; otherwise indices may not exceed `dim`.
+/// For the logistic loss labels are `±1` or `0/1` (0 maps to −1).
+pub fn parse_libsvm(
+    text: &str,
+    file: &str,
+    dim: Option<usize>,
+    loss: Loss,
+) -> Result<LibsvmData, DataError> {
+    let mut rows: Vec<Vec<(usize, f64)>> = Vec::new();
+    let mut targets = Vec::new();
+    let mut max_index = 0usize;
+    for (no, raw) in text.lines().enumerate() {
+        let line_no = no + 1;
+        let line = raw.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let mut tokens = line.split_whitespace();
+        let label_s = tokens.next().unwrap_or("");
+        let label: f64 = label_s
+            .parse()
+            .map_err(|_| line_err(file, line_no, format!("label {label_s:?} is not a number")))?;
+        if !label.is_finite() {
+            return Err(line_err(
+                file,
+                line_no,
+                format!("label {label_s:?} is not finite"),
+            ));
+        }
+        let target = match loss {
+            Loss::Logistic => {
+                if label == 1.0 {
+                    1.0
+                } else if label == -1.0 || label == 0.0 {
+                    -1.0
+                } else {
+                    return Err(line_err(
+                        file,
+                        line_no,
+                        format!("label {label_s:?} is not ±1 or 0/1"),
+                    ));
+                }
+            }
+            Loss::Squared => label,
+        };
+        let mut row = Vec::new();
+        let mut prev = 0usize;
+        for tok in tokens {
+            let (i_s, v_s) = tok
+                .split_once(':')
+                .ok_or_else(|| line_err(file, line_no, format!("{tok:?} is not index:value")))?;
+            let i: usize = i_s.parse().map_err(|_| {
+                line_err(
+                    file,
+                    line_no,
+                    format!("index {i_s:?} is not a positive integer"),
+                )
+            })?;
+            if i == 0 {
+                return Err(line_err(file, line_no, "feature indices start at 1"));
+            }
+            if i <= prev {
+                return Err(line_err(
+                    file,
+                    line_no,
+                    format!("index {i} after {prev}: indices must increase"),
+                ));
+            }
+            if let Some(d) = dim
+                && i > d
+            {
+                return Err(line_err(
+                    file,
+                    line_no,
+                    format!("feature index {i} exceeds problem.dim = {d}"),
+                ));
+            }
+            let v: f64 = v_s
+                .parse()
+                .map_err(|_| line_err(file, line_no, format!("value {v_s:?} is not a number")))?;
+            if !v.is_finite() {
+                return Err(line_err(
+                    file,
+                    line_no,
+                    format!("value {v_s:?} is not finite"),
+                ));
+            }
+            prev = i;
+            row.push((i, v));
+        }
+        max_index = max_index.max(prev);
+        rows.push(row);
+        targets.push(target);
+    }
+    if rows.is_empty() {
+        return Err(DataError::Empty {
+            file: file.to_string(),
+        });
+    }
+    let d = dim.unwrap_or(max_index);
+    if d == 0 {
+        return Err(DataError::Shape {
+            file: file.to_string(),
+            reason: "no sample has any feature".into(),
+        });
+    }
+    let mut features = vec![0.0; rows.len() * d];
+    for (j, row) in rows.iter().enumerate() {
+        for &(i, v) in row {
+            features[j * d + i - 1] = v;
+        }
+    }
+    Ok(LibsvmData {
+        features,
+        targets,
+        max_index,
+    })
+}
+
+/// Parses an x0 CSV: one row per agent, `dim` comma-separated numbers per
+/// row; blank lines and lines starting with `#` are skipped.
+pub fn parse_x0_csv(
+    text: &str,
+    file: &str,
+    agents: usize,
+    dim: usize,
+) -> Result<Vec<Vec<f64>>, DataError> {
+    let mut rows = Vec::new();
+    for (no, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let mut row = Vec::with_capacity(dim);
+        for cell in line.split(',') {
+            let c = cell.trim();
+            let v: f64 = c
+                .parse()
+                .map_err(|_| line_err(file, no + 1, format!("{c:?} is not a number")))?;
+            if !v.is_finite() {
+                return Err(line_err(file, no + 1, format!("{c:?} is not finite")));
+            }
+            row.push(v);
+        }
+        if row.len() != dim {
+            return Err(line_err(
+                file,
+                no + 1,
+                format!("{} columns, problem.dim is {dim}", row.len()),
+            ));
+        }
+        rows.push(row);
+    }
+    if rows.len() != agents {
+        return Err(DataError::Shape {
+            file: file.to_string(),
+            reason: format!("{} rows, the graph has {agents} agents", rows.len()),
+        });
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn libsvm_parses_sparse_lines_and_maps_labels() {
+        let t = "+1 1:0.5 3:-2\n0 2:1 # comment\n\n-1 3:4\n";
+        let d = parse_libsvm(t, "a.svm", None, Loss::Logistic).unwrap();
+        assert_eq!(d.max_index, 3);
+        assert_eq!(d.targets, vec![1.0, -1.0, -1.0]);
+        assert_eq!(
+            d.features,
+            vec![0.5, 0.0, -2.0, 0.0, 1.0, 0.0, 0.0, 0.0, 4.0]
+        );
+    }
+
+    #[test]
+    fn libsvm_errors_name_file_and_line() {
+        let e = parse_libsvm("1 1:2\n2 1:1\n", "a.svm", None, Loss::Logistic).unwrap_err();
+        assert_eq!(e.to_string(), "a.svm:2: label \"2\" is not ±1 or 0/1");
+        let e = parse_libsvm("1 0:2\n", "a.svm", None, Loss::Logistic).unwrap_err();
+        assert!(e.to_string().starts_with("a.svm:1:"), "{e}");
+        let e = parse_libsvm("1 2:2 1:1\n", "a.svm", None, Loss::Logistic).unwrap_err();
+        assert!(e.to_string().contains("must increase"), "{e}");
+        let e = parse_libsvm("1 11:2\n", "a.svm", Some(10), Loss::Logistic).unwrap_err();
+        assert!(e.to_string().contains("exceeds problem.dim"), "{e}");
+        let e = parse_libsvm("1 1:x\n", "a.svm", None, Loss::Logistic).unwrap_err();
+        assert!(e.to_string().contains("not a number"), "{e}");
+        let e = parse_libsvm("# only a comment\n", "a.svm", None, Loss::Logistic).unwrap_err();
+        assert_eq!(
+            e,
+            DataError::Empty {
+                file: "a.svm".into()
+            }
+        );
+    }
+
+    #[test]
+    fn x0_shape_is_checked() {
+        assert_eq!(
+            parse_x0_csv("1,2\n3,4\n", "x.csv", 2, 2).unwrap()[1],
+            vec![3.0, 4.0]
+        );
+        let e = parse_x0_csv("1,2\n3\n", "x.csv", 2, 2).unwrap_err();
+        assert_eq!(e.to_string(), "x.csv:2: 1 columns, problem.dim is 2");
+        let e = parse_x0_csv("1,2\n", "x.csv", 2, 2).unwrap_err();
+        assert!(e.to_string().contains("1 rows"), "{e}");
+    }
+}

@@ -1,0 +1,300 @@
+//! The message on the wire: a fixed header followed by a codec payload.
+//!
+//! Both engines and every transport build and check the same
+//! [`MessageHeader`]. The iceoryx2 transport places it in the sample's user
+//! header; byte transports send [`MessageHeader::to_bytes`] then the
+//! payload. The wire-byte count of a message is `HEADER_LEN + payload_len`.
+
+use crate::compress::{CodecId, DecodeError, FORMAT_VERSION, WireFloat};
+use thiserror::Error;
+
+/// `b"CPSG"` read as a little-endian `u32`.
+pub const MAGIC: u32 = u32::from_le_bytes(*b"CPSG");
+
+/// Header flag: floats are f64.
+pub const FLAG_F64: u32 = 1;
+
+/// Fixed header of every message. `#[repr(C)]`, 40 bytes, no padding.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MessageHeader {
+    /// [`MAGIC`].
+    pub magic: u32,
+    /// Payload format version ([`FORMAT_VERSION`]).
+    pub version: u16,
+    /// [`CodecId`] of the payload.
+    pub codec: u16,
+    /// Sending agent.
+    pub sender: u32,
+    /// Index of the experiment in the config.
+    pub experiment: u32,
+    /// Round `k` whose message this is.
+    pub round: u64,
+    /// Sender's `CLOCK_MONOTONIC` at send, ns (0 in the in-process engine).
+    pub send_time_ns: u64,
+    /// Payload length in bytes.
+    pub payload_len: u32,
+    /// [`FLAG_F64`] or 0.
+    pub flags: u32,
+}
+
+/// Bytes of [`MessageHeader`] on the wire.
+pub const HEADER_LEN: usize = std::mem::size_of::<MessageHeader>();
+const _: () = assert!(HEADER_LEN == 40);
+
+/// A message that breaks the protocol. The message was not used.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ProtocolError {
+    /// Too short to hold a header.
+    #[error("message of {0} bytes is shorter than the {HEADER_LEN}-byte header")]
+    Short(usize),
+    /// Not a cpsgd message.
+    #[error("bad magic {0:#010x}")]
+    Magic(u32),
+    /// A payload format this build does not speak.
+    #[error("payload format version {got}, this build speaks {FORMAT_VERSION}")]
+    Version { got: u16 },
+    /// A different codec than the experiment's.
+    #[error("codec id {got}, expected {expected}")]
+    Codec { expected: u16, got: u16 },
+    /// From an agent that is not the expected neighbour.
+    #[error("sender {got}, expected {expected}")]
+    Sender { expected: u32, got: u32 },
+    /// For another experiment.
+    #[error("experiment {got}, expected {expected}")]
+    Experiment { expected: u32, got: u32 },
+    /// For another round.
+    #[error("round {got}, expected {expected}")]
+    Round { expected: u64, got: u64 },
+    /// Header and actual payload disagree, or the format's length differs.
+    #[error("payload of {got} bytes, expected {expected}")]
+    PayloadLen { expected: usize, got: usize },
+    /// Float width flag differs from the config's.
+    #[error("float flags {got:#x}, expected {expected:#x}")]
+    Flags { expected: u32, got: u32 },
+    /// The payload failed to decode.
+    #[error("payload rejected: {0}")]
+    Decode(#[from] DecodeError),
+}
+
+/// What a receiver expects of the next message from one neighbour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Expected {
+    /// The neighbour.
+    pub sender: u32,
+    /// Current experiment.
+    pub experiment: u32,
+    /// Round.
+    pub round: u64,
+    /// Codec of the experiment.
+    pub codec: CodecId,
+    /// Exact payload length of the codec.
+    pub payload_len: usize,
+    /// Float width.
+    pub wire: WireFloat,
+}
+
+impl MessageHeader {
+    /// The header of a message of `sender` in `round`.
+    pub fn new(
+        sender: u32,
+        experiment: u32,
+        round: u64,
+        codec: CodecId,
+        wire: WireFloat,
+        payload_len: usize,
+        send_time_ns: u64,
+    ) -> Self {
+        Self {
+            magic: MAGIC,
+            version: FORMAT_VERSION,
+            codec: codec as u16,
+            sender,
+            experiment,
+            round,
+            send_time_ns,
+            payload_len: payload_len as u32,
+            flags: flags_of(wire),
+        }
+    }
+
+    /// Little-endian bytes, field by field.
+    pub fn to_bytes(&self) -> [u8; HEADER_LEN] {
+        let mut b = [0u8; HEADER_LEN];
+        b[0..4].copy_from_slice(&self.magic.to_le_bytes());
+        b[4..6].copy_from_slice(&self.version.to_le_bytes());
+        b[6..8].copy_from_slice(&self.codec.to_le_bytes());
+        b[8..12].copy_from_slice(&self.sender.to_le_bytes());
+        b[12..16].copy_from_slice(&self.experiment.to_le_bytes());
+        b[16..24].copy_from_slice(&self.round.to_le_bytes());
+        b[24..32].copy_from_slice(&self.send_time_ns.to_le_bytes());
+        b[32..36].copy_from_slice(&self.payload_len.to_le_bytes());
+        b[36..40].copy_from_slice(&self.flags.to_le_bytes());
+        b
+    }
+
+    /// Parses [`MessageHeader::to_bytes`]; checks only the length.
+    pub fn from_bytes(b: &[u8]) -> Result<Self, ProtocolError> {
+        if b.len() < HEADER_LEN {
+            return Err(ProtocolError::Short(b.len()));
+        }
+        let u16_at = |i: usize| u16::from_le_bytes([b[i], b[i + 1]]);
+        let u32_at = |i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+        let u64_at = |i: usize| {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(&b[i..i + 8]);
+            u64::from_le_bytes(a)
+        };
+        Ok(Self {
+            magic: u32_at(0),
+            version: u16_at(4),
+            codec: u16_at(6),
+            sender: u32_at(8),
+            experiment: u32_at(12),
+            round: u64_at(16),
+            send_time_ns: u64_at(24),
+            payload_len: u32_at(32),
+            flags: u32_at(36),
+        })
+    }
+
+    /// Checks every field against `want` and the actual payload length.
+    /// The round is checked last so a caller can tell "wrong round" apart.
+    pub fn check(&self, want: &Expected, actual_payload: usize) -> Result<(), ProtocolError> {
+        if self.magic != MAGIC {
+            return Err(ProtocolError::Magic(self.magic));
+        }
+        if self.version != FORMAT_VERSION {
+            return Err(ProtocolError::Version { got: self.version });
+        }
+        if self.sender != want.sender {
+            return Err(ProtocolError::Sender {
+                expected: want.sender,
+                got: self.sender,
+            });
+        }
+        if self.codec != want.codec as u16 {
+            return Err(ProtocolError::Codec {
+                expected: want.codec as u16,
+                got: self.codec,
+            });
+        }
+        if self.flags != flags_of(want.wire) {
+            return Err(ProtocolError::Flags {
+                expected: flags_of(want.wire),
+                got: self.flags,
+            });
+        }
+        if self.payload_len as usize != actual_payload || actual_payload != want.payload_len {
+            return Err(ProtocolError::PayloadLen {
+                expected: want.payload_len,
+                got: if self.payload_len as usize != actual_payload {
+                    self.payload_len as usize
+                } else {
+                    actual_payload
+                },
+            });
+        }
+        if self.experiment != want.experiment {
+            return Err(ProtocolError::Experiment {
+                expected: want.experiment,
+                got: self.experiment,
+            });
+        }
+        if self.round != want.round {
+            return Err(ProtocolError::Round {
+                expected: want.round,
+                got: self.round,
+            });
+        }
+        Ok(())
+    }
+}
+
+fn flags_of(w: WireFloat) -> u32 {
+    match w {
+        WireFloat::F32 => 0,
+        WireFloat::F64 => FLAG_F64,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn want() -> Expected {
+        Expected {
+            sender: 3,
+            experiment: 1,
+            round: 7,
+            codec: CodecId::TopK,
+            payload_len: 9,
+            wire: WireFloat::F32,
+        }
+    }
+
+    #[test]
+    fn header_round_trips_through_bytes() {
+        let h = MessageHeader::new(3, 1, 7, CodecId::TopK, WireFloat::F32, 9, 123_456);
+        assert_eq!(MessageHeader::from_bytes(&h.to_bytes()).unwrap(), h);
+        h.check(&want(), 9).unwrap();
+        assert!(matches!(
+            MessageHeader::from_bytes(&[0; 39]),
+            Err(ProtocolError::Short(39))
+        ));
+    }
+
+    #[test]
+    fn every_field_is_checked() {
+        let h = MessageHeader::new(3, 1, 7, CodecId::TopK, WireFloat::F32, 9, 0);
+        let mut bad = h;
+        bad.magic = 0;
+        assert!(matches!(
+            bad.check(&want(), 9),
+            Err(ProtocolError::Magic(0))
+        ));
+        let mut bad = h;
+        bad.version = 99;
+        assert!(matches!(
+            bad.check(&want(), 9),
+            Err(ProtocolError::Version { .. })
+        ));
+        let mut bad = h;
+        bad.sender = 4;
+        assert!(matches!(
+            bad.check(&want(), 9),
+            Err(ProtocolError::Sender { .. })
+        ));
+        let mut bad = h;
+        bad.codec = 1;
+        assert!(matches!(
+            bad.check(&want(), 9),
+            Err(ProtocolError::Codec { .. })
+        ));
+        let mut bad = h;
+        bad.round = 8;
+        assert_eq!(
+            bad.check(&want(), 9),
+            Err(ProtocolError::Round {
+                expected: 7,
+                got: 8
+            })
+        );
+        let mut bad = h;
+        bad.experiment = 0;
+        assert!(matches!(
+            bad.check(&want(), 9),
+            Err(ProtocolError::Experiment { .. })
+        ));
+        assert!(matches!(
+            h.check(&want(), 8),
+            Err(ProtocolError::PayloadLen { .. })
+        ));
+        let mut bad = h;
+        bad.flags = FLAG_F64;
+        assert!(matches!(
+            bad.check(&want(), 9),
+            Err(ProtocolError::Flags { .. })
+        ));
+    }
+}

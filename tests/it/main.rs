@@ -1,0 +1,4 @@
+//! cpsgd's integration tests: the real binaries, real processes, real files.
+
+mod cli;
+mod support;
