@@ -1,1 +1,8 @@
+//! One cpsgd agent as an OS process: transports, the round loop, telemetry.
 
+pub mod clock;
+pub mod runtime;
+pub mod signals;
+pub mod stats;
+pub mod telemetry;
+pub mod transport;

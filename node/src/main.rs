@@ -1,1 +1,136 @@
-fn main() {}
+//! `cpsgd-node`: one agent of a cpsgd run, started by the orchestrator.
+//!
+//! Exit codes: 0 every experiment ran (divergence of an experiment is
+//! reported through telemetry, not as a failure of the process); 1 the
+//! agent failed (protocol error, timeout, transport, stop request); 2 bad
+//! arguments or config.
+
+use clap::Parser;
+use node::runtime::{self, NodeError};
+use node::signals;
+use node::telemetry::{Head, TelemetrySink, kind};
+use node::transport::iox::{self, IoxPorts, WaitStrategy};
+use node::transport::telemetry_iox::IoxTelemetry;
+use shared::config::{Config, Plan};
+use std::io::Read as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// One agent of a cpsgd run (started by `cpsgd run`).
+#[derive(Debug, Parser)]
+#[command(name = "cpsgd-node", version)]
+struct Args {
+    /// The resolved config of the run.
+    #[arg(long)]
+    config: PathBuf,
+    /// This agent's index.
+    #[arg(long)]
+    agent: usize,
+    /// The run's iceoryx2 prefix.
+    #[arg(long)]
+    prefix: String,
+}
+
+static STDIN_CLOSED: AtomicBool = AtomicBool::new(false);
+
+/// The orchestrator holds our stdin open while it lives; EOF means it is
+/// done with us, or gone.
+fn watch_stdin() {
+    std::thread::spawn(|| {
+        let mut buf = [0u8; 64];
+        let mut stdin = std::io::stdin();
+        while let Ok(n) = stdin.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+        }
+        STDIN_CLOSED.store(true, Ordering::SeqCst);
+        signals::request();
+    });
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    signals::install();
+    watch_stdin();
+    let id = args.agent;
+    let plan = match std::fs::read_to_string(&args.config)
+        .map_err(|e| format!("cannot read {}: {e}", args.config.display()))
+        .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
+        .and_then(|c| Plan::resolve(c).map_err(|e| e.to_string()))
+    {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agent {id}: bad config: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if id >= plan.agents() {
+        eprintln!("agent {id}: the graph has only {} agents", plan.agents());
+        return ExitCode::from(2);
+    }
+    match run(&plan, id, &args.prefix) {
+        Ok(()) => {
+            // stay until released, so neighbours can still read our last samples
+            let start = Instant::now();
+            while !STDIN_CLOSED.load(Ordering::SeqCst) && start.elapsed() < Duration::from_secs(600)
+            {
+                if signals::signal().is_some() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("agent {id}: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(plan: &Plan, id: usize, prefix: &str) -> Result<(), NodeError> {
+    let cfg = iox::config(prefix)?;
+    let node = iox::node(&cfg, &format!("agent{id}"))?;
+    let d = plan.problem.dim;
+    let max_payload = plan
+        .experiments
+        .iter()
+        .map(|e| {
+            e.compressor
+                .build(d, plan.config.wire_float)
+                .map(|c| c.payload_len())
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(NodeError::Setup)?
+        .into_iter()
+        .max()
+        .unwrap_or(1);
+    let wait = match plan.wait.as_str() {
+        "spin" => WaitStrategy::Spin,
+        "spin-then-block" => {
+            WaitStrategy::SpinThenBlock(Duration::from_micros(plan.config.runtime.spin_us))
+        }
+        _ => WaitStrategy::Block,
+    };
+    let ports = IoxPorts::open(&node, &plan.graph, id, max_payload)?;
+    let mut telemetry =
+        IoxTelemetry::open(&node, plan.agents(), node::telemetry::max_sample_len(d))?;
+    let mut transport = ports.transport(wait)?;
+    let result = runtime::run(plan, id, &mut transport, &mut telemetry);
+    if let Err(e) = &result {
+        // best effort: the orchestrator also reads our stderr
+        let text = e.to_string();
+        let head = Head {
+            kind: kind::FAILED,
+            agent: id as u32,
+            ..Head::default()
+        };
+        let _ = telemetry.send(head, text.len(), &mut |out| {
+            out.copy_from_slice(text.as_bytes())
+        });
+    }
+    result
+}

@@ -28,6 +28,8 @@ pub enum Command {
 /// Which engine runs the agents.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Engine {
+    /// One `cpsgd-node` process per agent, over iceoryx2 shared memory.
+    Processes,
     /// Every agent in one process, one thread per experiment.
     InProcess,
 }
@@ -41,8 +43,11 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Engine.
-    #[arg(long, value_enum, default_value_t = Engine::InProcess)]
+    #[arg(long, value_enum, default_value_t = Engine::Processes)]
     pub engine: Engine,
+    /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
+    #[arg(long)]
+    pub node_bin: Option<PathBuf>,
     /// Override `rounds`.
     #[arg(long)]
     pub rounds: Option<u64>,

@@ -6,6 +6,7 @@ mod cli;
 mod command;
 mod failure;
 mod output;
+mod process;
 mod summary;
 
 use clap::Parser as _;

@@ -51,6 +51,7 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 pub struct TraceWriter {
     out: BufWriter<File>,
     path: PathBuf,
+    flushed: std::time::Instant,
 }
 
 impl TraceWriter {
@@ -61,13 +62,26 @@ impl TraceWriter {
         let f = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
         let mut out = BufWriter::with_capacity(1 << 16, f);
         writeln!(out, "{TRACE_HEADER}")?;
-        Ok(Self { out, path })
+        Ok(Self {
+            out,
+            path,
+            flushed: std::time::Instant::now(),
+        })
     }
 
     /// Appends a row.
     pub fn row(&mut self, r: &TraceRow) -> Result<()> {
         writeln!(self.out, "{}", r.csv())
-            .with_context(|| format!("cannot write {}", self.path.display()))
+            .with_context(|| format!("cannot write {}", self.path.display()))?;
+        // flush at least once a second: a long run's trace can be watched,
+        // and a crash loses little
+        if self.flushed.elapsed() > std::time::Duration::from_secs(1) {
+            self.out
+                .flush()
+                .with_context(|| format!("cannot write {}", self.path.display()))?;
+            self.flushed = std::time::Instant::now();
+        }
+        Ok(())
     }
 
     /// Flushes to disk.

@@ -100,4 +100,38 @@ pub struct ExperimentSummary {
     pub wire_bytes_to_target: Option<u64>,
     /// Wall time, s.
     pub wall_seconds: f64,
+    /// Completed rounds per second of wall time (process engine).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rounds_per_second: Option<f64>,
+    /// Latency percentiles over every agent and round (process engine).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency: Option<Latency>,
+    /// Bytes all agents published (process engine).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bytes_published: Option<u64>,
+    /// Bytes delivered to all receivers, one count per directed edge
+    /// (process engine).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bytes_delivered: Option<u64>,
+}
+
+/// Latency figures of one experiment, µs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Latency {
+    /// One whole round.
+    pub round_time: crate::process::latency::Percentiles,
+    /// Publishing the own message to holding the last neighbour's.
+    pub exchange: crate::process::latency::Percentiles,
+    /// Receive time minus the sender's timestamp, every directed edge.
+    pub message: crate::process::latency::Percentiles,
+    /// Phase: stochastic gradient.
+    pub gradient: crate::process::latency::Percentiles,
+    /// Phase: compress and encode into shared memory.
+    pub encode: crate::process::latency::Percentiles,
+    /// Phase: waiting for neighbours.
+    pub wait: crate::process::latency::Percentiles,
+    /// Phase: decoding neighbours' payloads.
+    pub decode: crate::process::latency::Percentiles,
+    /// Phase: the update.
+    pub step: crate::process::latency::Percentiles,
 }

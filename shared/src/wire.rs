@@ -14,6 +14,11 @@ pub const MAGIC: u32 = u32::from_le_bytes(*b"CPSG");
 /// Header flag: floats are f64.
 pub const FLAG_F64: u32 = 1;
 
+/// Header flag: the sender abandons this experiment (an iterate diverged
+/// somewhere); the message has no payload. Receivers pass it on and move to
+/// the next experiment.
+pub const FLAG_ABORT: u32 = 2;
+
 /// Fixed header of every message. `#[repr(C)]`, 40 bytes, no padding.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -116,6 +121,26 @@ impl MessageHeader {
             payload_len: payload_len as u32,
             flags: flags_of(wire),
         }
+    }
+
+    /// The abort notice of `sender` for `experiment`, sent in `round`.
+    pub fn abort(sender: u32, experiment: u32, round: u64, codec: CodecId) -> Self {
+        Self {
+            magic: MAGIC,
+            version: FORMAT_VERSION,
+            codec: codec as u16,
+            sender,
+            experiment,
+            round,
+            send_time_ns: 0,
+            payload_len: 0,
+            flags: FLAG_ABORT,
+        }
+    }
+
+    /// Whether this is an abort notice (magic and version checked).
+    pub fn is_abort(&self) -> bool {
+        self.magic == MAGIC && self.version == FORMAT_VERSION && self.flags & FLAG_ABORT != 0
     }
 
     /// Little-endian bytes, field by field.

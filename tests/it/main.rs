@@ -1,4 +1,5 @@
 //! cpsgd's integration tests: the real binaries, real processes, real files.
 
 mod cli;
+mod processes;
 mod support;

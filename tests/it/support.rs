@@ -81,6 +81,7 @@ impl Scratch {
 
 impl Drop for Scratch {
     fn drop(&mut self) {
+        clean_runs_below(&self.0);
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
@@ -135,4 +136,65 @@ pub fn run_cpsgd(args: &[&str]) -> Output {
 /// stderr as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The iceoryx2 prefix a run under `dir` used (from its roster).
+pub fn run_prefix(dir: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join("logs/agents.txt")).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix("prefix "))
+        .map(str::to_string)
+}
+
+/// Pid of agent `i` of a run under `dir`, once the roster lists it.
+pub fn agent_pid(dir: &Path, i: usize) -> Option<u32> {
+    let text = std::fs::read_to_string(dir.join("logs/agents.txt")).ok()?;
+    let tag = format!("agent {i} ");
+    text.lines()
+        .find_map(|l| l.strip_prefix(&tag))
+        .and_then(|p| p.trim().parse().ok())
+}
+
+/// Shared-memory and iceoryx2 files of a prefix still on the host.
+pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
+    node::transport::cleanup::files_of(prefix)
+}
+
+/// Every run folder (holding a roster) below `dir`.
+fn run_dirs(dir: &Path, out: &mut Vec<PathBuf>) {
+    if dir.join("logs/agents.txt").is_file() {
+        out.push(dir.to_path_buf());
+    }
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                run_dirs(&e.path(), out);
+            }
+        }
+    }
+}
+
+/// Removes the iceoryx2 resources of every run below `dir`: a failing
+/// test must not leave shared memory behind either.
+pub fn clean_runs_below(dir: &Path) {
+    let mut dirs = Vec::new();
+    run_dirs(dir, &mut dirs);
+    for d in dirs {
+        if let Some(p) = run_prefix(&d) {
+            node::transport::cleanup::remove_run(&p);
+        }
+    }
+}
+
+/// A child process killed when the guard drops (a failing test must not
+/// leave a run going).
+pub struct KillOnDrop(pub Option<std::process::Child>);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
 }

@@ -1,7 +1,7 @@
 //! One module per subcommand; this one dispatches and holds what they share.
 
 mod check;
-mod run;
+pub mod run;
 
 use crate::cli::{Cli, Command};
 use crate::failure::{Classify, CmdResult};

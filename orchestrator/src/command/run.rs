@@ -17,6 +17,12 @@ pub fn run(args: RunArgs) -> CmdResult {
     let mut loaded = load_config(args.config.as_deref())?;
     apply_overrides(&mut loaded, &args);
     let plan = resolve(&loaded)?;
+    let node_bin = match args.engine {
+        Engine::Processes => Some(
+            crate::process::spawn::node_binary(args.node_bin.as_deref()).map_err(Failure::Usage)?,
+        ),
+        Engine::InProcess => None,
+    };
     let started = Instant::now();
     let inst = Instance::new(plan).run_ctx("cannot compute the optimum x*")?;
     let out = args
@@ -29,24 +35,48 @@ pub fn run(args: RunArgs) -> CmdResult {
         inst.plan.config.to_toml().as_bytes(),
     )
     .map_err(Failure::Run)?;
-    let experiments = match args.engine {
-        Engine::InProcess => run_in_process(&inst, &out),
+    let (experiments, engine, transport, partial, failure) = match &node_bin {
+        None => (
+            run_in_process(&inst, &out),
+            "in-process",
+            "none",
+            None,
+            None,
+        ),
+        Some(bin) => {
+            node::signals::install();
+            let o = crate::process::run(&inst, &out, bin).map_err(Failure::Run)?;
+            if !o.leftovers.is_empty() && !args.quiet {
+                eprintln!(
+                    "note: removed {} shared-memory files the agents left behind",
+                    o.leftovers.len()
+                );
+            }
+            (o.experiments, "processes", "iceoryx2", o.partial, o.failure)
+        }
     };
     let target = inst.plan.config.report.target_residual;
     let claims = claims::assess(&experiments, target);
-    let summary = build_summary(
+    let mut summary = build_summary(
         &inst,
         &loaded,
-        "in-process",
-        "none",
+        engine,
+        transport,
         experiments,
         claims,
         started,
     );
+    if partial.is_some() {
+        summary.partial = true;
+        summary.reason = partial;
+    }
     let json = serde_json::to_string_pretty(&summary).expect("a summary serializes");
     output::write_atomic(&out.join("summary.json"), json.as_bytes()).map_err(Failure::Run)?;
     if !args.quiet {
         print_summary(&summary, &out);
+    }
+    if let Some(f) = failure {
+        return Err(Failure::Run(f));
     }
     let failed: Vec<String> = summary
         .experiments
@@ -185,6 +215,10 @@ pub fn experiment_summary(
         bits_to_target: progress.hit.map(|h| h.bits),
         wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
         wall_seconds,
+        rounds_per_second: None,
+        latency: None,
+        bytes_published: None,
+        bytes_delivered: None,
     }
 }
 

@@ -1,0 +1,341 @@
+//! The round loop of one agent process, generic over its transport.
+//!
+//! Per round: gradient, encode straight into the outgoing buffer, send,
+//! gather every neighbour's round-k message (absorbing each as it arrives,
+//! straight from the transport's buffer), step. A neighbour may be one
+//! round ahead; its next message simply waits in the transport until this
+//! agent reads it in the next round, so nothing is held, dropped or
+//! overwritten. Every wait has a deadline.
+
+use crate::clock::now_ns;
+use crate::signals;
+use crate::stats::AgentStats;
+use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
+use crate::transport::{Inbound, Transport, TransportError};
+use shared::algorithm::{Agent, AgentSetup, StepError};
+use shared::config::Plan;
+use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Why an agent process stopped early.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    /// A neighbour sent something that breaks the protocol; it was not used.
+    #[error(
+        "protocol error: message from agent {sender} for experiment {experiment}, round {round}: {source}"
+    )]
+    Protocol {
+        sender: usize,
+        experiment: usize,
+        round: u64,
+        source: ProtocolError,
+    },
+    /// A neighbour did not send in time.
+    #[error(
+        "timed out after {waited:.1?} waiting for the round-{round} message of experiment {experiment} from agent(s) {missing:?}"
+    )]
+    Timeout {
+        missing: Vec<usize>,
+        experiment: usize,
+        round: u64,
+        waited: Duration,
+    },
+    /// The transport failed.
+    #[error("transport: {0}")]
+    Transport(#[from] TransportError),
+    /// A stop was requested.
+    #[error("stopped: {0}")]
+    Stopped(String),
+    /// The agent could not be set up.
+    #[error("{0}")]
+    Setup(String),
+}
+
+fn stopped() -> NodeError {
+    NodeError::Stopped(match signals::signal() {
+        Some(libc::SIGTERM) => "SIGTERM".into(),
+        Some(libc::SIGINT) => "SIGINT".into(),
+        Some(s) => format!("signal {s}"),
+        None => "the orchestrator went away".into(),
+    })
+}
+
+enum Gathered {
+    Complete { last_ns: u64, decode_ns: u64 },
+    Aborted,
+}
+
+/// The longest a wait polls before re-checking for a stop request.
+const POLL_SLICE: Duration = Duration::from_millis(100);
+
+/// Runs every experiment of `plan` as agent `id`.
+pub fn run<T: Transport>(
+    plan: &Plan,
+    id: usize,
+    transport: &mut T,
+    sink: &mut dyn TelemetrySink,
+) -> Result<(), NodeError> {
+    let startup = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
+    transport.connect(startup)?;
+    sink.connect(startup)?;
+    let head = |kind, experiment: usize| Head {
+        kind,
+        agent: id as u32,
+        experiment: experiment as u32,
+        ..Head::default()
+    };
+    sink.send(head(kind::READY, 0), 0, &mut |_| {})?;
+    let local = plan.local_problem(id);
+    let x0 = plan.initial_point(id);
+    let nb = plan.graph.neighbors(id).to_vec();
+    let mut stats = AgentStats::new(&nb);
+    let mut scratch = Vec::new();
+    let mut aborted = vec![false; plan.experiments.len()];
+    let mut got = vec![false; nb.len()];
+    let mut slowest = Duration::ZERO;
+    let rounds = plan.rounds();
+    let log_every = plan.config.log_every;
+    let logs = |r: u64| r.is_multiple_of(log_every) || r == rounds;
+    for (e, spec) in plan.experiments.iter().enumerate() {
+        let mut agent = Agent::new(AgentSetup {
+            id,
+            graph: &plan.graph,
+            spec,
+            local: local.clone(),
+            x0: &x0,
+            oracle: plan.problem.oracle,
+            seed: plan.config.seed,
+            wire: plan.config.wire_float,
+        })
+        .map_err(NodeError::Setup)?;
+        stats.reset();
+        let len = agent.payload_len();
+        let msg_bytes = (HEADER_LEN + len) as u64;
+        let nominal = agent.nominal_bits();
+        let (codec, wire) = (agent.codec(), agent.wire_float());
+        let want = move |sender: usize, round: u64| Expected {
+            sender: sender as u32,
+            experiment: e as u32,
+            round,
+            codec,
+            payload_len: len,
+            wire,
+        };
+        let (mut bits, mut wire_bytes) = (0u64, 0u64);
+        let exp_start = now_ns();
+        let iterate = |sink: &mut dyn TelemetrySink, agent: &Agent, round, bits, wire_bytes| {
+            let x = agent.x();
+            sink.send(
+                Head {
+                    round,
+                    bits,
+                    wire_bytes,
+                    ..head(kind::ITERATE, e)
+                },
+                x.len() * 8,
+                &mut |out| telemetry::write_iterate(x, out),
+            )
+        };
+        iterate(sink, &agent, 0, 0, 0)?;
+        let mut status = Status::Ok;
+        let mut divergence: Option<StepError> = None;
+        for t in 0..rounds {
+            if signals::requested() {
+                return Err(stopped());
+            }
+            let t0 = now_ns();
+            agent.compute_gradient();
+            let t1 = now_ns();
+            let header = MessageHeader::new(id as u32, e as u32, t, codec, wire, len, 0);
+            if let Err(err) = transport.send(header, len, |buf| agent.encode(buf))? {
+                divergence = Some(err);
+                send_abort(transport, id, e, t, codec)?;
+                status = Status::Diverged;
+                break;
+            }
+            let t2 = now_ns();
+            bits += nominal;
+            wire_bytes += msg_bytes;
+            stats.messages_published += 1;
+            stats.bytes_published += msg_bytes;
+            let timeout = plan
+                .config
+                .runtime
+                .round_timeout_ms
+                .map(Duration::from_millis)
+                .unwrap_or(Duration::from_secs(5) + slowest * 4);
+            got.fill(false);
+            let g = gather(
+                transport, &mut agent, &nb, &mut got, &mut stats, &aborted, e, t, msg_bytes, &want,
+                timeout,
+            )?;
+            let (last_ns, decode_ns) = match g {
+                Gathered::Complete { last_ns, decode_ns } => (last_ns, decode_ns),
+                Gathered::Aborted => {
+                    send_abort(transport, id, e, t, codec)?;
+                    status = Status::Aborted;
+                    break;
+                }
+            };
+            if let Err(err) = agent.finish_round() {
+                divergence = Some(err);
+                send_abort(transport, id, e, t + 1, codec)?;
+                status = Status::Diverged;
+                break;
+            }
+            let t4 = now_ns();
+            let exchange = last_ns.saturating_sub(t2);
+            let rec = |h: &mut hdrhistogram::Histogram<u64>, v: u64| h.saturating_record(v.max(1));
+            rec(&mut stats.round_time, t4 - t0);
+            rec(&mut stats.exchange, exchange);
+            rec(&mut stats.phases[0], t1 - t0);
+            rec(&mut stats.phases[1], t2 - t1);
+            rec(&mut stats.phases[2], exchange.saturating_sub(decode_ns));
+            rec(&mut stats.phases[3], decode_ns);
+            rec(&mut stats.phases[4], t4.saturating_sub(last_ns));
+            stats.rounds = t + 1;
+            slowest = slowest.max(Duration::from_nanos(t4 - t0));
+            if logs(t + 1) {
+                iterate(sink, &agent, t + 1, bits, wire_bytes)?;
+            }
+        }
+        if status != Status::Ok {
+            aborted[e] = true;
+        }
+        if let Some(err) = &divergence {
+            let text = err.to_string();
+            sink.send(
+                Head {
+                    round: agent.round() + 1,
+                    ..head(kind::DIVERGED, e)
+                },
+                text.len(),
+                &mut |out| out.copy_from_slice(text.as_bytes()),
+            )?;
+        }
+        stats.wall_ns = now_ns() - exp_start;
+        let done = Head {
+            status: status as u32,
+            round: stats.rounds,
+            bits,
+            wire_bytes,
+            ..head(kind::DONE, e)
+        };
+        telemetry::send_done(sink, done, &stats, &mut scratch)?;
+    }
+    sink.send(head(kind::FINISHED, plan.experiments.len()), 0, &mut |_| {})?;
+    Ok(())
+}
+
+fn send_abort<T: Transport>(
+    transport: &mut T,
+    id: usize,
+    e: usize,
+    round: u64,
+    codec: shared::compress::CodecId,
+) -> Result<(), NodeError> {
+    let h = MessageHeader::abort(id as u32, e as u32, round, codec);
+    transport
+        .send(h, 0, |_| Ok::<(), ()>(()))?
+        .expect("an empty payload cannot fail");
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn gather<T: Transport>(
+    transport: &mut T,
+    agent: &mut Agent,
+    nb: &[usize],
+    got: &mut [bool],
+    stats: &mut AgentStats,
+    aborted: &[bool],
+    e: usize,
+    t: u64,
+    msg_bytes: u64,
+    want: &dyn Fn(usize, u64) -> Expected,
+    timeout: Duration,
+) -> Result<Gathered, NodeError> {
+    let deg = nb.len();
+    let mut have = 0;
+    let mut decode_ns = 0;
+    let mut last_ns = now_ns();
+    let start = Instant::now();
+    let mut warned = false;
+    loop {
+        for slot in 0..deg {
+            if got[slot] {
+                continue;
+            }
+            let sender = nb[slot];
+            let protocol = |source| NodeError::Protocol {
+                sender,
+                experiment: e,
+                round: t,
+                source,
+            };
+            while let Some(msg) = transport.try_receive(slot)? {
+                let h = msg.header();
+                if h.is_abort() {
+                    match (h.experiment as usize).cmp(&e) {
+                        std::cmp::Ordering::Equal => return Ok(Gathered::Aborted),
+                        // a late notice of an experiment already left behind
+                        std::cmp::Ordering::Less => continue,
+                        std::cmp::Ordering::Greater => {
+                            return Err(protocol(ProtocolError::Experiment {
+                                expected: e as u32,
+                                got: h.experiment,
+                            }));
+                        }
+                    }
+                }
+                let exp = h.experiment as usize;
+                if exp < e && aborted.get(exp) == Some(&true) && h.sender == sender as u32 {
+                    // left in the queue by an aborted experiment
+                    continue;
+                }
+                let payload = msg.payload();
+                h.check(&want(sender, t), payload.len()).map_err(protocol)?;
+                let recv = now_ns();
+                agent
+                    .absorb(slot, payload)
+                    .map_err(|d| protocol(ProtocolError::Decode(d)))?;
+                let done = now_ns();
+                decode_ns += done - recv;
+                last_ns = done;
+                stats.message[slot].saturating_record(recv.saturating_sub(h.send_time_ns).max(1));
+                stats.bytes_received[slot] += msg_bytes;
+                got[slot] = true;
+                have += 1;
+                break;
+            }
+        }
+        if have == deg {
+            return Ok(Gathered::Complete { last_ns, decode_ns });
+        }
+        if signals::requested() {
+            return Err(stopped());
+        }
+        let waited = start.elapsed();
+        if waited >= Duration::from_secs(1) && !warned {
+            warned = true;
+            eprintln!(
+                "agent {}: still waiting after {waited:.1?} for the round-{t} message of experiment {e} from agent(s) {:?} (deadline {timeout:.1?})",
+                agent.id(),
+                (0..deg)
+                    .filter(|&s| !got[s])
+                    .map(|s| nb[s])
+                    .collect::<Vec<_>>()
+            );
+        }
+        if waited >= timeout {
+            return Err(NodeError::Timeout {
+                missing: (0..deg).filter(|&s| !got[s]).map(|s| nb[s]).collect(),
+                experiment: e,
+                round: t,
+                waited,
+            });
+        }
+        transport.wait(got, (timeout - waited).min(POLL_SLICE))?;
+    }
+}

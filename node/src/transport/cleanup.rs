@@ -1,0 +1,105 @@
+//! Removing what a run leaves behind in shared memory and in iceoryx2's
+//! folder: a dead node's resources, and the files of a prefix.
+
+use super::names;
+use iceoryx2::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Where iceoryx2 keeps shared memory.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// iceoryx2's folder (node tags, liveness locks, service files, sockets).
+pub fn iceoryx2_dir() -> PathBuf {
+    let cfg = Config::default();
+    PathBuf::from(cfg.global.root_path().to_string())
+}
+
+/// Asks iceoryx2 to remove the resources of every dead node of `prefix`.
+/// Returns how many dead nodes it cleaned.
+pub fn remove_dead_nodes(prefix: &str) -> usize {
+    let Ok(cfg) = super::iox::config(prefix) else {
+        return 0;
+    };
+    let mut dead = Vec::new();
+    let _ = Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    });
+    let mut n = 0;
+    for view in dead {
+        if view.try_remove_stale_resources().is_ok() {
+            n += 1;
+        }
+    }
+    n
+}
+
+fn collect(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        if name.starts_with(prefix) {
+            out.push(path);
+        } else if is_dir {
+            collect(&path, prefix, out);
+        }
+    }
+}
+
+/// Every file or folder in shared memory or iceoryx2's folder whose name
+/// starts with `prefix`.
+pub fn files_of(prefix: &str) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    collect(Path::new(SHM_DIR), prefix, &mut out);
+    collect(&iceoryx2_dir(), prefix, &mut out);
+    out.sort();
+    out
+}
+
+/// Removes everything of a finished (or dead) run of `prefix`: first
+/// through iceoryx2, then any file left. Returns the paths removed by hand.
+pub fn remove_run(prefix: &str) -> Vec<PathBuf> {
+    remove_dead_nodes(prefix);
+    let files = files_of(prefix);
+    for f in &files {
+        let _ = if f.is_dir() {
+            std::fs::remove_dir_all(f)
+        } else {
+            std::fs::remove_file(f)
+        };
+    }
+    files
+}
+
+/// Prefixes of cpsgd runs found on this host, with the owning pid.
+pub fn run_prefixes() -> Vec<(String, u32)> {
+    let mut files = Vec::new();
+    collect(Path::new(SHM_DIR), names::PREFIX_FAMILY, &mut files);
+    collect(&iceoryx2_dir(), names::PREFIX_FAMILY, &mut files);
+    let mut out: Vec<(String, u32)> = files
+        .iter()
+        .filter_map(|f| f.file_name()?.to_str().map(str::to_string))
+        .filter_map(|n| {
+            let p = names::prefix_of(&n)?.to_string();
+            let pid = names::prefix_pid(&p)?;
+            Some((p, pid))
+        })
+        .collect();
+    out.sort();
+    out.dedup();
+    out
+}
+
+/// Whether process `pid` is alive.
+pub fn pid_alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks for existence and permission.
+    let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}

@@ -1,0 +1,406 @@
+//! The iceoryx2 transport: each agent publishes its messages as zero-copy
+//! samples on its own outbox service, which every neighbour subscribes to,
+//! and wakes them through their inbox event services. Receivers block in a
+//! WaitSet, spin, or spin then block.
+
+use super::names;
+use super::{Inbound, Transport, TransportError};
+use crate::clock;
+use iceoryx2::port::update_connections::UpdateConnections as _;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::*;
+use shared::graph::Graph;
+use shared::wire::MessageHeader;
+use std::time::{Duration, Instant};
+
+/// [`MessageHeader`] as the sample's user header: the same `#[repr(C)]`
+/// layout, field for field.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("cpsgd::MessageHeader")]
+#[repr(C)]
+pub struct IoxHeader {
+    magic: u32,
+    version: u16,
+    codec: u16,
+    sender: u32,
+    experiment: u32,
+    round: u64,
+    send_time_ns: u64,
+    payload_len: u32,
+    flags: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<IoxHeader>() == std::mem::size_of::<MessageHeader>());
+
+impl From<MessageHeader> for IoxHeader {
+    fn from(h: MessageHeader) -> Self {
+        Self {
+            magic: h.magic,
+            version: h.version,
+            codec: h.codec,
+            sender: h.sender,
+            experiment: h.experiment,
+            round: h.round,
+            send_time_ns: h.send_time_ns,
+            payload_len: h.payload_len,
+            flags: h.flags,
+        }
+    }
+}
+
+impl From<IoxHeader> for MessageHeader {
+    fn from(h: IoxHeader) -> Self {
+        Self {
+            magic: h.magic,
+            version: h.version,
+            codec: h.codec,
+            sender: h.sender,
+            experiment: h.experiment,
+            round: h.round,
+            send_time_ns: h.send_time_ns,
+            payload_len: h.payload_len,
+            flags: h.flags,
+        }
+    }
+}
+
+/// The iceoryx2 config of a run: the defaults, with the run's own prefix.
+pub fn config(prefix: &str) -> Result<Config, TransportError> {
+    let mut cfg = Config::default();
+    cfg.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| TransportError::new("invalid prefix", e))?;
+    Ok(cfg)
+}
+
+/// An iceoryx2 node of a run.
+pub fn node(cfg: &Config, name: &str) -> Result<Node<ipc::Service>, TransportError> {
+    NodeBuilder::new()
+        .name(&NodeName::new(name).map_err(|e| TransportError::new("node name", e))?)
+        .config(cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| TransportError::new("cannot create the iceoryx2 node", e))
+}
+
+/// Retries a full receiver buffer until a stop is requested; with the
+/// protocol's bounds a full buffer only means a slow reader.
+pub fn backpressure(_: &BackpressureInfo) -> BackpressureAction {
+    if crate::signals::requested() {
+        BackpressureAction::DiscardDataAndFail
+    } else {
+        std::thread::sleep(Duration::from_micros(20));
+        BackpressureAction::Retry
+    }
+}
+
+type Outbox =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], IoxHeader>;
+type Wake = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+fn outbox_service(
+    node: &Node<ipc::Service>,
+    graph: &Graph,
+    i: usize,
+) -> Result<Outbox, TransportError> {
+    let deg = graph.degree(i);
+    node.service_builder(
+        &ServiceName::new(&names::outbox(i)).map_err(|e| TransportError::new("service name", e))?,
+    )
+    .publish_subscribe::<[u8]>()
+    .user_header::<IoxHeader>()
+    .max_publishers(1)
+    .max_subscribers(deg)
+    .max_nodes(deg + 1)
+    .subscriber_max_buffer_size(names::OUTBOX_BUFFER)
+    .subscriber_max_borrowed_samples(2)
+    .history_size(0)
+    .enable_safe_overflow(false)
+    .open_or_create()
+    .map_err(|e| TransportError::new(&format!("cannot open the outbox of agent {i}"), e))
+}
+
+fn wake_service(
+    node: &Node<ipc::Service>,
+    graph: &Graph,
+    i: usize,
+) -> Result<Wake, TransportError> {
+    let deg = graph.degree(i);
+    node.service_builder(
+        &ServiceName::new(&names::inbox_event(i))
+            .map_err(|e| TransportError::new("service name", e))?,
+    )
+    .event()
+    .max_notifiers(deg)
+    .max_listeners(1)
+    .max_nodes(deg + 1)
+    .open_or_create()
+    .map_err(|e| TransportError::new(&format!("cannot open the wake-up event of agent {i}"), e))
+}
+
+/// How a receiver waits for its neighbours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitStrategy {
+    /// Block in the WaitSet.
+    Block,
+    /// Poll, yielding the core between polls.
+    Spin,
+    /// Poll for a while, then block.
+    SpinThenBlock(Duration),
+}
+
+/// Every iceoryx2 port of one agent. Lives as long as the agent process.
+pub struct IoxPorts {
+    id: usize,
+    neighbors: Vec<usize>,
+    outbox: Outbox,
+    wake_own: Wake,
+    wake_nb: Vec<Wake>,
+    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], IoxHeader>,
+    subscribers: Vec<iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], IoxHeader>>,
+    notifiers: Vec<iceoryx2::port::notifier::Notifier<ipc::Service>>,
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    waitset: WaitSet<ipc::Service>,
+}
+
+impl std::fmt::Debug for IoxPorts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IoxPorts")
+            .field("id", &self.id)
+            .field("neighbors", &self.neighbors)
+            .finish()
+    }
+}
+
+impl IoxPorts {
+    /// Opens agent `id`'s outbox (for messages of at most `max_payload`
+    /// bytes), its subscriptions to every neighbour, and the wake-ups.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        graph: &Graph,
+        id: usize,
+        max_payload: usize,
+    ) -> Result<Self, TransportError> {
+        let neighbors = graph.neighbors(id).to_vec();
+        let outbox = outbox_service(node, graph, id)?;
+        let publisher = outbox
+            .publisher_builder()
+            .initial_max_slice_len(max_payload.max(1))
+            .max_loaned_samples(1)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(backpressure)
+            .create()
+            .map_err(|e| TransportError::new("cannot create the publisher", e))?;
+        let wake_own = wake_service(node, graph, id)?;
+        let listener = wake_own
+            .listener_builder()
+            .create()
+            .map_err(|e| TransportError::new("cannot create the listener", e))?;
+        let mut subscribers = Vec::with_capacity(neighbors.len());
+        let mut notifiers = Vec::with_capacity(neighbors.len());
+        let mut wake_nb = Vec::with_capacity(neighbors.len());
+        for &j in &neighbors {
+            let svc = outbox_service(node, graph, j)?;
+            subscribers.push(
+                svc.subscriber_builder()
+                    .buffer_size(names::OUTBOX_BUFFER)
+                    .create()
+                    .map_err(|e| {
+                        TransportError::new(&format!("cannot subscribe to agent {j}"), e)
+                    })?,
+            );
+            let w = wake_service(node, graph, j)?;
+            notifiers.push(w.notifier_builder().create().map_err(|e| {
+                TransportError::new(&format!("cannot create a notifier to agent {j}"), e)
+            })?);
+            wake_nb.push(w);
+        }
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| TransportError::new("cannot create the WaitSet", e))?;
+        Ok(Self {
+            id,
+            neighbors,
+            outbox,
+            wake_own,
+            wake_nb,
+            publisher,
+            subscribers,
+            notifiers,
+            listener,
+            waitset,
+        })
+    }
+
+    /// The transport over these ports.
+    pub fn transport(&self, wait: WaitStrategy) -> Result<IoxTransport<'_>, TransportError> {
+        let guard = self
+            .waitset
+            .attach_notification(&self.listener)
+            .map_err(|e| TransportError::new("cannot attach the listener to the WaitSet", e))?;
+        Ok(IoxTransport {
+            ports: self,
+            _guard: guard,
+            wait,
+        })
+    }
+}
+
+/// [`Transport`] over an agent's [`IoxPorts`].
+pub struct IoxTransport<'a> {
+    ports: &'a IoxPorts,
+    _guard: WaitSetGuard<'a, 'a, ipc::Service>,
+    wait: WaitStrategy,
+}
+
+impl std::fmt::Debug for IoxTransport<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IoxTransport")
+            .field("ports", self.ports)
+            .field("wait", &self.wait)
+            .finish()
+    }
+}
+
+/// A received sample, still in shared memory.
+pub struct IoxMessage(iceoryx2::sample::Sample<ipc::Service, [u8], IoxHeader>);
+
+impl std::fmt::Debug for IoxMessage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("IoxMessage").field(&self.header()).finish()
+    }
+}
+
+impl Inbound for IoxMessage {
+    fn header(&self) -> MessageHeader {
+        (*self.0.user_header()).into()
+    }
+    fn payload(&self) -> &[u8] {
+        self.0.payload()
+    }
+}
+
+impl IoxTransport<'_> {
+    fn block(&self, have: &[bool], timeout: Duration) -> Result<(), TransportError> {
+        let p = self.ports;
+        // Drain, check, block: iceoryx2 coalesces notifications, and one
+        // left pending without a datagram would silence every later one.
+        // After the drain any new notification wakes the WaitSet, and a
+        // sample that came before it is seen by the check.
+        let _ = p.listener.try_wait(|_| {});
+        if self.any_pending(have) {
+            return Ok(());
+        }
+        p.waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Stop, timeout)
+            .map_err(|e| TransportError::new("WaitSet wait failed", e))?;
+        Ok(())
+    }
+
+    /// Whether a neighbour we still wait for has a sample queued.
+    fn any_pending(&self, have: &[bool]) -> bool {
+        self.ports
+            .subscribers
+            .iter()
+            .zip(have)
+            .any(|(s, &h)| !h && s.has_samples().unwrap_or(true))
+    }
+}
+
+impl Transport for IoxTransport<'_> {
+    type Msg = IoxMessage;
+
+    fn connect(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        let p = self.ports;
+        let deg = p.neighbors.len();
+        let start = Instant::now();
+        loop {
+            let subs = p.outbox.dynamic_config().number_of_subscribers();
+            let listeners_ready = p
+                .wake_nb
+                .iter()
+                .all(|w| w.dynamic_config().number_of_listeners() >= 1);
+            let pubs_ready = p.neighbors.iter().enumerate().all(|(slot, _)| {
+                // our subscription sees the neighbour's publisher
+                p.subscribers[slot].has_samples().is_ok()
+            });
+            if subs >= deg && listeners_ready && pubs_ready {
+                let _ = p.publisher.update_connections();
+                return Ok(());
+            }
+            if crate::signals::requested() {
+                return Err(TransportError("stopped during start-up".into()));
+            }
+            if start.elapsed() > timeout {
+                let _ = p.wake_own.dynamic_config().number_of_notifiers();
+                return Err(TransportError(format!(
+                    "agent {}: start-up barrier timed out after {:?}: {subs} of {deg} neighbours subscribed, wake-ups ready: {listeners_ready}",
+                    p.id, timeout
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    fn send<E>(
+        &mut self,
+        mut header: MessageHeader,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        let p = self.ports;
+        let mut sample = p
+            .publisher
+            .loan_slice_uninit(len)
+            .map_err(|e| TransportError::new("cannot loan a sample", e))?;
+        let raw = sample.payload_mut();
+        // SAFETY: the slice is `len` bytes of a shared-memory mapping, which
+        // the OS always hands out initialized; `fill` writes every byte of
+        // it (each codec writes its exact payload length) and reads none.
+        let bytes = unsafe { &mut *(raw as *mut [std::mem::MaybeUninit<u8>] as *mut [u8]) };
+        if let Err(e) = fill(bytes) {
+            return Ok(Err(e));
+        }
+        // SAFETY: every byte was written by `fill` above.
+        let mut sample = unsafe { sample.assume_init() };
+        header.send_time_ns = clock::now_ns();
+        *sample.user_header_mut() = header.into();
+        sample
+            .send()
+            .map_err(|e| TransportError::new("cannot send", e))?;
+        if self.wait != WaitStrategy::Spin {
+            for n in &p.notifiers {
+                n.notify()
+                    .map_err(|e| TransportError::new("cannot wake a neighbour", e))?;
+            }
+        }
+        Ok(Ok(()))
+    }
+
+    fn try_receive(&mut self, slot: usize) -> Result<Option<IoxMessage>, TransportError> {
+        self.ports.subscribers[slot]
+            .receive()
+            .map(|o| o.map(IoxMessage))
+            .map_err(|e| TransportError::new("cannot receive", e))
+    }
+
+    fn wait(&mut self, have: &[bool], timeout: Duration) -> Result<(), TransportError> {
+        match self.wait {
+            WaitStrategy::Block => self.block(have, timeout),
+            WaitStrategy::Spin => {
+                std::thread::yield_now();
+                Ok(())
+            }
+            WaitStrategy::SpinThenBlock(budget) => {
+                let start = Instant::now();
+                while start.elapsed() < budget.min(timeout) {
+                    if self.any_pending(have) {
+                        return Ok(());
+                    }
+                    std::hint::spin_loop();
+                }
+                self.block(have, timeout.saturating_sub(start.elapsed()))
+            }
+        }
+    }
+}

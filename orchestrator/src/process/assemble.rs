@@ -1,0 +1,122 @@
+//! Rebuilding each experiment's trace from the agents' telemetry: a row is
+//! written once every agent has reported its iterate for that round, with
+//! the same evaluator and the same row format as the in-process engine.
+
+use crate::output::TraceWriter;
+use anyhow::Result;
+use node::stats::AgentStats;
+use node::telemetry::{self, Status};
+use shared::engine::Instance;
+use shared::metrics::{Evaluator, Progress, TraceBuilder};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+struct Pending {
+    count: usize,
+    seen: Vec<bool>,
+    xs: Vec<f64>,
+    bits: u64,
+    wire: u64,
+}
+
+/// One experiment being assembled.
+pub struct Assembly<'a> {
+    n: usize,
+    d: usize,
+    eval: Evaluator<'a>,
+    builder: TraceBuilder,
+    /// Rows seen so far: last row and the target crossing.
+    pub progress: Progress,
+    writer: Option<TraceWriter>,
+    pending: BTreeMap<u64, Pending>,
+    spare: Vec<Pending>,
+    /// Per agent: how the experiment ended and what it measured.
+    pub done: Vec<Option<(Status, AgentStats)>>,
+    /// The first divergence reported.
+    pub divergence: Option<String>,
+}
+
+impl<'a> Assembly<'a> {
+    /// Starts experiment `index`, creating its trace file.
+    pub fn new(inst: &'a Instance, index: usize, out: &Path) -> Result<Self> {
+        let n = inst.plan.agents();
+        let dir = out.join(&inst.plan.experiments[index].name);
+        Ok(Self {
+            n,
+            d: inst.plan.problem.dim,
+            eval: Evaluator::new(&inst.problem, &inst.optimum),
+            builder: TraceBuilder::default(),
+            progress: Progress::new(inst.plan.config.report.target_residual),
+            writer: Some(TraceWriter::create(&dir)?),
+            pending: BTreeMap::new(),
+            spare: Vec::new(),
+            done: (0..n).map(|_| None).collect(),
+            divergence: None,
+        })
+    }
+
+    /// Adds agent `agent`'s iterate of `round`; writes every row that is
+    /// now complete, in round order.
+    pub fn iterate(
+        &mut self,
+        agent: usize,
+        round: u64,
+        bits: u64,
+        wire: u64,
+        payload: &[u8],
+    ) -> Result<()> {
+        let (n, d) = (self.n, self.d);
+        anyhow::ensure!(agent < n, "telemetry from unknown agent {agent}");
+        let spare = &mut self.spare;
+        let p = self.pending.entry(round).or_insert_with(|| {
+            let mut p = spare.pop().unwrap_or_else(|| Pending {
+                count: 0,
+                seen: vec![false; n],
+                xs: vec![0.0; n * d],
+                bits: 0,
+                wire: 0,
+            });
+            p.count = 0;
+            p.seen.fill(false);
+            p.bits = 0;
+            p.wire = 0;
+            p
+        });
+        anyhow::ensure!(!p.seen[agent], "agent {agent} reported round {round} twice");
+        telemetry::read_iterate(payload, &mut p.xs[agent * d..(agent + 1) * d])
+            .map_err(anyhow::Error::msg)?;
+        p.seen[agent] = true;
+        p.count += 1;
+        p.bits += bits;
+        p.wire += wire;
+        while let Some(first) = self.pending.first_entry() {
+            if first.get().count < n {
+                break;
+            }
+            let (round, p) = first.remove_entry();
+            let snap = self.eval.evaluate(p.xs.chunks_exact(d));
+            self.builder.bits = p.bits;
+            self.builder.wire_bytes = p.wire;
+            let row = self.builder.row(round, snap);
+            self.progress.observe(&row);
+            if let Some(w) = &mut self.writer {
+                w.row(&row)?;
+            }
+            self.spare.push(p);
+        }
+        Ok(())
+    }
+
+    /// Whether every agent has reported the end of the experiment.
+    pub fn complete(&self) -> bool {
+        self.done.iter().all(Option::is_some)
+    }
+
+    /// Flushes and closes the trace.
+    pub fn finish_trace(&mut self) -> Result<()> {
+        match self.writer.take() {
+            Some(w) => w.finish(),
+            None => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,372 @@
+//! The process engine: one `cpsgd-node` per agent over iceoryx2, supervised
+//! by the orchestrator, which rebuilds the traces from telemetry and writes
+//! the latency histograms.
+
+mod assemble;
+pub mod latency;
+pub mod spawn;
+
+use crate::command::run::experiment_summary;
+use crate::summary::{ExperimentSummary, Latency};
+use anyhow::{Context as _, Result, anyhow};
+use assemble::Assembly;
+use hdrhistogram::Histogram;
+use latency::{Percentiles, write_hlog};
+use node::stats::{AgentStats, PHASES, histogram};
+use node::telemetry::{Head, Status, kind};
+use node::transport::cleanup;
+use node::transport::iox;
+use node::transport::names;
+use node::transport::telemetry_iox::IoxCollector;
+use shared::engine::Instance;
+use spawn::{Agents, describe};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// What a run of the process engine produced.
+#[derive(Debug)]
+pub struct Outcome {
+    /// One entry per experiment, in config order.
+    pub experiments: Vec<ExperimentSummary>,
+    /// Set when the run stopped before every experiment finished.
+    pub partial: Option<String>,
+    /// Set when the run failed (an agent died or broke the protocol).
+    pub failure: Option<anyhow::Error>,
+    /// Files the cleanup removed by hand (normally none).
+    pub leftovers: Vec<std::path::PathBuf>,
+}
+
+/// Runs every experiment of `inst` on agent processes.
+pub fn run(inst: &Instance, out: &Path, node_bin: &Path) -> Result<Outcome> {
+    let prefix = names::new_prefix(std::process::id());
+    let n = inst.plan.agents();
+    let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
+    let result = {
+        let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
+        let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
+        supervise(inst, out, node_bin, &prefix, collector)
+    };
+    let leftovers = cleanup::remove_run(&prefix);
+    let mut outcome = result?;
+    outcome.leftovers = leftovers;
+    Ok(outcome)
+}
+
+struct State<'a> {
+    asm: Vec<Assembly<'a>>,
+    ready: usize,
+    finished: Vec<bool>,
+    started: Option<Instant>,
+    failed: Vec<(usize, String)>,
+    error: Option<anyhow::Error>,
+    parts: Vec<Vec<u8>>,
+}
+
+fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
+    let agent = head.agent as usize;
+    let e = head.experiment as usize;
+    match head.kind {
+        kind::READY => {
+            st.ready += 1;
+            st.started.get_or_insert_with(Instant::now);
+        }
+        kind::ITERATE => {
+            let a = st
+                .asm
+                .get_mut(e)
+                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
+            a.iterate(agent, head.round, head.bits, head.wire_bytes, payload)?;
+        }
+        kind::DIVERGED => {
+            let a = st
+                .asm
+                .get_mut(e)
+                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
+            a.divergence
+                .get_or_insert_with(|| String::from_utf8_lossy(payload).into_owned());
+        }
+        kind::STATS_PART => {
+            let buf = st
+                .parts
+                .get_mut(agent)
+                .with_context(|| format!("unknown agent {agent}"))?;
+            anyhow::ensure!(
+                head.round as usize == buf.len() && head.bits <= 1 << 30,
+                "agent {agent}: statistics part at offset {} after {} bytes",
+                head.round,
+                buf.len()
+            );
+            buf.extend_from_slice(payload);
+        }
+        kind::DONE => {
+            let a = st
+                .asm
+                .get_mut(e)
+                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
+            let status = Status::from_u32(head.status)
+                .with_context(|| format!("bad status {}", head.status))?;
+            let record = std::mem::take(
+                st.parts
+                    .get_mut(agent)
+                    .with_context(|| format!("unknown agent {agent}"))?,
+            );
+            let stats = AgentStats::decode(&record).map_err(|m| anyhow!("agent {agent}: {m}"))?;
+            *a.done
+                .get_mut(agent)
+                .with_context(|| format!("unknown agent {agent}"))? = Some((status, stats));
+            if a.complete() {
+                a.finish_trace()?;
+            }
+        }
+        kind::FINISHED => {
+            if let Some(f) = st.finished.get_mut(agent) {
+                *f = true;
+            }
+        }
+        kind::FAILED => st
+            .failed
+            .push((agent, String::from_utf8_lossy(payload).into_owned())),
+        k => anyhow::bail!("telemetry of unknown kind {k} from agent {agent}"),
+    }
+    Ok(())
+}
+
+fn supervise(
+    inst: &Instance,
+    out: &Path,
+    node_bin: &Path,
+    prefix: &str,
+    mut collector: IoxCollector,
+) -> Result<Outcome> {
+    let n = inst.plan.agents();
+    let mut st = State {
+        asm: (0..inst.plan.experiments.len())
+            .map(|i| Assembly::new(inst, i, out))
+            .collect::<Result<_>>()?,
+        ready: 0,
+        finished: vec![false; n],
+        started: None,
+        failed: Vec::new(),
+        error: None,
+        parts: vec![Vec::new(); n],
+    };
+    let mut agents = Agents::spawn(
+        node_bin,
+        &out.join("config.toml"),
+        prefix,
+        n,
+        &out.join("logs"),
+    )?;
+    let mut partial = None;
+    let mut failure: Option<anyhow::Error> = None;
+    let drain = |collector: &mut IoxCollector, st: &mut State<'_>| -> usize {
+        let mut err = None;
+        let r = collector.drain(&mut |h, p| {
+            if err.is_none()
+                && let Err(e) = handle(st, h, p)
+            {
+                err = Some(e);
+            }
+        });
+        if let Some(e) = err {
+            st.error.get_or_insert(e);
+        }
+        r.unwrap_or_else(|e| {
+            st.error.get_or_insert(anyhow!("{e}"));
+            0
+        })
+    };
+    loop {
+        let got = drain(&mut collector, &mut st);
+        if let Some(e) = st.error.take() {
+            failure = Some(e.context("bad telemetry"));
+            break;
+        }
+        for (i, status) in agents.poll() {
+            if !(status.success() && st.finished[i]) {
+                // what it queued before dying still counts
+                drain(&mut collector, &mut st);
+                let reason = st
+                    .failed
+                    .iter()
+                    .find(|(a, _)| *a == i)
+                    .map(|(_, m)| m.clone())
+                    .unwrap_or_default();
+                let tail = agents.stderr_tail(i, 12);
+                failure = Some(anyhow!(
+                    "agent {i} (pid {}) {} before finishing{}{}",
+                    agents.pid(i),
+                    describe(status),
+                    if reason.is_empty() {
+                        String::new()
+                    } else {
+                        format!(": {reason}")
+                    },
+                    if tail.is_empty() {
+                        String::new()
+                    } else {
+                        format!("\n--- last lines of its stderr ---\n{tail}")
+                    }
+                ));
+                break;
+            }
+        }
+        if failure.is_some() {
+            break;
+        }
+        if st.finished.iter().all(|&f| f) {
+            agents.release();
+            if !agents.wait_all(Duration::from_secs(10)) {
+                failure = Some(anyhow!("agents did not exit after finishing"));
+            }
+            break;
+        }
+        if let Some(sig) = node::signals::signal().filter(|_| node::signals::requested()) {
+            partial = Some(format!(
+                "interrupted by {}",
+                if sig == libc::SIGINT {
+                    "SIGINT"
+                } else {
+                    "SIGTERM"
+                }
+            ));
+            break;
+        }
+        if got == 0 {
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+    agents.stop(Duration::from_secs(1));
+    drain(&mut collector, &mut st);
+    if failure.is_none()
+        && let Some(e) = st.error.take()
+    {
+        failure = Some(e.context("bad telemetry"));
+    }
+    drop(collector);
+    let experiments = st
+        .asm
+        .iter_mut()
+        .enumerate()
+        .map(|(i, a)| finalize(inst, i, a, out))
+        .collect::<Result<Vec<_>>>()?;
+    if failure.is_some() && partial.is_none() {
+        partial = Some("an agent failed".into());
+    }
+    Ok(Outcome {
+        experiments,
+        partial,
+        failure,
+        leftovers: Vec::new(),
+    })
+}
+
+fn finalize(
+    inst: &Instance,
+    index: usize,
+    a: &mut Assembly<'_>,
+    out: &Path,
+) -> Result<ExperimentSummary> {
+    a.finish_trace()?;
+    let complete = a.complete();
+    let statuses: Vec<Status> = a.done.iter().flatten().map(|(s, _)| *s).collect();
+    let (status, error) = if !complete {
+        (
+            "stopped",
+            Some("the run ended before this experiment finished".to_string()),
+        )
+    } else if statuses.contains(&Status::Diverged) || a.divergence.is_some() {
+        (
+            "diverged",
+            a.divergence.clone().or(Some("an agent diverged".into())),
+        )
+    } else if statuses.contains(&Status::Aborted) {
+        ("failed", Some("aborted without a divergence report".into()))
+    } else {
+        ("ok", None)
+    };
+    let wall = a
+        .done
+        .iter()
+        .flatten()
+        .map(|(_, s)| s.wall_ns)
+        .max()
+        .unwrap_or(0) as f64
+        / 1e9;
+    let mut summary = experiment_summary(inst, index, &a.progress, status, error, wall);
+    let stats: Vec<(usize, &AgentStats)> = a
+        .done
+        .iter()
+        .enumerate()
+        .filter_map(|(i, d)| d.as_ref().map(|(_, s)| (i, s)))
+        .collect();
+    if !stats.is_empty() {
+        let dir = out.join(&inst.plan.experiments[index].name);
+        summary.latency = Some(write_latency(&dir, &stats)?);
+        let rounds = stats.iter().map(|(_, s)| s.rounds).min().unwrap_or(0);
+        summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);
+        summary.bytes_published = Some(stats.iter().map(|(_, s)| s.bytes_published).sum());
+        summary.bytes_delivered = Some(
+            stats
+                .iter()
+                .map(|(_, s)| s.bytes_received.iter().sum::<u64>())
+                .sum(),
+        );
+    }
+    Ok(summary)
+}
+
+fn write_latency(dir: &Path, stats: &[(usize, &AgentStats)]) -> Result<Latency> {
+    let merge = |pick: &dyn Fn(&AgentStats) -> Vec<&Histogram<u64>>| {
+        let mut m = histogram();
+        for (_, s) in stats {
+            for h in pick(s) {
+                m.add(h).expect("same bounds");
+            }
+        }
+        m
+    };
+    let dur = |s: &AgentStats| Duration::from_nanos(s.wall_ns);
+    let per_agent = |pick: &dyn Fn(&AgentStats) -> &Histogram<u64>| -> Vec<(String, &Histogram<u64>, Duration)> {
+        stats.iter().map(|(i, s)| (format!("agent{i}"), pick(s), dur(s))).collect()
+    };
+    write_hlog(
+        &dir.join("round_time.hlog"),
+        "round time per agent",
+        &per_agent(&|s| &s.round_time),
+    )?;
+    write_hlog(
+        &dir.join("exchange.hlog"),
+        "exchange latency per agent",
+        &per_agent(&|s| &s.exchange),
+    )?;
+    let mut edges = Vec::new();
+    for (i, s) in stats {
+        for (slot, &j) in s.neighbors.iter().enumerate() {
+            edges.push((format!("{j}-to-{i}"), &s.message[slot], dur(s)));
+        }
+    }
+    write_hlog(
+        &dir.join("message.hlog"),
+        "message latency per directed edge",
+        &edges,
+    )?;
+    let mut phases = Vec::new();
+    for (i, s) in stats {
+        for (p, name) in PHASES.iter().enumerate() {
+            phases.push((format!("agent{i}-{name}"), &s.phases[p], dur(s)));
+        }
+    }
+    write_hlog(&dir.join("phases.hlog"), "phase times per agent", &phases)?;
+    let phase = |p: usize| Percentiles::of(&merge(&|s| vec![&s.phases[p]]));
+    Ok(Latency {
+        round_time: Percentiles::of(&merge(&|s| vec![&s.round_time])),
+        exchange: Percentiles::of(&merge(&|s| vec![&s.exchange])),
+        message: Percentiles::of(&merge(&|s| s.message.iter().collect())),
+        gradient: phase(0),
+        encode: phase(1),
+        wait: phase(2),
+        decode: phase(3),
+        step: phase(4),
+    })
+}

@@ -1,0 +1,196 @@
+//! Starting, watching and stopping the agent processes.
+
+use anyhow::{Context as _, Result};
+use std::fs::File;
+use std::os::unix::process::{CommandExt as _, ExitStatusExt as _};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// The `cpsgd-node` binary: `--node-bin`, or next to this executable.
+pub fn node_binary(explicit: Option<&Path>) -> Result<PathBuf> {
+    if let Some(p) = explicit {
+        anyhow::ensure!(p.is_file(), "--node-bin {}: no such file", p.display());
+        return Ok(p.to_path_buf());
+    }
+    let exe = std::env::current_exe().context("cannot locate the cpsgd executable")?;
+    let p = exe.with_file_name("cpsgd-node");
+    anyhow::ensure!(
+        p.is_file(),
+        "cannot find cpsgd-node next to {} (build it with `cargo build --release -p node`, or pass --node-bin)",
+        exe.display()
+    );
+    Ok(p)
+}
+
+/// The running agents of one run.
+#[derive(Debug)]
+pub struct Agents {
+    children: Vec<Child>,
+    stdins: Vec<Option<ChildStdin>>,
+    exits: Vec<Option<ExitStatus>>,
+    logs: Vec<PathBuf>,
+}
+
+impl Agents {
+    /// Starts agents `0..n`. Each gets its own process group (a Ctrl-C in
+    /// the terminal reaches only the orchestrator, which then stops them in
+    /// order), a stdin pipe it watches (EOF: the orchestrator is done with
+    /// it, or gone), and its stderr in `logs/agent-<i>.log`.
+    pub fn spawn(bin: &Path, config: &Path, prefix: &str, n: usize, logs: &Path) -> Result<Self> {
+        std::fs::create_dir_all(logs)
+            .with_context(|| format!("cannot create {}", logs.display()))?;
+        // who is who, for a person debugging a run (and for the tests)
+        let roster = logs.join("agents.txt");
+        let mut who = format!("prefix {prefix}\norchestrator {}\n", std::process::id());
+        std::fs::write(&roster, &who)
+            .with_context(|| format!("cannot write {}", roster.display()))?;
+        let mut agents = Self {
+            children: Vec::with_capacity(n),
+            stdins: Vec::with_capacity(n),
+            exits: Vec::with_capacity(n),
+            logs: Vec::with_capacity(n),
+        };
+        for i in 0..n {
+            let log = logs.join(format!("agent-{i}.log"));
+            let err =
+                File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
+            let spawned = Command::new(bin)
+                .arg("--config")
+                .arg(config)
+                .arg("--agent")
+                .arg(i.to_string())
+                .arg("--prefix")
+                .arg(prefix)
+                .stdin(Stdio::piped())
+                .stdout(Stdio::null())
+                .stderr(err)
+                .process_group(0)
+                .spawn();
+            let mut child = match spawned {
+                Ok(c) => c,
+                Err(e) => {
+                    agents.stop(Duration::from_secs(1));
+                    return Err(e)
+                        .with_context(|| format!("cannot start {} for agent {i}", bin.display()));
+                }
+            };
+            agents.stdins.push(child.stdin.take());
+            agents.children.push(child);
+            agents.exits.push(None);
+            agents.logs.push(log);
+        }
+        for (i, c) in agents.children.iter().enumerate() {
+            who.push_str(&format!("agent {i} {}\n", c.id()));
+        }
+        std::fs::write(&roster, &who)
+            .with_context(|| format!("cannot write {}", roster.display()))?;
+        Ok(agents)
+    }
+
+    /// Polls every agent; returns the newly exited ones.
+    pub fn poll(&mut self) -> Vec<(usize, ExitStatus)> {
+        let mut out = Vec::new();
+        for (i, c) in self.children.iter_mut().enumerate() {
+            if self.exits[i].is_none()
+                && let Ok(Some(s)) = c.try_wait()
+            {
+                self.exits[i] = Some(s);
+                out.push((i, s));
+            }
+        }
+        out
+    }
+
+    /// Whether every agent has exited.
+    pub fn all_exited(&self) -> bool {
+        self.exits.iter().all(Option::is_some)
+    }
+
+    /// Releases every agent: closes their stdin.
+    pub fn release(&mut self) {
+        for s in &mut self.stdins {
+            s.take();
+        }
+    }
+
+    /// Waits up to `limit` for every agent to exit by itself.
+    pub fn wait_all(&mut self, limit: Duration) -> bool {
+        let start = Instant::now();
+        while !self.all_exited() {
+            if start.elapsed() > limit {
+                return false;
+            }
+            self.poll();
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        true
+    }
+
+    /// Stops every agent still running: SIGTERM, then SIGKILL after
+    /// `grace`. Returns once all have exited.
+    pub fn stop(&mut self, grace: Duration) {
+        self.release();
+        self.poll();
+        for (i, c) in self.children.iter().enumerate() {
+            if self.exits[i].is_none() {
+                // SAFETY: sending a signal to our own child process.
+                unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+            }
+        }
+        if !self.wait_all(grace) {
+            for (i, c) in self.children.iter_mut().enumerate() {
+                if self.exits[i].is_none() {
+                    let _ = c.kill();
+                }
+            }
+        }
+        for (i, c) in self.children.iter_mut().enumerate() {
+            if self.exits[i].is_none()
+                && let Ok(s) = c.wait()
+            {
+                self.exits[i] = Some(s);
+            }
+        }
+    }
+
+    /// Pid of agent `i`.
+    pub fn pid(&self, i: usize) -> u32 {
+        self.children[i].id()
+    }
+
+    /// The last `lines` lines of agent `i`'s stderr.
+    pub fn stderr_tail(&self, i: usize, lines: usize) -> String {
+        let text = std::fs::read_to_string(&self.logs[i]).unwrap_or_default();
+        let all: Vec<&str> = text.lines().collect();
+        all[all.len().saturating_sub(lines)..].join("\n")
+    }
+}
+
+impl Drop for Agents {
+    fn drop(&mut self) {
+        if !self.all_exited() {
+            self.stop(Duration::from_millis(500));
+        }
+    }
+}
+
+/// "exit status 1" or "killed by SIGKILL".
+pub fn describe(s: ExitStatus) -> String {
+    match (s.code(), s.signal()) {
+        (Some(c), _) => format!("exited with status {c}"),
+        (None, Some(sig)) => format!("was killed by {}", signal_name(sig)),
+        _ => "ended".to_string(),
+    }
+}
+
+fn signal_name(sig: i32) -> String {
+    match sig {
+        libc::SIGKILL => "SIGKILL".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGSEGV => "SIGSEGV".into(),
+        libc::SIGABRT => "SIGABRT".into(),
+        s => format!("signal {s}"),
+    }
+}

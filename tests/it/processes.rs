@@ -1,0 +1,250 @@
+//! The process engine: one OS process per agent over iceoryx2.
+
+use crate::support::{
+    Scratch, agent_pid, cpsgd, leftovers, run_cpsgd, run_prefix, run_with_watchdog, stderr,
+};
+use serde_json::Value;
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+/// Every algorithm, and every compressor kind, in one config.
+fn all_kinds(graph: &str, wire: &str) -> String {
+    let cp = |name: &str, comp: &str| {
+        format!(
+            "[[experiment]]\nname = \"{name}\"\nalgorithm = \"cp-sgd\"\ncompressor = {comp}\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n"
+        )
+    };
+    let mut s = format!(
+        "rounds = 40\nseed = 11\nwire_float = \"{wire}\"\n[problem]\nkind = \"logistic-nonconvex\"\ndim = 8\nsamples_per_agent = 30\nnoise_variance = 0.5\n[graph]\n{graph}\n"
+    );
+    for (name, comp) in [
+        ("cp-identity", "{ kind = \"identity\" }"),
+        ("cp-top3", "{ kind = \"top-k\", k = 3 }"),
+        ("cp-rand3", "{ kind = \"rand-k\", k = 3 }"),
+        ("cp-2bit", "{ kind = \"b-bit\", bits = 2 }"),
+        ("cp-qsgd4", "{ kind = \"qsgd\", levels = 4 }"),
+        ("cp-sign", "{ kind = \"sign\" }"),
+    ] {
+        s += &cp(name, comp);
+    }
+    s += "[[experiment]]\nname = \"pd\"\nalgorithm = \"pd-sgd\"\ngamma = 4.0\nomega = 0.5\neta = 0.05\n";
+    s += "[[experiment]]\nname = \"dsgd\"\nalgorithm = \"dsgd\"\neta = 0.05\n";
+    s += "[[experiment]]\nname = \"dsgd-top3\"\nalgorithm = \"dsgd\"\ncompressor = { kind = \"top-k\", k = 3 }\neta = 0.05\n";
+    s += "[[experiment]]\nname = \"choco-top3\"\nalgorithm = \"choco-sgd\"\ncompressor = { kind = \"top-k\", k = 3 }\ngamma = 0.2\neta = 0.05\n";
+    s += "[[experiment]]\nname = \"choco-1bit\"\nalgorithm = \"choco-sgd\"\ncompressor = { kind = \"b-bit\", bits = 1 }\ngamma = 0.2\neta = 0.05\n";
+    s += "[[experiment]]\nname = \"cp-time-varying\"\nalgorithm = \"cp-sgd\"\ncompressor = { kind = \"top-k\", k = 2 }\ngamma = { scale = 2.0, power = 0.25 }\nomega = { scale = 0.25, power = 0.25 }\neta = { scale = 0.1, power = -0.25 }\nalpha_x = 0.2\n";
+    s
+}
+
+fn run(cfg: &Path, out: &Path, engine: &str) {
+    let o = run_cpsgd(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--engine",
+        engine,
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{engine}: {}", stderr(&o));
+}
+
+fn summary(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn assert_same_traces(a: &Path, b: &Path) {
+    let s = summary(a);
+    for e in s["experiments"].as_array().unwrap() {
+        let name = e["name"].as_str().unwrap();
+        let ta = std::fs::read(a.join(name).join("trace.csv")).unwrap();
+        let tb = std::fs::read(b.join(name).join("trace.csv")).unwrap();
+        assert!(ta.len() > 100, "{name}: empty trace");
+        assert!(
+            ta == tb,
+            "{name}: traces differ between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+fn assert_clean(out: &Path) {
+    let prefix = run_prefix(out).expect("the run wrote its roster");
+    let left = leftovers(&prefix);
+    assert!(left.is_empty(), "files left behind: {left:?}");
+}
+
+#[test]
+fn processes_and_in_process_traces_are_byte_identical() {
+    let s = Scratch::new("equiv");
+    for (tag, graph, wire) in [
+        ("paper", "kind = \"paper\"", "f32"),
+        ("ring", "kind = \"ring\"\nagents = 5", "f32"),
+        ("ring64", "kind = \"ring\"\nagents = 4", "f64"),
+    ] {
+        let cfg = s.write(&format!("{tag}.toml"), &all_kinds(graph, wire));
+        let (p, i) = (
+            s.path().join(format!("{tag}-p")),
+            s.path().join(format!("{tag}-i")),
+        );
+        run(&cfg, &p, "processes");
+        run(&cfg, &i, "in-process");
+        assert_same_traces(&p, &i);
+        assert_eq!(summary(&p)["engine"], "processes");
+        assert_eq!(summary(&p)["transport"], "iceoryx2");
+        assert_clean(&p);
+    }
+}
+
+#[test]
+fn two_runs_at_once_do_not_interfere() {
+    let s = Scratch::new("concurrent");
+    let text = all_kinds("kind = \"paper\"", "f32").replace("rounds = 40", "rounds = 300");
+    let a_cfg = s.write("a.toml", &text);
+    let b_cfg = s.write("b.toml", &text.replace("seed = 11", "seed = 12"));
+    let start = |cfg: &Path, out: &Path| {
+        let mut c = cpsgd();
+        c.args([
+            "run",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
+        c
+    };
+    let (pa, pb) = (s.path().join("a-p"), s.path().join("b-p"));
+    let ta = {
+        let c = start(&a_cfg, &pa);
+        std::thread::spawn(move || run_with_watchdog(c, crate::support::WATCHDOG))
+    };
+    let ob = run_with_watchdog(start(&b_cfg, &pb), crate::support::WATCHDOG);
+    let oa = ta.join().unwrap();
+    assert!(oa.status.success(), "{}", stderr(&oa));
+    assert!(ob.status.success(), "{}", stderr(&ob));
+    assert_ne!(run_prefix(&pa), run_prefix(&pb));
+    let (ia, ib) = (s.path().join("a-i"), s.path().join("b-i"));
+    run(&a_cfg, &ia, "in-process");
+    run(&b_cfg, &ib, "in-process");
+    assert_same_traces(&pa, &ia);
+    assert_same_traces(&pb, &ib);
+    assert_clean(&pa);
+    assert_clean(&pb);
+}
+
+#[test]
+fn histograms_hold_one_sample_per_agent_per_round() {
+    use base64::Engine as _;
+    use hdrhistogram::serialization::Deserializer;
+    use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+    let s = Scratch::new("hist");
+    let cfg = s.write(
+        "h.toml",
+        &all_kinds("kind = \"paper\"", "f32").replace("rounds = 40", "rounds = 75"),
+    );
+    let out = s.path().join("out");
+    run(&cfg, &out, "processes");
+    let sum = summary(&out);
+    for e in sum["experiments"].as_array().unwrap() {
+        let name = e["name"].as_str().unwrap();
+        assert_eq!(e["latency"]["round_time"]["count"], 6 * 75, "{name}");
+        assert_eq!(e["latency"]["exchange"]["count"], 6 * 75, "{name}");
+        // every directed edge of the paper graph (8 edges) once per round
+        assert_eq!(e["latency"]["message"]["count"], 16 * 75, "{name}");
+        for key in ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"] {
+            assert!(
+                e["latency"]["round_time"][key].as_f64().unwrap() > 0.0,
+                "{name}.{key}"
+            );
+        }
+        assert!(e["rounds_per_second"].as_f64().unwrap() > 0.0);
+        for (file, tags, per_tag) in [
+            ("round_time.hlog", 6, 75),
+            ("message.hlog", 16, 75),
+            ("phases.hlog", 30, 75),
+        ] {
+            let bytes = std::fs::read(out.join(name).join(file)).unwrap();
+            let mut de = Deserializer::new();
+            let mut seen = 0;
+            for entry in IntervalLogIterator::new(&bytes) {
+                if let LogEntry::Interval(h) = entry.expect("a valid interval log") {
+                    let raw = base64::engine::general_purpose::STANDARD
+                        .decode(h.encoded_histogram())
+                        .unwrap();
+                    let hist: hdrhistogram::Histogram<u64> = de.deserialize(&mut &raw[..]).unwrap();
+                    assert_eq!(hist.len(), per_tag, "{name}/{file}: {:?}", h.tag());
+                    seen += 1;
+                }
+            }
+            assert_eq!(seen, tags, "{name}/{file}");
+        }
+    }
+    assert_clean(&out);
+}
+
+#[test]
+fn a_killed_agent_fails_the_run_and_leaves_nothing_behind() {
+    let s = Scratch::new("kill");
+    let cfg = s.write(
+        "long.toml",
+        "rounds = 10000000\nseed = 1\nlog_every = 1000\n[problem]\nkind = \"logistic-nonconvex\"\nsamples_per_agent = 20\n[graph]\nkind = \"paper\"\n[[experiment]]\nname = \"cp\"\nalgorithm = \"cp-sgd\"\ncompressor = { kind = \"top-k\", k = 2 }\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n",
+    );
+    let out = s.path().join("out");
+    let mut c = cpsgd();
+    c.args([
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    let child = crate::support::KillOnDrop(Some(c.spawn().unwrap()));
+    // wait (bounded) until the agents are running and have logged rounds
+    let start = Instant::now();
+    let victim = loop {
+        let rows = std::fs::read_to_string(out.join("cp/trace.csv"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if let Some(pid) = agent_pid(&out, 2).filter(|_| rows >= 3) {
+            break pid;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    // SAFETY: killing a process this test started (through cpsgd).
+    unsafe { libc::kill(victim as i32, libc::SIGKILL) };
+    let killed_at = Instant::now();
+    let o = wait_output(child, Duration::from_secs(120));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("agent 2") && err.contains("SIGKILL"), "{err}");
+    // bounded, not timed: far above what it takes, far below a hang
+    assert!(killed_at.elapsed() < Duration::from_secs(60));
+    let sum = summary(&out);
+    assert_eq!(sum["partial"], true);
+    assert_clean(&out);
+}
+
+fn wait_output(mut guard: crate::support::KillOnDrop, limit: Duration) -> std::process::Output {
+    let child = guard.0.take().expect("a child");
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(limit) {
+        Ok(o) => o.unwrap(),
+        Err(_) => {
+            // SAFETY: killing the process this test started.
+            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+            panic!("watchdog: cpsgd still running after {limit:?}");
+        }
+    }
+}
