@@ -1,6 +1,7 @@
 //! One cpsgd agent as an OS process: transports, the round loop, telemetry.
 
 pub mod clock;
+pub mod exchange;
 pub mod runtime;
 pub mod signals;
 pub mod stats;

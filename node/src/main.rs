@@ -11,6 +11,7 @@ use node::signals;
 use node::telemetry::{Head, TelemetrySink, kind};
 use node::transport::iox::{self, IoxPorts, WaitStrategy};
 use node::transport::telemetry_iox::IoxTelemetry;
+use node::transport::uds::UdsTransport;
 use shared::config::{Config, Plan};
 use std::io::Read as _;
 use std::path::PathBuf;
@@ -31,6 +32,22 @@ struct Args {
     /// The run's iceoryx2 prefix.
     #[arg(long)]
     prefix: String,
+    /// How messages travel between agents (telemetry always uses iceoryx2).
+    #[arg(long, value_enum, default_value_t = TransportKind::Iceoryx2)]
+    transport: TransportKind,
+    /// Benchmark mode: exchange messages of this many payload bytes, with
+    /// no gradient and no codec, instead of running the experiments.
+    #[arg(long)]
+    bench_payload: Option<usize>,
+}
+
+/// Data-plane transports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum TransportKind {
+    /// Zero-copy shared memory.
+    Iceoryx2,
+    /// Unix-domain stream sockets (the baseline).
+    Uds,
 }
 
 static STDIN_CLOSED: AtomicBool = AtomicBool::new(false);
@@ -71,19 +88,8 @@ fn main() -> ExitCode {
         eprintln!("agent {id}: the graph has only {} agents", plan.agents());
         return ExitCode::from(2);
     }
-    match run(&plan, id, &args.prefix) {
-        Ok(()) => {
-            // stay until released, so neighbours can still read our last samples
-            let start = Instant::now();
-            while !STDIN_CLOSED.load(Ordering::SeqCst) && start.elapsed() < Duration::from_secs(600)
-            {
-                if signals::signal().is_some() {
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            ExitCode::SUCCESS
-        }
+    match run(&plan, id, &args.prefix, args.transport, args.bench_payload) {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("agent {id}: error: {e}");
             ExitCode::from(1)
@@ -91,7 +97,25 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(plan: &Plan, id: usize, prefix: &str) -> Result<(), NodeError> {
+/// After the last experiment an agent stays, its ports open, until the
+/// orchestrator releases it, so neighbours can still read its last messages.
+fn wait_for_release() {
+    let start = Instant::now();
+    while !STDIN_CLOSED.load(Ordering::SeqCst) && start.elapsed() < Duration::from_secs(600) {
+        if signals::signal().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn run(
+    plan: &Plan,
+    id: usize,
+    prefix: &str,
+    kind: TransportKind,
+    bench: Option<usize>,
+) -> Result<(), NodeError> {
     let cfg = iox::config(prefix)?;
     let node = iox::node(&cfg, &format!("agent{id}"))?;
     let d = plan.problem.dim;
@@ -107,7 +131,8 @@ fn run(plan: &Plan, id: usize, prefix: &str) -> Result<(), NodeError> {
         .map_err(NodeError::Setup)?
         .into_iter()
         .max()
-        .unwrap_or(1);
+        .unwrap_or(1)
+        .max(bench.unwrap_or(0));
     let wait = match plan.wait.as_str() {
         "spin" => WaitStrategy::Spin,
         "spin-then-block" => {
@@ -115,11 +140,34 @@ fn run(plan: &Plan, id: usize, prefix: &str) -> Result<(), NodeError> {
         }
         _ => WaitStrategy::Block,
     };
-    let ports = IoxPorts::open(&node, &plan.graph, id, max_payload)?;
     let mut telemetry =
         IoxTelemetry::open(&node, plan.agents(), node::telemetry::max_sample_len(d))?;
-    let mut transport = ports.transport(wait)?;
-    let result = runtime::run(plan, id, &mut transport, &mut telemetry);
+    let result = match kind {
+        TransportKind::Iceoryx2 => {
+            let ports = IoxPorts::open(&node, &plan.graph, id, max_payload)?;
+            let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+            let mut transport = ports.transport(wait, plan.agents() > cores)?;
+            let r = match bench {
+                Some(n) => node::exchange::run(plan, id, n, &mut transport, &mut telemetry),
+                None => runtime::run(plan, id, &mut transport, &mut telemetry),
+            };
+            if r.is_ok() {
+                wait_for_release();
+            }
+            r
+        }
+        TransportKind::Uds => {
+            let mut transport = UdsTransport::open(prefix, &plan.graph, id, max_payload)?;
+            let r = match bench {
+                Some(n) => node::exchange::run(plan, id, n, &mut transport, &mut telemetry),
+                None => runtime::run(plan, id, &mut transport, &mut telemetry),
+            };
+            if r.is_ok() {
+                wait_for_release();
+            }
+            r
+        }
+    };
     if let Err(e) = &result {
         // best effort: the orchestrator also reads our stderr
         let text = e.to_string();

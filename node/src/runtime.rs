@@ -11,7 +11,7 @@ use crate::clock::now_ns;
 use crate::signals;
 use crate::stats::AgentStats;
 use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
-use crate::transport::{Inbound, Transport, TransportError};
+use crate::transport::{Transport, TransportError};
 use shared::algorithm::{Agent, AgentSetup, StepError};
 use shared::config::Plan;
 use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
@@ -224,6 +224,7 @@ pub fn run<T: Transport>(
         };
         telemetry::send_done(sink, done, &stats, &mut scratch)?;
     }
+    transport.finish(startup)?;
     sink.send(head(kind::FINISHED, plan.experiments.len()), 0, &mut |_| {})?;
     Ok(())
 }
@@ -240,6 +241,63 @@ fn send_abort<T: Transport>(
         .send(h, 0, |_| Ok::<(), ()>(()))?
         .expect("an empty payload cannot fail");
     Ok(())
+}
+
+/// What one received message turned out to be.
+enum Seen {
+    /// The expected message; decoded and absorbed.
+    Absorbed {
+        recv_ns: u64,
+        done_ns: u64,
+        sent_ns: u64,
+    },
+    /// Left over from an experiment already abandoned; dropped.
+    Stale,
+    /// The sender abandons the current experiment.
+    Abort,
+    /// Breaks the protocol; not used.
+    Bad(ProtocolError),
+}
+
+#[allow(clippy::too_many_arguments)]
+fn classify(
+    h: MessageHeader,
+    payload: &[u8],
+    sender: usize,
+    slot: usize,
+    agent: &mut Agent,
+    aborted: &[bool],
+    e: usize,
+    want: &Expected,
+) -> Seen {
+    if h.is_abort() {
+        return match (h.experiment as usize).cmp(&e) {
+            std::cmp::Ordering::Equal => Seen::Abort,
+            // a late notice of an experiment already left behind
+            std::cmp::Ordering::Less => Seen::Stale,
+            std::cmp::Ordering::Greater => Seen::Bad(ProtocolError::Experiment {
+                expected: e as u32,
+                got: h.experiment,
+            }),
+        };
+    }
+    let exp = h.experiment as usize;
+    if exp < e && aborted.get(exp) == Some(&true) && h.sender == sender as u32 {
+        // left in the queue by an aborted experiment
+        return Seen::Stale;
+    }
+    if let Err(err) = h.check(want, payload.len()) {
+        return Seen::Bad(err);
+    }
+    let recv_ns = now_ns();
+    if let Err(d) = agent.absorb(slot, payload) {
+        return Seen::Bad(ProtocolError::Decode(d));
+    }
+    Seen::Absorbed {
+        recv_ns,
+        done_ns: now_ns(),
+        sent_ns: h.send_time_ns,
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -274,40 +332,39 @@ fn gather<T: Transport>(
                 round: t,
                 source,
             };
-            while let Some(msg) = transport.try_receive(slot)? {
-                let h = msg.header();
-                if h.is_abort() {
-                    match (h.experiment as usize).cmp(&e) {
-                        std::cmp::Ordering::Equal => return Ok(Gathered::Aborted),
-                        // a late notice of an experiment already left behind
-                        std::cmp::Ordering::Less => continue,
-                        std::cmp::Ordering::Greater => {
-                            return Err(protocol(ProtocolError::Experiment {
-                                expected: e as u32,
-                                got: h.experiment,
-                            }));
-                        }
+            loop {
+                let seen = transport.receive(slot, |h, payload| {
+                    classify(
+                        h,
+                        payload,
+                        sender,
+                        slot,
+                        agent,
+                        aborted,
+                        e,
+                        &want(sender, t),
+                    )
+                })?;
+                match seen {
+                    None => break,
+                    Some(Seen::Stale) => continue,
+                    Some(Seen::Abort) => return Ok(Gathered::Aborted),
+                    Some(Seen::Bad(source)) => return Err(protocol(source)),
+                    Some(Seen::Absorbed {
+                        recv_ns,
+                        done_ns,
+                        sent_ns,
+                    }) => {
+                        decode_ns += done_ns - recv_ns;
+                        last_ns = done_ns;
+                        stats.message[slot]
+                            .saturating_record(recv_ns.saturating_sub(sent_ns).max(1));
+                        stats.bytes_received[slot] += msg_bytes;
+                        got[slot] = true;
+                        have += 1;
+                        break;
                     }
                 }
-                let exp = h.experiment as usize;
-                if exp < e && aborted.get(exp) == Some(&true) && h.sender == sender as u32 {
-                    // left in the queue by an aborted experiment
-                    continue;
-                }
-                let payload = msg.payload();
-                h.check(&want(sender, t), payload.len()).map_err(protocol)?;
-                let recv = now_ns();
-                agent
-                    .absorb(slot, payload)
-                    .map_err(|d| protocol(ProtocolError::Decode(d)))?;
-                let done = now_ns();
-                decode_ns += done - recv;
-                last_ns = done;
-                stats.message[slot].saturating_record(recv.saturating_sub(h.send_time_ns).max(1));
-                stats.bytes_received[slot] += msg_bytes;
-                got[slot] = true;
-                have += 1;
-                break;
             }
         }
         if have == deg {

@@ -23,6 +23,13 @@ pub enum Command {
         /// The config file.
         config: PathBuf,
     },
+    /// Redraw the plots and the HTML page of a run folder from its files.
+    Report {
+        /// The run folder (holding summary.json).
+        dir: PathBuf,
+    },
+    /// Compare transports end to end: iceoryx2 against Unix sockets.
+    Bench(crate::command::bench::BenchArgs),
 }
 
 /// Which engine runs the agents.
@@ -32,6 +39,25 @@ pub enum Engine {
     Processes,
     /// Every agent in one process, one thread per experiment.
     InProcess,
+}
+
+/// Data-plane transport of the process engine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TransportArg {
+    /// Zero-copy iceoryx2 shared memory.
+    Iceoryx2,
+    /// Unix-domain stream sockets, the baseline.
+    Uds,
+}
+
+impl TransportArg {
+    /// The name agents and summaries use.
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportArg::Iceoryx2 => "iceoryx2",
+            TransportArg::Uds => "uds",
+        }
+    }
 }
 
 /// `cpsgd run`.
@@ -48,6 +74,9 @@ pub struct RunArgs {
     /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
     #[arg(long)]
     pub node_bin: Option<PathBuf>,
+    /// How agents exchange messages (process engine).
+    #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
+    pub transport: TransportArg,
     /// Override `rounds`.
     #[arg(long)]
     pub rounds: Option<u64>,

@@ -7,6 +7,7 @@ mod command;
 mod failure;
 mod output;
 mod process;
+mod report;
 mod summary;
 
 use clap::Parser as _;

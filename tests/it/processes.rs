@@ -38,16 +38,20 @@ fn all_kinds(graph: &str, wire: &str) -> String {
 }
 
 fn run(cfg: &Path, out: &Path, engine: &str) {
-    let o = run_cpsgd(&[
+    run_with(cfg, out, &["--engine", engine]);
+}
+
+fn run_with(cfg: &Path, out: &Path, extra: &[&str]) {
+    let mut args = vec![
         "run",
         cfg.to_str().unwrap(),
-        "--engine",
-        engine,
         "--out",
         out.to_str().unwrap(),
         "-q",
-    ]);
-    assert!(o.status.success(), "{engine}: {}", stderr(&o));
+    ];
+    args.extend_from_slice(extra);
+    let o = run_cpsgd(&args);
+    assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
 }
 
 fn summary(out: &Path) -> Value {
@@ -95,7 +99,90 @@ fn processes_and_in_process_traces_are_byte_identical() {
         assert_eq!(summary(&p)["engine"], "processes");
         assert_eq!(summary(&p)["transport"], "iceoryx2");
         assert_clean(&p);
+        // the Unix-socket baseline: same protocol, same trajectory
+        let u = s.path().join(format!("{tag}-u"));
+        run_with(&cfg, &u, &["--transport", "uds"]);
+        assert_same_traces(&u, &i);
+        assert_eq!(summary(&u)["transport"], "uds");
+        assert_clean(&u);
     }
+}
+
+#[test]
+fn every_wait_strategy_gives_the_same_trajectory() {
+    let s = Scratch::new("waits");
+    let base = all_kinds("kind = \"ring\"\nagents = 5", "f32");
+    let i = s.path().join("i");
+    let cfg = s.write("base.toml", &base);
+    run(&cfg, &i, "in-process");
+    for wait in ["block", "spin", "spin-then-block"] {
+        let cfg = s.write(
+            &format!("{wait}.toml"),
+            &format!("{base}[runtime]\nwait = \"{wait}\"\n"),
+        );
+        let p = s.path().join(wait);
+        run(&cfg, &p, "processes");
+        assert_same_traces(&p, &i);
+        assert_clean(&p);
+    }
+}
+
+#[test]
+fn the_transport_benchmark_runs_and_compares() {
+    let s = Scratch::new("bench");
+    let a = s.path().join("a.json");
+    let o = run_cpsgd(&[
+        "bench",
+        "--quick",
+        "--repeat",
+        "1",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&a).unwrap()).unwrap();
+    let cases = r["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 2 * 3 * 3, "topologies x payloads x transports");
+    for c in cases {
+        assert!(c["round_time_p50_us"].as_f64().unwrap() > 0.0);
+        assert!(c["rounds_per_second"].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(r["ratios"].as_array().unwrap().len(), 6);
+    // a report compared with itself shows no regression
+    let b = s.path().join("b.json");
+    let o = run_cpsgd(&[
+        "bench",
+        "--quick",
+        "--repeat",
+        "1",
+        "--out",
+        b.to_str().unwrap(),
+        "--compare",
+        a.to_str().unwrap(),
+        "--threshold",
+        "1000",
+        "--abs-threshold",
+        "1000",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // a baseline claiming impossible speed is a regression: exit 1
+    let mut fast = r.clone();
+    for c in fast["cases"].as_array_mut().unwrap() {
+        c["round_time_p50_us"] = serde_json::json!(1e-6);
+    }
+    let f = s.write("fast.json", &fast.to_string());
+    let o = run_cpsgd(&[
+        "bench",
+        "--quick",
+        "--repeat",
+        "1",
+        "--out",
+        b.to_str().unwrap(),
+        "--compare",
+        f.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("regressed"), "{}", stderr(&o));
 }
 
 #[test]

@@ -53,12 +53,25 @@ fn collect(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
     }
 }
 
+/// Entries of `dir` itself (not below) starting with `prefix`: the socket
+/// folders of the Unix-socket transport.
+fn top_level(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(prefix) {
+                out.push(e.path());
+            }
+        }
+    }
+}
+
 /// Every file or folder in shared memory or iceoryx2's folder whose name
 /// starts with `prefix`.
 pub fn files_of(prefix: &str) -> Vec<PathBuf> {
     let mut out = Vec::new();
     collect(Path::new(SHM_DIR), prefix, &mut out);
     collect(&iceoryx2_dir(), prefix, &mut out);
+    top_level(&std::env::temp_dir(), prefix, &mut out);
     out.sort();
     out
 }
@@ -83,6 +96,7 @@ pub fn run_prefixes() -> Vec<(String, u32)> {
     let mut files = Vec::new();
     collect(Path::new(SHM_DIR), names::PREFIX_FAMILY, &mut files);
     collect(&iceoryx2_dir(), names::PREFIX_FAMILY, &mut files);
+    top_level(&std::env::temp_dir(), names::PREFIX_FAMILY, &mut files);
     let mut out: Vec<(String, u32)> = files
         .iter()
         .filter_map(|f| f.file_name()?.to_str().map(str::to_string))

@@ -4,7 +4,7 @@
 //! WaitSet, spin, or spin then block.
 
 use super::names;
-use super::{Inbound, Transport, TransportError};
+use super::{Transport, TransportError};
 use crate::clock;
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
@@ -233,15 +233,24 @@ impl IoxPorts {
     }
 
     /// The transport over these ports.
-    pub fn transport(&self, wait: WaitStrategy) -> Result<IoxTransport<'_>, TransportError> {
+    pub fn transport(
+        &self,
+        wait: WaitStrategy,
+        yield_core: bool,
+    ) -> Result<IoxTransport<'_>, TransportError> {
         let guard = self
             .waitset
             .attach_notification(&self.listener)
             .map_err(|e| TransportError::new("cannot attach the listener to the WaitSet", e))?;
+        let max = match wait {
+            WaitStrategy::SpinThenBlock(m) => m,
+            _ => Duration::ZERO,
+        };
         Ok(IoxTransport {
             ports: self,
             _guard: guard,
             wait,
+            spin: AdaptiveSpin::new(max, yield_core),
         })
     }
 }
@@ -251,6 +260,63 @@ pub struct IoxTransport<'a> {
     ports: &'a IoxPorts,
     _guard: WaitSetGuard<'a, 'a, ipc::Service>,
     wait: WaitStrategy,
+    spin: AdaptiveSpin,
+}
+
+/// The spin budget of spin-then-block, adapted to what spinning buys: the
+/// full budget while messages keep arriving during the spin; after 32
+/// spins in a row that ended in blocking anyway (heavy computation, or
+/// agents outnumbering cores so the sender cannot run while we spin) it
+/// blocks at once for the next 1024 waits, then tries spinning again. When
+/// agents outnumber cores a spinning agent yields its core.
+#[derive(Debug, Clone, Copy)]
+pub struct AdaptiveSpin {
+    budget: Duration,
+    misses: u32,
+    off_for: u32,
+    yield_core: bool,
+}
+
+impl AdaptiveSpin {
+    const MISSES_TO_STOP: u32 = 32;
+    const WAITS_OFF: u32 = 1024;
+
+    /// Starts spinning up to `max`; `yield_core` when agents outnumber cores.
+    pub fn new(max: Duration, yield_core: bool) -> Self {
+        Self {
+            budget: max,
+            misses: 0,
+            off_for: 0,
+            yield_core,
+        }
+    }
+
+    /// The budget of the next wait.
+    fn next(&mut self, max: Duration) -> Duration {
+        if self.off_for > 0 {
+            self.off_for -= 1;
+            if self.off_for == 0 {
+                self.budget = max;
+                self.misses = 0;
+            }
+        }
+        self.budget
+    }
+
+    fn hit(&mut self) {
+        self.misses = 0;
+    }
+
+    fn miss(&mut self) {
+        if self.budget.is_zero() {
+            return;
+        }
+        self.misses += 1;
+        if self.misses >= Self::MISSES_TO_STOP {
+            self.budget = Duration::ZERO;
+            self.off_for = Self::WAITS_OFF;
+        }
+    }
 }
 
 impl std::fmt::Debug for IoxTransport<'_> {
@@ -259,24 +325,6 @@ impl std::fmt::Debug for IoxTransport<'_> {
             .field("ports", self.ports)
             .field("wait", &self.wait)
             .finish()
-    }
-}
-
-/// A received sample, still in shared memory.
-pub struct IoxMessage(iceoryx2::sample::Sample<ipc::Service, [u8], IoxHeader>);
-
-impl std::fmt::Debug for IoxMessage {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_tuple("IoxMessage").field(&self.header()).finish()
-    }
-}
-
-impl Inbound for IoxMessage {
-    fn header(&self) -> MessageHeader {
-        (*self.0.user_header()).into()
-    }
-    fn payload(&self) -> &[u8] {
-        self.0.payload()
     }
 }
 
@@ -308,8 +356,6 @@ impl IoxTransport<'_> {
 }
 
 impl Transport for IoxTransport<'_> {
-    type Msg = IoxMessage;
-
     fn connect(&mut self, timeout: Duration) -> Result<(), TransportError> {
         let p = self.ports;
         let deg = p.neighbors.len();
@@ -377,11 +423,15 @@ impl Transport for IoxTransport<'_> {
         Ok(Ok(()))
     }
 
-    fn try_receive(&mut self, slot: usize) -> Result<Option<IoxMessage>, TransportError> {
-        self.ports.subscribers[slot]
+    fn receive<R>(
+        &mut self,
+        slot: usize,
+        f: impl FnOnce(MessageHeader, &[u8]) -> R,
+    ) -> Result<Option<R>, TransportError> {
+        let sample = self.ports.subscribers[slot]
             .receive()
-            .map(|o| o.map(IoxMessage))
-            .map_err(|e| TransportError::new("cannot receive", e))
+            .map_err(|e| TransportError::new("cannot receive", e))?;
+        Ok(sample.map(|s| f((*s.user_header()).into(), s.payload())))
     }
 
     fn wait(&mut self, have: &[bool], timeout: Duration) -> Result<(), TransportError> {
@@ -391,14 +441,21 @@ impl Transport for IoxTransport<'_> {
                 std::thread::yield_now();
                 Ok(())
             }
-            WaitStrategy::SpinThenBlock(budget) => {
+            WaitStrategy::SpinThenBlock(max) => {
                 let start = Instant::now();
-                while start.elapsed() < budget.min(timeout) {
+                let budget = self.spin.next(max).min(timeout);
+                while start.elapsed() < budget {
                     if self.any_pending(have) {
+                        self.spin.hit();
                         return Ok(());
                     }
-                    std::hint::spin_loop();
+                    if self.spin.yield_core {
+                        std::thread::yield_now();
+                    } else {
+                        std::hint::spin_loop();
+                    }
                 }
+                self.spin.miss();
                 self.block(have, timeout.saturating_sub(start.elapsed()))
             }
         }

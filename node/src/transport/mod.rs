@@ -5,18 +5,11 @@ pub mod cleanup;
 pub mod iox;
 pub mod names;
 pub mod telemetry_iox;
+pub mod uds;
 
 use shared::wire::MessageHeader;
 use std::time::Duration;
 use thiserror::Error;
-
-/// A received message, still in the transport's buffer (zero-copy).
-pub trait Inbound {
-    /// Its header.
-    fn header(&self) -> MessageHeader;
-    /// Its payload bytes.
-    fn payload(&self) -> &[u8];
-}
 
 /// A failure of the transport itself.
 #[derive(Debug, Error)]
@@ -32,9 +25,6 @@ impl TransportError {
 
 /// One agent's links to its neighbours.
 pub trait Transport {
-    /// A received message.
-    type Msg: Inbound;
-
     /// Blocks until every neighbour is connected to this agent's outbox and
     /// this agent to theirs, or `timeout` passes. Nothing is sent before.
     fn connect(&mut self, timeout: Duration) -> Result<(), TransportError>;
@@ -50,8 +40,21 @@ pub trait Transport {
         fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
     ) -> Result<Result<(), E>, TransportError>;
 
-    /// The next message from neighbour `slot`, if one has arrived.
-    fn try_receive(&mut self, slot: usize) -> Result<Option<Self::Msg>, TransportError>;
+    /// Hands the next message from neighbour `slot`, if one has arrived, to
+    /// `f`, straight from the transport's buffer (for iceoryx2 the shared
+    /// memory sample itself); the bytes are released when `f` returns.
+    fn receive<R>(
+        &mut self,
+        slot: usize,
+        f: impl FnOnce(MessageHeader, &[u8]) -> R,
+    ) -> Result<Option<R>, TransportError>;
+
+    /// Delivers whatever this agent has sent but not yet handed over
+    /// (byte transports may hold the tail of a large message).
+    fn finish(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        let _ = timeout;
+        Ok(())
+    }
 
     /// Waits until a neighbour whose slot is not yet in `have` may have
     /// sent something, or `timeout` passes.

@@ -1,6 +1,8 @@
 //! One module per subcommand; this one dispatches and holds what they share.
 
+pub mod bench;
 mod check;
+mod report;
 pub mod run;
 
 use crate::cli::{Cli, Command};
@@ -13,6 +15,8 @@ pub fn dispatch(cli: Cli) -> CmdResult {
     match cli.command {
         Command::Run(args) => run::run(args),
         Command::Check { config } => check::check(&config),
+        Command::Report { dir } => report::report(&dir),
+        Command::Bench(args) => bench::bench(args),
     }
 }
 

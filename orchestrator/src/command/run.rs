@@ -45,14 +45,24 @@ pub fn run(args: RunArgs) -> CmdResult {
         ),
         Some(bin) => {
             node::signals::install();
-            let o = crate::process::run(&inst, &out, bin).map_err(Failure::Run)?;
+            let opts = crate::process::spawn::Options {
+                transport: args.transport.name().into(),
+                bench_payload: None,
+            };
+            let o = crate::process::run(&inst, &out, bin, &opts).map_err(Failure::Run)?;
             if !o.leftovers.is_empty() && !args.quiet {
                 eprintln!(
                     "note: removed {} shared-memory files the agents left behind",
                     o.leftovers.len()
                 );
             }
-            (o.experiments, "processes", "iceoryx2", o.partial, o.failure)
+            (
+                o.experiments,
+                "processes",
+                args.transport.name(),
+                o.partial,
+                o.failure,
+            )
         }
     };
     let target = inst.plan.config.report.target_residual;
@@ -75,7 +85,24 @@ pub fn run(args: RunArgs) -> CmdResult {
     if !args.quiet {
         print_summary(&summary, &out);
     }
+    // summary.json and the traces are written: a report that cannot be drawn
+    // is an error, but loses nothing (`cpsgd report DIR` draws it again)
+    let report_error = match crate::report::render(&out) {
+        Ok(_) => {
+            if !args.quiet {
+                println!("report: {}", out.join(crate::report::INDEX).display());
+            }
+            None
+        }
+        Err(e) => Some(e.context(format!(
+            "cannot draw the report of {} (summary.json and the traces are written)",
+            out.display()
+        ))),
+    };
     if let Some(f) = failure {
+        if let Some(e) = report_error {
+            eprintln!("error: {e:#}");
+        }
         return Err(Failure::Run(f));
     }
     let failed: Vec<String> = summary
@@ -85,8 +112,11 @@ pub fn run(args: RunArgs) -> CmdResult {
         .map(|e| format!("{}: {}", e.name, e.error.as_deref().unwrap_or(&e.status)))
         .collect();
     if failed.is_empty() {
-        Ok(())
+        report_error.map_or(Ok(()), |e| Err(Failure::Run(e)))
     } else {
+        if let Some(e) = report_error {
+            eprintln!("error: {e:#}");
+        }
         Err(Failure::Run(anyhow::anyhow!(
             "{} of {} experiments failed: {}",
             failed.len(),

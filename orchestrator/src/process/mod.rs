@@ -37,14 +37,14 @@ pub struct Outcome {
 }
 
 /// Runs every experiment of `inst` on agent processes.
-pub fn run(inst: &Instance, out: &Path, node_bin: &Path) -> Result<Outcome> {
+pub fn run(inst: &Instance, out: &Path, node_bin: &Path, opts: &spawn::Options) -> Result<Outcome> {
     let prefix = names::new_prefix(std::process::id());
     let n = inst.plan.agents();
     let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
     let result = {
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
         let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
-        supervise(inst, out, node_bin, &prefix, collector)
+        supervise(inst, out, node_bin, &prefix, opts, collector)
     };
     let leftovers = cleanup::remove_run(&prefix);
     let mut outcome = result?;
@@ -136,6 +136,7 @@ fn supervise(
     out: &Path,
     node_bin: &Path,
     prefix: &str,
+    opts: &spawn::Options,
     mut collector: IoxCollector,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
@@ -154,6 +155,7 @@ fn supervise(
         node_bin,
         &out.join("config.toml"),
         prefix,
+        opts,
         n,
         &out.join("logs"),
     )?;

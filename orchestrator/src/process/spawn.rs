@@ -23,6 +23,15 @@ pub fn node_binary(explicit: Option<&Path>) -> Result<PathBuf> {
     Ok(p)
 }
 
+/// How to start the agents.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// `iceoryx2` or `uds`.
+    pub transport: String,
+    /// Exchange-only benchmark rounds of this many payload bytes.
+    pub bench_payload: Option<usize>,
+}
+
 /// The running agents of one run.
 #[derive(Debug)]
 pub struct Agents {
@@ -37,7 +46,14 @@ impl Agents {
     /// the terminal reaches only the orchestrator, which then stops them in
     /// order), a stdin pipe it watches (EOF: the orchestrator is done with
     /// it, or gone), and its stderr in `logs/agent-<i>.log`.
-    pub fn spawn(bin: &Path, config: &Path, prefix: &str, n: usize, logs: &Path) -> Result<Self> {
+    pub fn spawn(
+        bin: &Path,
+        config: &Path,
+        prefix: &str,
+        opts: &Options,
+        n: usize,
+        logs: &Path,
+    ) -> Result<Self> {
         std::fs::create_dir_all(logs)
             .with_context(|| format!("cannot create {}", logs.display()))?;
         // who is who, for a person debugging a run (and for the tests)
@@ -55,13 +71,19 @@ impl Agents {
             let log = logs.join(format!("agent-{i}.log"));
             let err =
                 File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
-            let spawned = Command::new(bin)
+            let mut cmd = Command::new(bin);
+            if let Some(b) = opts.bench_payload {
+                cmd.arg("--bench-payload").arg(b.to_string());
+            }
+            let spawned = cmd
                 .arg("--config")
                 .arg(config)
                 .arg("--agent")
                 .arg(i.to_string())
                 .arg("--prefix")
                 .arg(prefix)
+                .arg("--transport")
+                .arg(&opts.transport)
                 .stdin(Stdio::piped())
                 .stdout(Stdio::null())
                 .stderr(err)

@@ -329,6 +329,19 @@ pub(crate) fn check_encode_args(
     Ok(())
 }
 
+/// Fails on the first non-finite value; the scan itself has no early exit,
+/// so it vectorizes.
+#[inline]
+pub(crate) fn check_finite(x: &[f64]) -> Result<(), EncodeError> {
+    let bad = x.iter().fold(false, |acc, v| acc | !v.is_finite());
+    match bad {
+        false => Ok(()),
+        true => Err(EncodeError::NonFinite {
+            coordinate: x.iter().position(|v| !v.is_finite()).unwrap_or(0),
+        }),
+    }
+}
+
 /// Checks the common preconditions of `decode`.
 #[inline]
 pub(crate) fn check_decode_args(

@@ -115,6 +115,7 @@ pub struct TopK {
     above: Vec<u32>,
     cands: Vec<(u64, u32)>,
     hist: Vec<u32>,
+    nonfinite: bool,
 }
 
 /// Magnitude key: for finite floats, the bit pattern without the sign bit
@@ -143,6 +144,7 @@ impl TopK {
             above: Vec::with_capacity(k),
             cands: Vec::new(),
             hist: Vec::new(),
+            nonfinite: false,
         }
     }
 
@@ -154,6 +156,13 @@ impl TopK {
             self.idx.extend(0..x.len() as u32);
             return;
         }
+        if x.len() > SMALL_D && k * 8 <= x.len() && self.select_sampled(x) {
+            return;
+        }
+        if self.nonfinite {
+            return;
+        }
+        self.idx.clear();
         if x.len() <= SMALL_D {
             self.cands.clear();
             self.cands
@@ -183,6 +192,7 @@ impl TopK {
         // Pass 2: everything in higher buckets is kept; the threshold bucket
         // is selected exactly.
         self.above.clear();
+        self.above.reserve(x.len());
         self.cands.clear();
         for (i, &v) in x.iter().enumerate() {
             let kv = key(v);
@@ -214,6 +224,58 @@ impl TopK {
     }
 }
 
+impl TopK {
+    /// One pass for sparse selections: a strided sample estimates a
+    /// threshold that about 1.3 k magnitudes exceed; a branch-free pass
+    /// collects those candidates, and only they are selected exactly. If
+    /// the estimate was too high (fewer than k candidates) it returns false
+    /// and the caller falls back to the radix path; the result is exact
+    /// either way.
+    fn select_sampled(&mut self, x: &[f64]) -> bool {
+        let (d, k) = (x.len(), self.fmt.k);
+        const SAMPLE: usize = 4096;
+        let step = d / SAMPLE;
+        self.cands.clear();
+        self.cands
+            .extend((0..SAMPLE).map(|j| (key(x[j * step]), j as u32)));
+        // rank in the sample of the threshold, with a 30 % margin
+        let want =
+            ((k as f64 * 1.3 * SAMPLE as f64 / d as f64).ceil() as usize + 8).min(SAMPLE - 1);
+        self.cands.select_nth_unstable_by(want, rank);
+        let tau = self.cands[want].0;
+        // candidates: every index whose key reaches tau, written branch-free
+        if self.above.len() != d + 1 {
+            self.above.clear();
+            self.above.resize(d + 1, 0);
+        }
+        let mut n = 0usize;
+        let mut bad = false;
+        let above = self.above.as_mut_ptr();
+        const EXP: u64 = 0x7FF0_0000_0000_0000;
+        for (i, &v) in x.iter().enumerate() {
+            // SAFETY: n <= i < d, and `above` holds d + 1 entries.
+            unsafe { *above.add(n) = i as u32 };
+            let kv = key(v);
+            bad |= kv & EXP == EXP;
+            n += (kv >= tau) as usize;
+        }
+        self.nonfinite = bad;
+        if bad || n < k {
+            return false;
+        }
+        self.cands.clear();
+        self.cands
+            .extend(self.above[..n].iter().map(|&i| (key(x[i as usize]), i)));
+        if k < n {
+            self.cands.select_nth_unstable_by(k - 1, rank);
+        }
+        self.idx.clear();
+        self.idx.extend(self.cands[..k].iter().map(|c| c.1));
+        self.idx.sort_unstable();
+        true
+    }
+}
+
 impl Compressor for TopK {
     fn id(&self) -> CodecId {
         CodecId::TopK
@@ -239,10 +301,16 @@ impl Compressor for TopK {
 
     fn encode(&mut self, x: &[f64], _rng: &mut Rng, out: &mut [u8]) -> Result<(), EncodeError> {
         check_encode_args(self, x, out)?;
-        if let Some(coordinate) = x.iter().position(|v| !v.is_finite()) {
-            return Err(EncodeError::NonFinite { coordinate });
+        let sampled = x.len() > SMALL_D && self.fmt.k * 8 <= x.len() && self.fmt.k < x.len();
+        if !sampled {
+            super::check_finite(x)?;
         }
+        self.nonfinite = false;
         self.select(x);
+        if self.nonfinite {
+            // the one-pass selection saw it; nothing was written
+            return super::check_finite(x);
+        }
         let idx = std::mem::take(&mut self.idx);
         let r = self.fmt.write(x, &idx, out);
         self.idx = idx;

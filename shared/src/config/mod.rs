@@ -215,10 +215,10 @@ pub struct RuntimeConfig {
 }
 
 fn default_wait() -> String {
-    "block".into()
+    "spin-then-block".into()
 }
 fn default_spin_us() -> u64 {
-    50
+    200
 }
 fn default_startup_ms() -> u64 {
     60_000
@@ -657,6 +657,7 @@ impl Plan {
         let loss = match p.kind.as_str() {
             "logistic-nonconvex" => Loss::Logistic,
             "least-squares" => Loss::Squared,
+            "quadratic" => Loss::Quadratic,
             other => {
                 return Err(invalid(
                     "problem.kind",
@@ -690,6 +691,26 @@ impl Plan {
                 "problem.dim",
                 format!("must be in 1..=1e8, got {d}"),
             ));
+        }
+        if loss == Loss::Quadratic {
+            if p.data_files.is_some() {
+                return Err(invalid(
+                    "problem.data_files",
+                    "not used by problem \"quadratic\"",
+                ));
+            }
+            if p.samples_per_agent.is_some() {
+                return Err(invalid(
+                    "problem.samples_per_agent",
+                    "not used by problem \"quadratic\"",
+                ));
+            }
+            if p.oracle.as_deref() == Some("minibatch") {
+                return Err(invalid(
+                    "problem.oracle",
+                    "problem \"quadratic\" has no samples to batch",
+                ));
+            }
         }
         let (data, dim, min_samples) = match &p.data_files {
             Some(files) => {
@@ -911,9 +932,20 @@ pub fn synthetic(
 ) -> LocalProblem {
     use rand::Rng as _;
     let mut r = rng::stream(seed, agent as u64, Purpose::Data);
+    if loss == Loss::Quadratic {
+        // the agent's centre c_i ~ N(0, I_d)
+        return LocalProblem {
+            loss,
+            lambda,
+            alpha,
+            dim,
+            features: Vec::new(),
+            targets: (0..dim).map(|_| StandardNormal.sample(&mut r)).collect(),
+        };
+    }
     let z: Vec<f64> = match loss {
         Loss::Squared => (0..dim).map(|_| StandardNormal.sample(&mut r)).collect(),
-        Loss::Logistic => Vec::new(),
+        Loss::Logistic | Loss::Quadratic => Vec::new(),
     };
     let mut features = Vec::with_capacity(samples * dim);
     let mut targets = Vec::with_capacity(samples);
@@ -928,7 +960,7 @@ pub fn synthetic(
                     -1.0
                 }
             }
-            Loss::Squared => {
+            Loss::Squared | Loss::Quadratic => {
                 let a = &features[start..];
                 let noise: f64 = StandardNormal.sample(&mut r);
                 a.iter().zip(&z).map(|(x, y)| x * y).sum::<f64>() + 0.1 * noise

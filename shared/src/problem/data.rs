@@ -86,7 +86,7 @@ pub fn parse_libsvm(
                     ));
                 }
             }
-            Loss::Squared => label,
+            Loss::Squared | Loss::Quadratic => label,
         };
         let mut row = Vec::new();
         let mut prev = 0usize;

@@ -16,6 +16,10 @@ pub enum Loss {
     Logistic,
     /// `½ (a·x − u)²`, real targets.
     Squared,
+    /// `½ ‖x − c‖²` with the agent's centre `c` in `targets` and no
+    /// features: an O(d) gradient, for measuring transports rather than
+    /// arithmetic. Strongly convex, so P–Ł.
+    Quadratic,
 }
 
 /// Logistic loss `log(1 + e^{−t})` at margin `t = u·z`, and `σ(−t)`, from
@@ -97,7 +101,7 @@ impl LocalProblem {
                 let (loss, w) = logistic_loss_and_weight(u * z);
                 (loss, -u * w)
             }
-            Loss::Squared => {
+            Loss::Squared | Loss::Quadratic => {
                 let r = z - u;
                 (0.5 * r * r, r)
             }
@@ -109,7 +113,7 @@ impl LocalProblem {
     fn slope(&self, z: f64, u: f64) -> f64 {
         match self.loss {
             Loss::Logistic => -u * logistic_weight(u * z),
-            Loss::Squared => z - u,
+            Loss::Squared | Loss::Quadratic => z - u,
         }
     }
 
@@ -121,7 +125,7 @@ impl LocalProblem {
                 let w = logistic_weight(u * z);
                 w * (1.0 - w)
             }
-            Loss::Squared => 1.0,
+            Loss::Squared | Loss::Quadratic => 1.0,
         }
     }
 
@@ -145,6 +149,14 @@ impl LocalProblem {
 
     /// `f_i(x)`.
     pub fn value(&self, x: &[f64]) -> f64 {
+        if self.loss == Loss::Quadratic {
+            return 0.5
+                * x.iter()
+                    .zip(&self.targets)
+                    .map(|(a, c)| (a - c) * (a - c))
+                    .sum::<f64>()
+                + self.regularizer(x);
+        }
         let mut s = 0.0;
         for (a, &u) in self.features.chunks_exact(self.dim).zip(&self.targets) {
             s += self.loss_and_slope(Self::dot(a, x), u).0;
@@ -154,6 +166,10 @@ impl LocalProblem {
 
     /// `f_i(x)`, with `∇f_i(x)` written to `grad`.
     pub fn value_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
+        if self.loss == Loss::Quadratic {
+            self.gradient(x, grad);
+            return self.value(x);
+        }
         let m = self.samples();
         grad.fill(0.0);
         let inv_m = 1.0 / m as f64;
@@ -172,6 +188,13 @@ impl LocalProblem {
 
     /// `∇f_i(x)` into `grad`.
     pub fn gradient(&self, x: &[f64], grad: &mut [f64]) {
+        if self.loss == Loss::Quadratic {
+            for ((g, a), c) in grad.iter_mut().zip(x).zip(&self.targets) {
+                *g = a - c;
+            }
+            self.add_regularizer_gradient(x, grad);
+            return;
+        }
         let m = self.samples();
         grad.fill(0.0);
         let inv_m = 1.0 / m as f64;
@@ -213,6 +236,9 @@ impl LocalProblem {
     /// Hessian-vector product `∇²f_i(x) p` into `out`.
     pub fn hessian_vector(&self, x: &[f64], p: &[f64], out: &mut [f64]) {
         out.fill(0.0);
+        if self.loss == Loss::Quadratic {
+            out.copy_from_slice(p);
+        }
         let m = self.samples();
         let inv_m = 1.0 / m as f64;
         for (a, &u) in self.features.chunks_exact(self.dim).zip(&self.targets) {
@@ -301,7 +327,7 @@ mod tests {
                         1.0
                     }
                 }
-                Loss::Squared => StandardNormal.sample(&mut r),
+                Loss::Squared | Loss::Quadratic => StandardNormal.sample(&mut r),
             })
             .collect();
         LocalProblem {
@@ -344,8 +370,12 @@ mod tests {
 
     #[test]
     fn hessian_vector_matches_finite_differences_of_gradient() {
-        for loss in [Loss::Logistic, Loss::Squared] {
-            let p = random_problem(loss, 0.3, 5);
+        for loss in [Loss::Logistic, Loss::Squared, Loss::Quadratic] {
+            let mut p = random_problem(loss, 0.3, 5);
+            if loss == Loss::Quadratic {
+                p.features.clear();
+                p.targets.truncate(p.dim);
+            }
             let x: Vec<f64> = (0..p.dim).map(|i| 0.5 - 0.2 * i as f64).collect();
             let v: Vec<f64> = (0..p.dim).map(|i| (i as f64).sin()).collect();
             let mut hv = vec![0.0; p.dim];

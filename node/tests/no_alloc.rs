@@ -1,0 +1,202 @@
+//! Nothing is allocated on the heap in the round loop after warm-up: two
+//! agents run the real round loop over the real transports in this process,
+//! under a counting allocator. Each allocation in the steady state is
+//! attributed by its backtrace: cpsgd's own code must make none. iceoryx2
+//! 0.10 itself allocates a small record per loaned sample (and in WaitSet
+//! waits); those are counted and reported, not failed.
+
+use node::runtime;
+use node::telemetry::{Head, TelemetrySink, kind};
+use node::transport::iox::{self, IoxPorts, WaitStrategy};
+use node::transport::uds::UdsTransport;
+use node::transport::{TransportError, cleanup, names};
+use shared::config::{Config, Plan};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+static ARMED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static OURS: AtomicU64 = AtomicU64::new(0);
+static LIBRARY: AtomicU64 = AtomicU64::new(0);
+static FIRST_OURS: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+thread_local!(static INSIDE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) });
+
+/// Attributes one steady-state allocation (re-entrancy guarded: the
+/// backtrace itself allocates).
+fn attribute() {
+    if !ARMED.load(Ordering::Relaxed) || INSIDE.with(|c| c.replace(true)) {
+        return;
+    }
+    let bt = std::backtrace::Backtrace::force_capture().to_string();
+    if bt.contains("iceoryx2") {
+        LIBRARY.fetch_add(1, Ordering::Relaxed);
+    } else {
+        OURS.fetch_add(1, Ordering::Relaxed);
+        let mut first = FIRST_OURS.lock().unwrap_or_else(|e| e.into_inner());
+        first.get_or_insert(bt);
+    }
+    INSIDE.with(|c| c.set(false));
+}
+
+// SAFETY: forwards to the system allocator, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        attribute();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        attribute();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Marks the steady state from the logged rounds.
+struct Recorder {
+    buf: Vec<u8>,
+}
+
+impl TelemetrySink for Recorder {
+    fn send(
+        &mut self,
+        head: Head,
+        len: usize,
+        fill: &mut dyn FnMut(&mut [u8]),
+    ) -> Result<(), TransportError> {
+        if head.kind == kind::ITERATE {
+            fill(&mut self.buf[..len]);
+            // warm-up is over at round 200; the steady state ends with the last round
+            if head.round == WARM {
+                ARMED.store(true, Ordering::SeqCst);
+            }
+            if head.round == ROUNDS {
+                ARMED.store(false, Ordering::SeqCst);
+            }
+        }
+        Ok(())
+    }
+    fn connect(&mut self, _: Duration) -> Result<(), TransportError> {
+        Ok(())
+    }
+}
+
+const ROUNDS: u64 = 400;
+const WARM: u64 = 200;
+
+fn plan(compressor: &str) -> Plan {
+    let text = format!(
+        "rounds = {ROUNDS}\nseed = 5\n[problem]\nkind = \"logistic-nonconvex\"\ndim = 200\nsamples_per_agent = 20\nnoise_variance = 0.5\n[graph]\nkind = \"path\"\nagents = 2\n[runtime]\nwait = \"block\"\n[[experiment]]\nname = \"a\"\nalgorithm = \"cp-sgd\"\ncompressor = {compressor}\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n"
+    );
+    Plan::resolve(Config::parse(&text).unwrap()).unwrap()
+}
+
+fn recorder() -> Recorder {
+    Recorder {
+        buf: vec![0; 200 * 8],
+    }
+}
+
+/// Resets the attribution counters.
+fn reset() {
+    OURS.store(0, Ordering::SeqCst);
+    LIBRARY.store(0, Ordering::SeqCst);
+    *FIRST_OURS.lock().unwrap_or_else(|e| e.into_inner()) = None;
+}
+
+fn assert_none_of_ours(what: &str) {
+    let ours = OURS.load(Ordering::SeqCst);
+    let first = FIRST_OURS.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    assert_eq!(
+        ours,
+        0,
+        "{what}: cpsgd allocated {ours} times in the round loop; first:\n{}",
+        first.unwrap_or_default()
+    );
+    eprintln!(
+        "{what}: rounds {WARM}..{ROUNDS}, 2 agents: 0 allocations by cpsgd, {} inside iceoryx2",
+        LIBRARY.load(Ordering::SeqCst)
+    );
+}
+
+#[test]
+fn iceoryx2_round_loop_does_not_allocate() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for compressor in [
+        "{ kind = \"top-k\", k = 20 }",
+        "{ kind = \"b-bit\", bits = 2 }",
+    ] {
+        let prefix = names::new_prefix(std::process::id());
+        let plan = plan(compressor);
+        let cfg = iox::config(&prefix).unwrap();
+        reset();
+        std::thread::scope(|s| {
+            let handles: Vec<_> = (0..2)
+                .map(|id| {
+                    let (plan, cfg) = (&plan, &cfg);
+                    s.spawn(move || {
+                        let node = iox::node(cfg, &format!("agent{id}")).unwrap();
+                        let ports = IoxPorts::open(&node, &plan.graph, id, 4096).unwrap();
+                        let mut t = ports.transport(WaitStrategy::Block, false).unwrap();
+                        let mut rec = recorder();
+                        runtime::run(plan, id, &mut t, &mut rec).unwrap();
+                    })
+                })
+                .collect();
+            for h in handles {
+                h.join().unwrap();
+            }
+        });
+        cleanup::remove_run(&prefix);
+        assert!(cleanup::files_of(&prefix).is_empty());
+        assert_none_of_ours(&format!("iceoryx2, {compressor}"));
+    }
+}
+
+#[test]
+fn uds_round_loop_does_not_allocate() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    reset();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let prefix = names::new_prefix(std::process::id());
+    let plan = plan("{ kind = \"top-k\", k = 20 }");
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..2)
+            .map(|id| {
+                let (plan, prefix) = (&plan, &prefix);
+                s.spawn(move || {
+                    let mut t = UdsTransport::open(prefix, &plan.graph, id, 4096).unwrap();
+                    let mut rec = recorder();
+                    runtime::run(plan, id, &mut t, &mut rec).unwrap();
+                })
+            })
+            .collect();
+        for h in handles {
+            h.join().unwrap();
+        }
+    });
+    let _ = std::fs::remove_dir_all(node::transport::uds::socket_dir(&prefix));
+    assert!(
+        ALLOCATIONS.load(Ordering::SeqCst) > before,
+        "the counter counts"
+    );
+    assert_none_of_ours("uds");
+    assert_eq!(
+        LIBRARY.load(Ordering::SeqCst),
+        0,
+        "no library in the UDS data path"
+    );
+}

@@ -1,0 +1,357 @@
+//! `cpsgd bench`: the end-to-end transport comparison. iceoryx2 (adaptive
+//! spin-then-block, and plain blocking) against Unix-domain sockets, on a
+//! 2-agent ping-pong and the paper's 6-agent graph, at 64 B, 4 KiB and
+//! 1 MiB payloads, exchange only (no gradient, no codec), all in one run on
+//! the same machine. Writes JSON; `--compare` checks it against a baseline.
+
+use crate::failure::{Classify, CmdResult, Failure};
+use crate::output;
+use crate::process;
+use serde::{Deserialize, Serialize};
+use shared::config::{Config, Plan};
+use shared::engine::Instance;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `cpsgd bench`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BenchArgs {
+    /// Where to write the results (default: runs/bench-<UTC time>/bench.json).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// A baseline to compare against; exit 1 when a figure regressed.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
+    /// Allowed regression of an in-run ratio (UDS median over iceoryx2
+    /// median): fail when it shrinks below baseline / threshold.
+    #[arg(long, default_value_t = 3.0)]
+    pub threshold: f64,
+    /// Allowed regression of an absolute median round time: fail when it
+    /// grows above baseline × this.
+    #[arg(long, default_value_t = 3.0)]
+    pub abs_threshold: f64,
+    /// A tenth of the rounds: a quick look, noisier.
+    #[arg(long)]
+    pub quick: bool,
+    /// Runs per case; the one with the lowest median counts (where
+    /// processes land on cores is luck on a small machine).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: u32,
+    /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
+    #[arg(long)]
+    pub node_bin: Option<PathBuf>,
+}
+
+/// One measured case.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Case {
+    /// `pingpong` (2 agents) or `paper` (6 agents).
+    pub topology: String,
+    /// Payload bytes per message (the header's 40 bytes come on top).
+    pub payload_bytes: usize,
+    /// `iceoryx2` or `uds`.
+    pub transport: String,
+    /// Wait strategy (iceoryx2).
+    pub wait: String,
+    /// Rounds run.
+    pub rounds: u64,
+    /// Rounds per second.
+    pub rounds_per_second: f64,
+    /// Median round time, µs.
+    pub round_time_p50_us: f64,
+    /// 99th-percentile round time, µs.
+    pub round_time_p99_us: f64,
+    /// Median message latency, µs.
+    pub message_p50_us: f64,
+}
+
+impl Case {
+    fn key(&self) -> String {
+        format!(
+            "{}/{}B/{}/{}",
+            self.topology, self.payload_bytes, self.transport, self.wait
+        )
+    }
+}
+
+/// A ratio measured within one run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Ratio {
+    /// Topology.
+    pub topology: String,
+    /// Payload bytes.
+    pub payload_bytes: usize,
+    /// Median round time of UDS over that of iceoryx2 (spin-then-block):
+    /// above 1, iceoryx2 is faster.
+    pub uds_over_iceoryx2_p50: f64,
+}
+
+/// The file `cpsgd bench` writes.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Report {
+    /// Version of cpsgd.
+    pub cpsgd_version: String,
+    /// Cores of the host.
+    pub cores: usize,
+    /// Every case.
+    pub cases: Vec<Case>,
+    /// UDS / iceoryx2 per topology and payload.
+    pub ratios: Vec<Ratio>,
+}
+
+fn config(topology: &str, rounds: u64, wait: &str) -> String {
+    let graph = if topology == "paper" {
+        "kind = \"paper\"".to_string()
+    } else {
+        "kind = \"path\"\nagents = 2".to_string()
+    };
+    format!(
+        "rounds = {rounds}\nseed = 1\nlog_every = {rounds}\n[problem]\nkind = \"quadratic\"\ndim = 1\n[graph]\n{graph}\n[runtime]\nwait = \"{wait}\"\nround_timeout_ms = 30000\n[[experiment]]\nname = \"exchange\"\nalgorithm = \"dsgd\"\neta = 0.1\n"
+    )
+}
+
+fn measure(
+    dir: &Path,
+    bin: &Path,
+    topology: &str,
+    payload: usize,
+    transport: &str,
+    wait: &str,
+    rounds: u64,
+) -> anyhow::Result<Case> {
+    let text = config(topology, rounds, wait);
+    let plan = Plan::resolve(Config::parse(&text)?)?;
+    let inst = Instance::new(plan)?;
+    std::fs::create_dir_all(dir)?;
+    output::write_atomic(&dir.join("config.toml"), text.as_bytes())?;
+    let opts = process::spawn::Options {
+        transport: transport.into(),
+        bench_payload: Some(payload),
+    };
+    let o = process::run(&inst, dir, bin, &opts)?;
+    if let Some(f) = o.failure {
+        return Err(f.context(format!("{topology}/{payload}B/{transport}")));
+    }
+    let e = o
+        .experiments
+        .into_iter()
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("no result"))?;
+    let l = e
+        .latency
+        .ok_or_else(|| anyhow::anyhow!("no latency figures"))?;
+    Ok(Case {
+        topology: topology.into(),
+        payload_bytes: payload,
+        transport: transport.into(),
+        wait: wait.into(),
+        rounds,
+        rounds_per_second: e.rounds_per_second.unwrap_or(0.0),
+        round_time_p50_us: l.round_time.p50_us,
+        round_time_p99_us: l.round_time.p99_us,
+        message_p50_us: l.message.p50_us,
+    })
+}
+
+/// Runs `cpsgd bench`.
+pub fn bench(args: BenchArgs) -> CmdResult {
+    let bin = process::spawn::node_binary(args.node_bin.as_deref()).map_err(Failure::Usage)?;
+    let baseline: Option<Report> = match &args.compare {
+        None => None,
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).usage_ctx(format!("cannot read {}", p.display()))?;
+            Some(
+                serde_json::from_str(&text)
+                    .usage_ctx(format!("{} is not a bench report", p.display()))?,
+            )
+        }
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| output::default_out_dir("bench").join("bench.json"));
+    // the runs themselves are scratch: only the figures are kept
+    let root = std::env::temp_dir().join(format!("cpsgd-bench-{}", std::process::id()));
+    let _cleanup = RemoveOnDrop(root.clone());
+    node::signals::install();
+    let scale = if args.quick { 10 } else { 1 };
+    let mut cases = Vec::new();
+    for topology in ["pingpong", "paper"] {
+        for (payload, rounds) in [(64usize, 20_000u64), (4096, 10_000), (1 << 20, 600)] {
+            for (transport, wait) in [
+                ("iceoryx2", "spin-then-block"),
+                ("iceoryx2", "block"),
+                ("uds", "block"),
+            ] {
+                let dir = root.join(format!("{topology}-{payload}-{transport}-{wait}"));
+                let c = measure(
+                    &dir,
+                    &bin,
+                    topology,
+                    payload,
+                    transport,
+                    wait,
+                    rounds / scale,
+                )
+                .run_ctx("benchmark case failed")?;
+                eprintln!(
+                    "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs",
+                    c.topology,
+                    c.payload_bytes,
+                    c.transport,
+                    c.wait,
+                    c.rounds_per_second,
+                    c.round_time_p50_us,
+                    c.round_time_p99_us
+                );
+                cases.push(c);
+                if node::signals::requested() {
+                    return Err(Failure::Run(anyhow::anyhow!("interrupted")));
+                }
+            }
+        }
+    }
+    let ratios = ratios(&cases);
+    let report = Report {
+        cpsgd_version: env!("CARGO_PKG_VERSION").into(),
+        cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
+        cases,
+        ratios,
+    };
+    if let Some(parent) = out.parent() {
+        std::fs::create_dir_all(parent).run_ctx(format!("cannot create {}", parent.display()))?;
+    }
+    let json = serde_json::to_string_pretty(&report).expect("serializes");
+    output::write_atomic(&out, json.as_bytes()).map_err(Failure::Run)?;
+    for r in &report.ratios {
+        println!(
+            "{:<9} {:>8} B  UDS / iceoryx2 median round time = {:.2}",
+            r.topology, r.payload_bytes, r.uds_over_iceoryx2_p50
+        );
+    }
+    println!("wrote {}", out.display());
+    if let Some(b) = baseline {
+        let problems = compare(&report, &b, args.threshold, args.abs_threshold);
+        if !problems.is_empty() {
+            return Err(Failure::Run(anyhow::anyhow!(
+                "{} figure(s) regressed against {}:\n  {}",
+                problems.len(),
+                args.compare.as_ref().expect("set").display(),
+                problems.join("\n  ")
+            )));
+        }
+        println!(
+            "no regression against {}",
+            args.compare.as_ref().expect("set").display()
+        );
+    }
+    Ok(())
+}
+
+struct RemoveOnDrop(PathBuf);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn ratios(cases: &[Case]) -> Vec<Ratio> {
+    let mut out = Vec::new();
+    for c in cases.iter().filter(|c| c.transport == "uds") {
+        if let Some(i) = cases.iter().find(|i| {
+            i.transport == "iceoryx2"
+                && i.wait == "spin-then-block"
+                && i.topology == c.topology
+                && i.payload_bytes == c.payload_bytes
+        }) {
+            out.push(Ratio {
+                topology: c.topology.clone(),
+                payload_bytes: c.payload_bytes,
+                uds_over_iceoryx2_p50: c.round_time_p50_us / i.round_time_p50_us,
+            });
+        }
+    }
+    out
+}
+
+/// What regressed: a ratio below baseline / `threshold`, or a median above
+/// baseline × `abs_threshold`.
+pub fn compare(now: &Report, base: &Report, threshold: f64, abs_threshold: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    for r in &now.ratios {
+        if let Some(b) = base
+            .ratios
+            .iter()
+            .find(|b| b.topology == r.topology && b.payload_bytes == r.payload_bytes)
+            && r.uds_over_iceoryx2_p50 < b.uds_over_iceoryx2_p50 / threshold
+        {
+            out.push(format!(
+                "{} {} B: UDS/iceoryx2 ratio {:.2}, baseline {:.2} (allowed down to {:.2})",
+                r.topology,
+                r.payload_bytes,
+                r.uds_over_iceoryx2_p50,
+                b.uds_over_iceoryx2_p50,
+                b.uds_over_iceoryx2_p50 / threshold
+            ));
+        }
+    }
+    for c in &now.cases {
+        if let Some(b) = base.cases.iter().find(|b| b.key() == c.key())
+            && c.round_time_p50_us > b.round_time_p50_us * abs_threshold
+        {
+            out.push(format!(
+                "{}: median round time {:.1} µs, baseline {:.1} µs (allowed up to {:.1})",
+                c.key(),
+                c.round_time_p50_us,
+                b.round_time_p50_us,
+                b.round_time_p50_us * abs_threshold
+            ));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case(t: &str, wait: &str, p50: f64) -> Case {
+        Case {
+            topology: "paper".into(),
+            payload_bytes: 64,
+            transport: t.into(),
+            wait: wait.into(),
+            rounds: 10,
+            rounds_per_second: 1.0,
+            round_time_p50_us: p50,
+            round_time_p99_us: p50,
+            message_p50_us: p50,
+        }
+    }
+
+    fn report(iox: f64, uds: f64) -> Report {
+        let cases = vec![
+            case("iceoryx2", "spin-then-block", iox),
+            case("uds", "block", uds),
+        ];
+        Report {
+            cpsgd_version: "x".into(),
+            cores: 2,
+            ratios: ratios(&cases),
+            cases,
+        }
+    }
+
+    #[test]
+    fn comparison_flags_shrunken_ratios_and_slow_medians() {
+        let base = report(10.0, 30.0);
+        assert!(compare(&report(11.0, 30.0), &base, 1.5, 3.0).is_empty());
+        // iceoryx2 slowed down 2x relative to UDS in the same run
+        let p = compare(&report(20.0, 30.0), &base, 1.5, 3.0);
+        assert_eq!(p.len(), 1, "{p:?}");
+        // everything 4x slower: ratios fine, absolutes not
+        let p = compare(&report(40.0, 120.0), &base, 1.5, 3.0);
+        assert_eq!(p.len(), 2, "{p:?}");
+    }
+}

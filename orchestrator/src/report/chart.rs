@@ -1,0 +1,759 @@
+//! Figures as SVG text: axes with explicit ticks (log axes are drawn as
+//! linear axes over `log10` of the data, so every tick is ours), line
+//! series, a legend below the panels that never covers a curve, and notes
+//! naming what could not be drawn.
+
+use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// Width of every figure, px.
+pub const WIDTH: u32 = 960;
+/// Height of the panels, px.
+const PANEL_HEIGHT: u32 = 500;
+/// Height of the figure title, px.
+const TITLE_HEIGHT: u32 = 44;
+/// Height of a legend or note row, px.
+const ROW_HEIGHT: u32 = 22;
+/// Font.
+const FONT: &str = "sans-serif";
+/// Estimated width of one legend character, px (font size 15).
+const CHAR_WIDTH: f64 = 7.4;
+/// Width of a legend sample line and its gap to the label, px.
+const SAMPLE_WIDTH: i32 = 44;
+/// Points kept per curve: more cannot be told apart on 900 px.
+const MAX_POINTS: usize = 3000;
+
+/// Tableau's ten colours, easy to tell apart.
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// Grey of reference lines.
+const REFERENCE: RGBColor = RGBColor(90, 90, 90);
+
+/// How a line is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineStyle {
+    /// Colour.
+    pub color: RGBColor,
+    /// Dashed rather than solid.
+    pub dashed: bool,
+}
+
+impl LineStyle {
+    /// The style of series `i` (colours repeat after ten, dashed then).
+    pub fn nth(i: usize) -> Self {
+        Self {
+            color: PALETTE[i % PALETTE.len()],
+            dashed: (i / PALETTE.len()) % 2 == 1,
+        }
+    }
+
+    /// Dashed grey, for reference lines.
+    pub fn reference() -> Self {
+        Self {
+            color: REFERENCE,
+            dashed: true,
+        }
+    }
+}
+
+/// One curve, in data units.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Points `(x, y)` in data units.
+    pub points: Vec<(f64, f64)>,
+    /// How it is drawn: one style, or the styles of several experiments
+    /// with this very curve, drawn as alternating stripes so each shows.
+    pub styles: Vec<LineStyle>,
+}
+
+/// One legend row.
+#[derive(Debug, Clone)]
+pub struct LegendEntry {
+    /// Text.
+    pub label: String,
+    /// Sample line.
+    pub style: LineStyle,
+}
+
+/// How an axis labels its ticks.
+#[derive(Debug, Clone, Copy)]
+enum Format {
+    /// [`count_label`] in the unit of the axis's end.
+    Count,
+    /// [`log_label`].
+    Log,
+    /// The percentile axis.
+    Percentile,
+}
+
+/// An axis: linear, or logarithmic (drawn over `log10` of the data).
+#[derive(Debug, Clone)]
+pub struct Axis {
+    /// What it shows.
+    pub desc: String,
+    log: bool,
+    /// Range in drawing units (`log10` of the data on a log axis).
+    lo: f64,
+    hi: f64,
+    /// Labelled ticks, drawing units.
+    ticks: Vec<f64>,
+    /// Light grid lines, drawing units.
+    minor: Vec<f64>,
+    /// Labels of the ticks.
+    format: Format,
+}
+
+impl Axis {
+    /// A linear axis from 0 (or below, if a value is) to the largest value.
+    pub fn linear_from_zero(desc: &str, values: impl Iterator<Item = f64>) -> Self {
+        let (mut lo, mut hi) = (0.0f64, 0.0f64);
+        for v in values.filter(|v| v.is_finite()) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        if hi - lo <= 0.0 {
+            hi = lo + 1.0;
+        }
+        let ticks = linear_ticks(lo, hi);
+        Self {
+            desc: desc.to_string(),
+            log: false,
+            lo,
+            hi,
+            ticks,
+            minor: Vec::new(),
+            format: Format::Count,
+        }
+    }
+
+    /// Like [`Axis::linear_from_zero`] with 12% headroom above, so a flat
+    /// curve at the maximum is not drawn on the frame.
+    pub fn linear_with_headroom(desc: &str, values: impl Iterator<Item = f64>) -> Self {
+        let mut a = Self::linear_from_zero(desc, values);
+        a.hi = a.lo + (a.hi - a.lo) * 1.12;
+        a.ticks = linear_ticks(a.lo, a.hi);
+        a
+    }
+
+    /// A log axis over whole decades holding every positive finite value;
+    /// `None` when there is none.
+    pub fn log(desc: &str, values: impl Iterator<Item = f64>) -> Option<Self> {
+        let mut range: Option<(f64, f64)> = None;
+        for v in values.filter(|v| v.is_finite() && *v > 0.0) {
+            let l = v.log10();
+            range = Some(match range {
+                None => (l, l),
+                Some((a, b)) => (a.min(l), b.max(l)),
+            });
+        }
+        let (a, b) = range?;
+        let lo = (a + 1e-9).floor();
+        let mut hi = (b - 1e-9).ceil();
+        if hi <= lo {
+            hi = lo + 1.0;
+        }
+        let (ticks, minor) = decade_ticks(lo, hi);
+        Some(Self {
+            desc: desc.to_string(),
+            log: true,
+            lo,
+            hi,
+            ticks,
+            minor,
+            format: Format::Log,
+        })
+    }
+
+    /// The percentile axis: 0% to 99.99%, ticks at every nine.
+    pub fn percentile(desc: &str) -> Self {
+        use super::percentile_axis as p;
+        Self {
+            desc: desc.to_string(),
+            log: false,
+            lo: 0.0,
+            hi: f64::from(p::MAX_NINES),
+            ticks: p::ticks(),
+            minor: Vec::new(),
+            format: Format::Percentile,
+        }
+    }
+
+    /// `v` in drawing units; `None` when the axis cannot show it.
+    pub fn map(&self, v: f64) -> Option<f64> {
+        if !v.is_finite() || (self.log && v <= 0.0) {
+            return None;
+        }
+        Some(if self.log { v.log10() } else { v })
+    }
+
+    fn label(&self, drawing_units: f64) -> String {
+        match self.format {
+            Format::Log => log_label(10f64.powf(drawing_units)),
+            Format::Count => count_label(drawing_units, self.hi),
+            Format::Percentile => super::percentile_axis::label_of_x(drawing_units),
+        }
+    }
+}
+
+/// Nice linear ticks (steps of 1, 2 or 5 times a power of ten) in `[lo, hi]`.
+pub fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = hi - lo;
+    if !(span > 0.0 && span.is_finite()) {
+        return vec![lo];
+    }
+    let raw = span / 6.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * mag)
+        .find(|s| span / s <= 7.0)
+        .unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step + 1e-9).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
+}
+
+/// Labelled decades (at most nine, evenly strided) and light lines at 2–9
+/// times each decade when few decades are shown, in `log10` units.
+pub fn decade_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
+    let (lo_i, hi_i) = (lo.round() as i64, hi.round() as i64);
+    let count = (hi_i - lo_i).max(0) as usize + 1;
+    let stride = count.div_ceil(9).max(1);
+    let ticks: Vec<f64> = (lo_i..=hi_i)
+        .filter(|d| ((d - lo_i) as usize).is_multiple_of(stride))
+        .map(|d| d as f64)
+        .collect();
+    let mut minor = Vec::new();
+    if count <= 7 {
+        for d in lo_i..hi_i {
+            for m in 2..=9 {
+                minor.push(d as f64 + f64::from(m).log10());
+            }
+        }
+    } else {
+        minor.extend((lo_i..=hi_i).map(|d| d as f64));
+    }
+    if count <= 2 {
+        // a single decade: label 2x and 5x too, or the axis has two labels
+        let mut t: Vec<f64> = ticks.clone();
+        for d in lo_i..hi_i {
+            t.push(d as f64 + 2f64.log10());
+            t.push(d as f64 + 5f64.log10());
+        }
+        t.sort_by(f64::total_cmp);
+        return (t, minor);
+    }
+    (ticks, minor)
+}
+
+/// Label of a log-axis value: 0.001 … 1000 written out, else `1e-5`, `2e4`.
+pub fn log_label(v: f64) -> String {
+    if !(v.is_finite() && v > 0.0) {
+        return String::new();
+    }
+    let e = v.log10().floor();
+    let mantissa = (v / 10f64.powf(e)).round();
+    if (-3.0..=3.0).contains(&e) {
+        let decimals = if e < 0.0 { (-e) as usize } else { 0 };
+        format!("{:.*}", decimals, mantissa * 10f64.powf(e))
+    } else {
+        format!("{mantissa}e{e}")
+    }
+}
+
+/// The unit of the labels of a linear axis reaching `hi`: none below
+/// 10,000, else k, M or G, the same for every label of the axis.
+fn count_unit(hi: f64) -> (f64, &'static str) {
+    let a = hi.abs();
+    if a >= 1e9 {
+        (1e9, "G")
+    } else if a >= 1e6 {
+        (1e6, "M")
+    } else if a >= 1e4 {
+        (1e3, "k")
+    } else {
+        (1.0, "")
+    }
+}
+
+/// Label of a count on an axis whose largest value is `hi`: 0, 750,
+/// 1.5k, 12k, 3M, 2.5G.
+pub fn count_label(v: f64, hi: f64) -> String {
+    let (div, unit) = count_unit(hi);
+    if v == 0.0 {
+        return "0".to_string();
+    }
+    let x = v / div;
+    let s = if (x - x.round()).abs() < 1e-9 {
+        format!("{}", x.round() as i64)
+    } else {
+        let s = format!("{x:.2}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    };
+    format!("{s}{unit}")
+}
+
+/// Keeps at most [`MAX_POINTS`] points, evenly strided, always the last.
+pub fn decimate(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    if points.len() <= MAX_POINTS {
+        return points;
+    }
+    let stride = points.len().div_ceil(MAX_POINTS);
+    let last = points.len() - 1;
+    points
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| i % stride == 0 || *i == last)
+        .map(|(_, p)| p)
+        .collect()
+}
+
+/// For every series, the index of the first earlier series with exactly
+/// the same points, if any.
+pub fn duplicates(curves: &[&[(f64, f64)]]) -> Vec<Option<usize>> {
+    curves
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            if c.is_empty() {
+                return None;
+            }
+            (0..i).find(|&j| {
+                curves[j].len() == c.len()
+                    && curves[j].iter().zip(c.iter()).all(|(a, b)| {
+                        a.0.to_bits() == b.0.to_bits() && a.1.to_bits() == b.1.to_bits()
+                    })
+            })
+        })
+        .collect()
+}
+
+/// A horizontal reference line.
+#[derive(Debug, Clone)]
+pub struct HLine {
+    /// Height, data units.
+    pub y: f64,
+    /// Style.
+    pub style: LineStyle,
+}
+
+/// One chart of a figure.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// Title above the chart; empty for none.
+    pub title: String,
+    /// Horizontal axis.
+    pub x: Axis,
+    /// Vertical axis.
+    pub y: Axis,
+    /// Curves.
+    pub series: Vec<Series>,
+    /// Reference lines.
+    pub hlines: Vec<HLine>,
+}
+
+/// A whole figure: a title, panels side by side, a legend and notes.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// Title.
+    pub title: String,
+    /// Charts, left to right.
+    pub panels: Vec<Panel>,
+    /// Legend rows.
+    pub legend: Vec<LegendEntry>,
+    /// Lines of text below the legend.
+    pub notes: Vec<String>,
+}
+
+/// Cuts `s` to at most `n` characters, marking the cut.
+pub fn truncate(s: &str, n: usize) -> String {
+    if s.chars().count() <= n {
+        s.to_string()
+    } else {
+        let mut t: String = s.chars().take(n.saturating_sub(1)).collect();
+        t.push('…');
+        t
+    }
+}
+
+fn est_width(s: &str) -> f64 {
+    s.chars().count() as f64 * CHAR_WIDTH
+}
+
+/// Columns of the legend and the width of each.
+fn legend_columns(entries: &[LegendEntry]) -> (usize, i32) {
+    let usable = f64::from(WIDTH) - 40.0;
+    let widest = entries
+        .iter()
+        .map(|e| est_width(&e.label) + f64::from(SAMPLE_WIDTH) + 24.0)
+        .fold(120.0, f64::max);
+    let cols = ((usable / widest).floor() as usize).clamp(1, 3);
+    (cols, (usable / cols as f64) as i32)
+}
+
+/// Lines of notes, wrapped at the figure's width.
+fn wrap_notes(notes: &[String]) -> Vec<String> {
+    let per_line = ((f64::from(WIDTH) - 40.0) / (CHAR_WIDTH * 0.95)) as usize;
+    let mut out = Vec::new();
+    for n in notes {
+        let mut line = String::new();
+        for word in n.split(' ') {
+            if !line.is_empty() && line.chars().count() + 1 + word.chars().count() > per_line {
+                out.push(std::mem::take(&mut line));
+                line.push_str("    ");
+            }
+            if !line.is_empty() && !line.ends_with("    ") {
+                line.push(' ');
+            }
+            line.push_str(word);
+        }
+        out.push(line);
+    }
+    out
+}
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+/// A linear coordinate whose ticks and light grid lines are given.
+struct Ticked {
+    lo: f64,
+    hi: f64,
+    ticks: Vec<f64>,
+    minor: Vec<f64>,
+}
+
+impl Ticked {
+    fn of(a: &Axis) -> Self {
+        Self {
+            lo: a.lo,
+            hi: a.hi,
+            ticks: a.ticks.clone(),
+            minor: a.minor.clone(),
+        }
+    }
+}
+
+impl Ranged for Ticked {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        let span = self.hi - self.lo;
+        let t = if span > 0.0 {
+            (value - self.lo) / span
+        } else {
+            0.0
+        };
+        let px = f64::from(limit.0) + t * f64::from(limit.1 - limit.0);
+        // far outside points are clamped; plotters clips what is outside
+        px.clamp(-1e6, 1e6).round() as i32
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.minor.clone()
+        } else {
+            self.ticks.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+/// The figure as SVG text.
+pub fn render(fig: &Figure) -> Result<String> {
+    let (cols, col_w) = legend_columns(&fig.legend);
+    let legend_rows = fig.legend.len().div_ceil(cols);
+    let notes = wrap_notes(&fig.notes);
+    let below = (legend_rows + notes.len()) as u32 * ROW_HEIGHT
+        + if legend_rows + notes.len() > 0 { 16 } else { 0 };
+    let panels_h = if fig.panels.is_empty() {
+        0
+    } else {
+        PANEL_HEIGHT
+    };
+    let height = TITLE_HEIGHT + panels_h + below + 8;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, height)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (title, rest) = root.split_vertically(TITLE_HEIGHT);
+        title.draw(&Text::new(
+            fig.title.clone(),
+            (i32::try_from(WIDTH / 2).unwrap_or(480), 24),
+            TextStyle::from((FONT, 22).into_font())
+                .pos(Pos::new(HPos::Center, VPos::Center))
+                .color(&BLACK),
+        ))?;
+        let (charts, below_area) = rest.split_vertically(panels_h);
+        if !fig.panels.is_empty() {
+            let areas = charts.split_evenly((1, fig.panels.len()));
+            for (p, a) in fig.panels.iter().zip(&areas) {
+                draw_panel(a, p)?;
+            }
+        }
+        draw_legend(&below_area, &fig.legend, cols, col_w, &notes)?;
+        root.present()?;
+    }
+    Ok(svg)
+}
+
+fn shape(style: LineStyle, width: u32) -> ShapeStyle {
+    ShapeStyle {
+        color: style.color.to_rgba(),
+        filled: false,
+        stroke_width: width,
+    }
+}
+
+fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
+    let mut b = ChartBuilder::on(area);
+    b.margin_left(8)
+        .margin_right(22)
+        .margin_top(8)
+        .margin_bottom(4)
+        .x_label_area_size(52)
+        .y_label_area_size(78);
+    if !p.title.is_empty() {
+        b.caption(p.title.clone(), (FONT, 17));
+    }
+    let mut chart = b.build_cartesian_2d(Ticked::of(&p.x), Ticked::of(&p.y))?;
+    let xf = |v: &f64| p.x.label(*v);
+    let yf = |v: &f64| p.y.label(*v);
+    chart
+        .configure_mesh()
+        .x_desc(p.x.desc.clone())
+        .y_desc(p.y.desc.clone())
+        .x_label_formatter(&xf)
+        .y_label_formatter(&yf)
+        .axis_desc_style((FONT, 16))
+        .label_style((FONT, 14))
+        .bold_line_style(RGBColor(205, 205, 205).stroke_width(1))
+        .light_line_style(RGBColor(238, 238, 238).stroke_width(1))
+        .draw()?;
+    for h in &p.hlines {
+        if let Some(y) = p.y.map(h.y).filter(|y| (p.y.lo..=p.y.hi).contains(y)) {
+            chart.draw_series(DashedLineSeries::new(
+                [(p.x.lo, y), (p.x.hi, y)],
+                6,
+                5,
+                shape(h.style, 1),
+            ))?;
+        }
+    }
+    for s in &p.series {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .filter_map(|&(x, y)| Some((p.x.map(x)?, p.y.map(y)?)))
+            .collect();
+        match s.styles.as_slice() {
+            _ if pts.is_empty() => {}
+            [] => {}
+            [one] if one.dashed => {
+                chart.draw_series(DashedLineSeries::new(pts, 9, 7, shape(*one, 2)))?;
+            }
+            [one] => {
+                chart.draw_series(LineSeries::new(pts, shape(*one, 2)))?;
+            }
+            many => {
+                let (bx, by) = area.get_base_pixel();
+                let pix: Vec<(f64, f64)> = pts
+                    .iter()
+                    .map(|p| {
+                        let (x, y) = chart.backend_coord(p);
+                        (f64::from(x - bx), f64::from(y - by))
+                    })
+                    .collect();
+                for (k, dashes) in stripes(&pix, STRIPE, many.len()).into_iter().enumerate() {
+                    for d in dashes {
+                        area.draw(&PathElement::new(d, shape(many[k], 2)))?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Length of one stripe of a shared curve, px.
+const STRIPE: f64 = 9.0;
+
+/// Cuts a pixel polyline into pieces of length `len` dealt in turn to
+/// `members` styles: piece `i` goes to member `i % members`. Returns the
+/// pieces of every member.
+pub fn stripes(pix: &[(f64, f64)], len: f64, members: usize) -> Vec<Vec<Vec<(i32, i32)>>> {
+    let members = members.max(1);
+    let mut out: Vec<Vec<Vec<(i32, i32)>>> = vec![Vec::new(); members];
+    let round = |p: (f64, f64)| (p.0.round() as i32, p.1.round() as i32);
+    let Some(&first) = pix.first() else {
+        return out;
+    };
+    let mut piece = 0usize;
+    let mut left = len; // length still to go in the current piece
+    let mut current = vec![round(first)];
+    for w in pix.windows(2) {
+        let (mut a, b) = (w[0], w[1]);
+        let mut seg = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        while seg > left {
+            let t = left / seg;
+            let cut = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+            current.push(round(cut));
+            out[piece % members].push(std::mem::replace(&mut current, vec![round(cut)]));
+            piece += 1;
+            seg -= left;
+            left = len;
+            a = cut;
+        }
+        left -= seg;
+        current.push(round(b));
+    }
+    if current.len() > 1 {
+        out[piece % members].push(current);
+    }
+    out
+}
+
+fn draw_legend(
+    area: &Area<'_>,
+    entries: &[LegendEntry],
+    cols: usize,
+    col_w: i32,
+    notes: &[String],
+) -> Result<()> {
+    let row_h = ROW_HEIGHT as i32;
+    fn text(color: &RGBColor) -> TextStyle<'_> {
+        TextStyle::from((FONT, 15).into_font())
+            .pos(Pos::new(HPos::Left, VPos::Center))
+            .color(color)
+    }
+    let rows = entries.len().div_ceil(cols.max(1));
+    for (i, e) in entries.iter().enumerate() {
+        // fill column by column, so the order reads top to bottom
+        let (col, row) = (i / rows.max(1), i % rows.max(1));
+        let x = 20 + col as i32 * col_w;
+        let y = 14 + row as i32 * row_h;
+        let style = shape(e.style, 3);
+        if e.style.dashed {
+            area.draw(&PathElement::new(vec![(x, y), (x + 12, y)], style))?;
+            area.draw(&PathElement::new(vec![(x + 20, y), (x + 32, y)], style))?;
+        } else {
+            area.draw(&PathElement::new(vec![(x, y), (x + 32, y)], style))?;
+        }
+        area.draw(&Text::new(
+            e.label.clone(),
+            (x + SAMPLE_WIDTH, y),
+            text(&BLACK),
+        ))?;
+    }
+    let grey = RGBColor(70, 70, 70);
+    for (k, n) in notes.iter().enumerate() {
+        let y = 14 + (rows + k) as i32 * row_h;
+        area.draw(&Text::new(n.clone(), (20, y), text(&grey)))?;
+    }
+    Ok(())
+}
+
+/// A figure without panels: a title and lines of text.
+pub fn message(title: &str, lines: Vec<String>) -> Result<String> {
+    render(&Figure {
+        title: title.to_string(),
+        panels: Vec::new(),
+        legend: Vec::new(),
+        notes: lines,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_axes_cover_whole_decades_and_skip_what_they_cannot_show() {
+        let a = Axis::log("r", [0.0, -1.0, f64::NAN, 0.03, 250.0].into_iter()).unwrap();
+        assert_eq!((a.lo, a.hi), (-2.0, 3.0));
+        assert_eq!(a.map(0.0), None);
+        assert_eq!(a.map(-2.0), None);
+        assert_eq!(a.map(f64::INFINITY), None);
+        assert_eq!(a.map(100.0), Some(2.0));
+        assert!(Axis::log("r", [0.0, f64::NAN].into_iter()).is_none());
+        let one = Axis::log("r", [5.0].into_iter()).unwrap();
+        assert_eq!((one.lo, one.hi), (0.0, 1.0));
+        assert!(
+            one.ticks.len() >= 3,
+            "a single decade gets 2x and 5x labels"
+        );
+        let exact = Axis::log("r", [1.0, 100.0].into_iter()).unwrap();
+        assert_eq!((exact.lo, exact.hi), (0.0, 2.0));
+    }
+
+    #[test]
+    fn labels_read_plainly() {
+        assert_eq!(log_label(1.0), "1");
+        assert_eq!(log_label(0.01), "0.01");
+        assert_eq!(log_label(1000.0), "1000");
+        assert_eq!(log_label(10_000.0), "1e4");
+        assert_eq!(log_label(1e-5), "1e-5");
+        assert_eq!(log_label(2e7), "2e7");
+        assert_eq!(count_label(0.0, 2000.0), "0");
+        assert_eq!(count_label(500.0, 2000.0), "500");
+        assert_eq!(count_label(5000.0, 20_000.0), "5k");
+        assert_eq!(count_label(15_000.0, 20_000.0), "15k");
+        assert_eq!(count_label(2_500_000.0, 3e6), "2.5M");
+        assert_eq!(count_label(500_000.0, 3e6), "0.5M");
+        assert_eq!(
+            linear_ticks(0.0, 2000.0),
+            [0.0, 500.0, 1000.0, 1500.0, 2000.0]
+        );
+        assert_eq!(linear_ticks(0.0, 1.0).len(), 6);
+    }
+
+    #[test]
+    fn identical_curves_are_found() {
+        let a = [(0.0, 1.0), (1.0, 0.5)];
+        let b = [(0.0, 1.0), (1.0, 0.25)];
+        let d = duplicates(&[&a, &b, &a, &[], &[]]);
+        assert_eq!(d, [None, None, Some(0), None, None]);
+    }
+
+    #[test]
+    fn shared_curves_are_cut_into_alternating_stripes() {
+        let line = [(0.0, 0.0), (25.0, 0.0), (25.0, 20.0)];
+        let s = stripes(&line, 10.0, 2);
+        assert_eq!(s.len(), 2);
+        // 45 px: pieces 0..10, 10..20, 20..30 (round the corner), 30..40, 40..45
+        assert_eq!(s[0].len(), 3);
+        assert_eq!(s[1].len(), 2);
+        assert_eq!(s[0][0], [(0, 0), (10, 0)]);
+        assert_eq!(s[1][0], [(10, 0), (20, 0)]);
+        assert_eq!(s[0][1], [(20, 0), (25, 0), (25, 5)]);
+        assert_eq!(s[0][2], [(25, 15), (25, 20)]);
+        assert!(stripes(&[], 10.0, 3).iter().all(Vec::is_empty));
+        assert!(stripes(&[(1.0, 1.0)], 10.0, 0)[0].is_empty());
+    }
+
+    #[test]
+    fn long_curves_are_thinned_but_keep_their_ends() {
+        let pts: Vec<(f64, f64)> = (0..10_001).map(|i| (f64::from(i), 1.0)).collect();
+        let d = decimate(pts);
+        assert!(d.len() <= MAX_POINTS + 1);
+        assert_eq!(d.first().unwrap().0, 0.0);
+        assert_eq!(d.last().unwrap().0, 10_000.0);
+    }
+}

@@ -1,0 +1,403 @@
+//! `index.html`: one self-contained page (inline CSS and SVG, no script,
+//! nothing fetched) with the run's facts, the paper's claims, the results,
+//! the figures and the resolved config.
+
+use super::load::Run;
+use crate::claims::Verdict;
+use crate::summary::ExperimentSummary;
+use std::fmt::Write as _;
+
+/// One figure of the page.
+#[derive(Debug)]
+pub struct FigureRef<'a> {
+    /// File name in the run folder.
+    pub file: &'a str,
+    /// What it shows, one sentence.
+    pub caption: &'a str,
+    /// The SVG text.
+    pub svg: &'a str,
+}
+
+/// `s` with `& < > " '` escaped, safe in HTML and XML text and attributes.
+pub fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// An SVG file's text ready to sit inside HTML: no XML prolog, and no
+/// namespace URL (inline SVG needs none, and the page names no URL).
+pub fn inline_svg(svg: &str) -> String {
+    let start = svg.find("<svg").unwrap_or(0);
+    svg[start..].replacen(" xmlns=\"http://www.w3.org/2000/svg\"", "", 1)
+}
+
+const CSS: &str = r#"
+:root { color-scheme: light; }
+body { margin: 0; background: #f4f5f7; color: #1d2330;
+  font: 15px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; }
+main { max-width: 1060px; margin: 0 auto; padding: 24px 28px 48px; background: #fff; }
+h1 { font-size: 26px; margin: 0 0 4px; }
+h2 { font-size: 20px; margin: 36px 0 10px; padding-bottom: 4px; border-bottom: 2px solid #e3e6ea; }
+p.sub { margin: 0 0 16px; color: #5a6270; }
+dl.facts { display: grid; grid-template-columns: repeat(auto-fill, minmax(230px, 1fr));
+  gap: 6px 18px; margin: 0; }
+dl.facts div { padding: 6px 10px; background: #f7f8fa; border-radius: 4px; }
+dl.facts dt { font-size: 13px; color: #5a6270; }
+dl.facts dd { margin: 0; font-variant-numeric: tabular-nums; overflow-wrap: anywhere; }
+.banner { margin: 14px 0 0; padding: 10px 14px; border-left: 5px solid #c9302c;
+  background: #fbeaea; }
+.banner.ok { border-color: #2e8540; background: #eaf5ec; }
+table { border-collapse: collapse; width: 100%; font-size: 14px; }
+th, td { padding: 6px 8px; border-bottom: 1px solid #e3e6ea; text-align: left; vertical-align: top; }
+th { background: #f0f2f5; font-weight: 600; }
+td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; }
+td.num { white-space: nowrap; }
+tbody tr:nth-child(even) td { background: #fafbfc; }
+.scroll { overflow-x: auto; }
+.verdict { display: inline-block; padding: 1px 8px; border-radius: 10px; font-weight: 600;
+  white-space: nowrap; }
+.holds { background: #dff1e3; color: #1c5e2b; }
+.mixed { background: #fdf0d5; color: #7a4f00; }
+.does-not-hold { background: #f9dcdc; color: #8a1f1b; }
+.status-ok { color: #1c5e2b; font-weight: 600; }
+.status-bad { color: #8a1f1b; font-weight: 600; }
+.err { color: #5a6270; font-size: 13px; overflow-wrap: anywhere; }
+.tuned { color: #7a4f00; }
+td.name { white-space: nowrap; }
+ul.notes { color: #5a6270; font-size: 14px; }
+figure { margin: 22px 0; }
+figure svg { display: block; width: 100%; height: auto; border: 1px solid #e3e6ea; }
+figcaption { margin-top: 6px; color: #5a6270; font-size: 14px; }
+figcaption code, p code { font-size: 13px; }
+pre { background: #f7f8fa; border: 1px solid #e3e6ea; padding: 12px 14px; overflow-x: auto;
+  font-size: 13px; line-height: 1.4; }
+"#;
+
+/// `1234567` as `1,234,567`.
+fn thousands(n: u64) -> String {
+    let s = n.to_string();
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+fn sci(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.3e}")
+    } else if v.is_nan() {
+        "—".to_string()
+    } else {
+        format!("{v}")
+    }
+}
+
+fn fixed(v: f64, decimals: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        "—".to_string()
+    }
+}
+
+fn fact(out: &mut String, name: &str, value: &str) {
+    let _ = write!(
+        out,
+        "<div><dt>{}</dt><dd>{}</dd></div>",
+        escape(name),
+        escape(value)
+    );
+}
+
+fn header(out: &mut String, run: &Run) {
+    let s = &run.summary;
+    let _ = write!(
+        out,
+        "<header><h1>cpsgd run report</h1><p class=\"sub\">{} experiments from {}, written by cpsgd {}</p><dl class=\"facts\">",
+        s.experiments.len(),
+        escape(&s.config_source),
+        escape(&s.cpsgd_version)
+    );
+    fact(out, "engine", &s.engine);
+    fact(out, "transport", &s.transport);
+    fact(out, "agents", &s.agents.to_string());
+    fact(out, "dimension d", &s.dim.to_string());
+    fact(out, "rounds per experiment", &thousands(s.rounds));
+    fact(out, "seed", &s.seed.to_string());
+    fact(
+        out,
+        "graph",
+        &format!(
+            "{}: {} edges, max degree {}",
+            s.graph.kind, s.graph.edges, s.graph.max_degree
+        ),
+    );
+    fact(
+        out,
+        "λ₂ of the Laplacian",
+        &fixed(s.graph.laplacian_lambda2, 4),
+    );
+    fact(
+        out,
+        "spectral gap of the mixing matrix",
+        &fixed(s.graph.mixing_spectral_gap, 4),
+    );
+    fact(out, "f* = f(x*)", &fixed(s.f_star, 6));
+    fact(out, "‖∇f(x*)‖", &sci(s.optimum_grad_norm));
+    fact(
+        out,
+        "residual target",
+        &format!("R_k < {}", s.target_residual),
+    );
+    fact(out, "wall time", &format!("{} s", fixed(s.wall_seconds, 2)));
+    fact(out, "partial", if s.partial { "yes" } else { "no" });
+    out.push_str("</dl>");
+    if s.partial {
+        let _ = write!(
+            out,
+            "<p class=\"banner\"><strong>Partial run:</strong> it stopped before every experiment finished. {}</p>",
+            escape(s.reason.as_deref().unwrap_or("No reason was recorded."))
+        );
+    }
+    let failed: Vec<&ExperimentSummary> =
+        s.experiments.iter().filter(|e| e.status != "ok").collect();
+    if !failed.is_empty() {
+        let names: Vec<String> = failed
+            .iter()
+            .map(|e| format!("{} ({})", e.name, e.status))
+            .collect();
+        let _ = write!(
+            out,
+            "<p class=\"banner\"><strong>{} of {} experiments did not finish:</strong> {}</p>",
+            failed.len(),
+            s.experiments.len(),
+            escape(&names.join(", "))
+        );
+    }
+    out.push_str("</header>");
+}
+
+fn verdict_class(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Holds => "holds",
+        Verdict::Mixed => "mixed",
+        Verdict::DoesNotHold => "does-not-hold",
+    }
+}
+
+fn claims(out: &mut String, run: &Run) {
+    let s = &run.summary;
+    if s.claims.is_empty() {
+        return;
+    }
+    let _ = write!(
+        out,
+        "<section id=\"claims\"><h2>The paper's claims on this run</h2>\
+         <p>Each claim of Section V is judged on two figures per row: the round (or bits) at which R<sub>k</sub> \
+         first falls below {} and the final R<sub>k</sub>. A tuned row is not in the paper's table and is labelled so.</p>\
+         <div class=\"scroll\"><table><thead><tr><th>claim</th><th>row</th><th>row is</th><th>verdict</th><th>evidence</th></tr></thead><tbody>",
+        escape(&s.target_residual.to_string())
+    );
+    for c in &s.claims {
+        let (kind, class) = if c.as_printed {
+            ("as printed in the paper", "")
+        } else {
+            ("a tuned row, not in the paper", " class=\"tuned\"")
+        };
+        let _ = write!(
+            out,
+            "<tr><td>{}</td><td class=\"name\"><strong>{}</strong></td><td{class}>{kind}</td>\
+             <td><span class=\"verdict {}\">{}</span></td><td>{}</td></tr>",
+            escape(&c.claim),
+            escape(&c.subject),
+            verdict_class(c.verdict),
+            escape(c.verdict.words()),
+            escape(&c.evidence)
+        );
+    }
+    out.push_str("</tbody></table></div></section>");
+}
+
+fn results(out: &mut String, run: &Run) {
+    let s = &run.summary;
+    let timed = s
+        .experiments
+        .iter()
+        .any(|e| e.latency.is_some() || e.rounds_per_second.is_some());
+    let target = escape(&s.target_residual.to_string());
+    let _ = write!(
+        out,
+        "<section id=\"results\"><h2>Results</h2><div class=\"scroll\"><table><thead><tr>\
+         <th>experiment</th><th>algorithm</th><th>compressor</th><th>status</th>\
+         <th class=\"num\">final R<sub>k</sub></th><th class=\"num\">min R<sub>k</sub></th>\
+         <th class=\"num\">first round with R<sub>k</sub>&nbsp;&lt;&nbsp;{target}</th>\
+         <th class=\"num\">bits sent by then</th>\
+         <th class=\"num\">wire bytes</th>"
+    );
+    if timed {
+        out.push_str(
+            "<th class=\"num\">round time p50, µs</th><th class=\"num\">round time p99, µs</th>\
+             <th class=\"num\">rounds/s</th>",
+        );
+    }
+    out.push_str("</tr></thead><tbody>");
+    for e in &s.experiments {
+        let status_class = if e.status == "ok" {
+            "status-ok"
+        } else {
+            "status-bad"
+        };
+        let error = e
+            .error
+            .as_deref()
+            .map(|m| format!("<div class=\"err\">{}</div>", escape(m)))
+            .unwrap_or_default();
+        let never = || "never".to_string();
+        let _ = write!(
+            out,
+            "<tr><td class=\"name\"><strong>{}</strong></td><td>{}</td><td>{}</td>\
+             <td><span class=\"{status_class}\">{}</span>{error}</td>\
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td><td class=\"num\">{}</td>",
+            escape(&e.name),
+            escape(&e.algorithm),
+            escape(&e.compressor),
+            escape(&e.status),
+            sci(e.final_residual),
+            sci(e.min_residual),
+            e.rounds_to_target.map_or_else(never, thousands),
+            e.bits_to_target.map_or_else(never, thousands),
+            thousands(e.wire_bytes),
+        );
+        if timed {
+            let (p50, p99) = e.latency.as_ref().map_or_else(
+                || ("—".to_string(), "—".to_string()),
+                |l| (fixed(l.round_time.p50_us, 1), fixed(l.round_time.p99_us, 1)),
+            );
+            let rps = e
+                .rounds_per_second
+                .map_or_else(|| "—".to_string(), |r| fixed(r, 1));
+            let _ = write!(
+                out,
+                "<td class=\"num\">{p50}</td><td class=\"num\">{p99}</td><td class=\"num\">{rps}</td>"
+            );
+        }
+        out.push_str("</tr>");
+    }
+    out.push_str("</tbody></table></div>");
+    let notes: Vec<String> = run
+        .experiments
+        .iter()
+        .flat_map(|e| {
+            e.notes
+                .iter()
+                .map(move |n| format!("{}: {n}", e.summary.name))
+        })
+        .collect();
+    if !notes.is_empty() {
+        out.push_str("<ul class=\"notes\">");
+        for n in notes {
+            let _ = write!(out, "<li>{}</li>", escape(&n));
+        }
+        out.push_str("</ul>");
+    }
+    out.push_str("</section>");
+}
+
+fn figures(out: &mut String, figs: &[FigureRef<'_>]) {
+    out.push_str("<section id=\"figures\"><h2>Figures</h2>");
+    for f in figs {
+        let id = f.file.trim_end_matches(".svg");
+        let _ = write!(
+            out,
+            "<figure id=\"{}\">{}<figcaption>{} <code>{}</code></figcaption></figure>",
+            escape(id),
+            inline_svg(f.svg),
+            escape(f.caption),
+            escape(f.file)
+        );
+    }
+    out.push_str("</section>");
+}
+
+fn config(out: &mut String, run: &Run) {
+    out.push_str("<section id=\"config\"><h2>Resolved config</h2>");
+    match &run.config {
+        Some(text) => {
+            let _ = write!(
+                out,
+                "<p>The config as run (<code>config.toml</code>: paths absolute, overrides applied).</p><pre>{}</pre>",
+                escape(text)
+            );
+        }
+        None => out.push_str("<p>The run folder has no <code>config.toml</code>.</p>"),
+    }
+    out.push_str("</section>");
+}
+
+/// The page.
+pub fn page(run: &Run, figs: &[FigureRef<'_>]) -> String {
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+         <title>cpsgd run: {}</title><style>{CSS}</style></head><body><main>",
+        escape(&run.summary.config_source)
+    );
+    header(&mut out, run);
+    claims(&mut out, run);
+    results(&mut out, run);
+    figures(&mut out, figs);
+    config(&mut out, run);
+    out.push_str("</main></body></html>\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escaping_covers_markup_and_quotes() {
+        assert_eq!(
+            escape(r#"<a href="x">R & 'k'</a>"#),
+            "&lt;a href=&quot;x&quot;&gt;R &amp; &#39;k&#39;&lt;/a&gt;"
+        );
+        assert_eq!(escape("λ₂ ‖∇f‖ µs"), "λ₂ ‖∇f‖ µs");
+        assert_eq!(escape(""), "");
+    }
+
+    #[test]
+    fn inline_svg_drops_prolog_and_namespace_url() {
+        let svg = "<?xml version=\"1.0\"?>\n<svg width=\"1\" xmlns=\"http://www.w3.org/2000/svg\">\n</svg>\n";
+        let s = inline_svg(svg);
+        assert!(s.starts_with("<svg width=\"1\">"), "{s}");
+        assert!(!s.contains("http"));
+    }
+
+    #[test]
+    fn numbers_read_plainly() {
+        assert_eq!(thousands(0), "0");
+        assert_eq!(thousands(999), "999");
+        assert_eq!(thousands(115_344), "115,344");
+        assert_eq!(thousands(1_234_567), "1,234,567");
+        assert_eq!(sci(f64::NAN), "—");
+        assert_eq!(sci(0.2234), "2.234e-1");
+        assert_eq!(fixed(f64::INFINITY, 1), "—");
+    }
+}

@@ -1,0 +1,363 @@
+//! The run's figures: `R_k` against rounds, nominal bits and wire bytes,
+//! wire bytes per agent per round, and the latency percentile
+//! distributions.
+
+use super::chart::{
+    self, Axis, Figure, HLine, LegendEntry, LineStyle, Panel, Series, decimate, duplicates,
+    truncate,
+};
+use super::load::{Experiment, Run};
+use super::percentile_axis;
+use anyhow::Result;
+use shared::metrics::TraceRow;
+
+/// What the residual figures put on the horizontal axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResidualAxis {
+    /// The round (the paper's Fig. 1).
+    Round,
+    /// Cumulative nominal bits (the paper's Fig. 2).
+    Bits,
+    /// Cumulative wire bytes, headers included.
+    WireBytes,
+}
+
+impl ResidualAxis {
+    fn of(self, r: &TraceRow) -> f64 {
+        match self {
+            ResidualAxis::Round => r.round as f64,
+            ResidualAxis::Bits => r.bits as f64,
+            ResidualAxis::WireBytes => r.wire_bytes as f64,
+        }
+    }
+
+    fn desc(self) -> &'static str {
+        match self {
+            ResidualAxis::Round => "round k",
+            ResidualAxis::Bits => "cumulative nominal bits, all agents",
+            ResidualAxis::WireBytes => "cumulative wire bytes (headers included), all agents",
+        }
+    }
+
+    fn title(self) -> &'static str {
+        match self {
+            ResidualAxis::Round => "Residual R_k against the round (the paper's Fig. 1)",
+            ResidualAxis::Bits => "Residual R_k against the nominal bits sent (the paper's Fig. 2)",
+            ResidualAxis::WireBytes => "Residual R_k against the bytes put on the wire",
+        }
+    }
+}
+
+const R_DESC: &str = "R_k = min over t ≤ k of Σ_i ‖x_i,t − x*‖²  (log scale)";
+
+/// Why an experiment has no curve, for the notes.
+fn why_missing(e: &Experiment, what: &str) -> String {
+    let s = &e.summary;
+    let mut why = if e.trace.is_empty() {
+        e.notes
+            .iter()
+            .find(|n| n.contains("trace"))
+            .cloned()
+            .unwrap_or_else(|| "no trace rows".to_string())
+    } else {
+        what.to_string()
+    };
+    if s.status != "ok" {
+        why = format!("{why}; status {}", s.status);
+        if let Some(err) = &s.error {
+            why = format!("{why}: {err}");
+        }
+    }
+    truncate(&format!("no curve for {}: {why}", s.name), 240)
+}
+
+/// The curve of one experiment; empty when it has no point to show.
+struct Curve<'a> {
+    /// Index of the experiment (and so its colour).
+    index: usize,
+    experiment: &'a Experiment,
+    points: Vec<(f64, f64)>,
+}
+
+/// Curves of every experiment, thinned.
+fn curves(run: &Run, points: impl Fn(&Experiment) -> Vec<(f64, f64)>) -> Vec<Curve<'_>> {
+    run.experiments
+        .iter()
+        .enumerate()
+        .map(|(index, experiment)| Curve {
+            index,
+            experiment,
+            points: decimate(points(experiment)),
+        })
+        .collect()
+}
+
+/// Series and legend of curves: identical curves share one striped series
+/// and say so in the legend.
+fn series_and_legend(
+    curves: &[Curve<'_>],
+    missing: &str,
+) -> (Vec<Series>, Vec<LegendEntry>, Vec<String>) {
+    let refs: Vec<&[(f64, f64)]> = curves.iter().map(|c| c.points.as_slice()).collect();
+    let dups = duplicates(&refs);
+    let mut series: Vec<Series> = Vec::new();
+    // series index of every curve drawn
+    let mut drawn: Vec<Option<usize>> = vec![None; curves.len()];
+    let mut legend = Vec::new();
+    let mut notes = Vec::new();
+    for (k, (c, dup)) in curves.iter().zip(dups).enumerate() {
+        let (i, e, pts) = (&c.index, c.experiment, &c.points);
+        if pts.is_empty() {
+            notes.push(why_missing(e, missing));
+            continue;
+        }
+        let style = LineStyle::nth(*i);
+        let mut label = e.summary.name.clone();
+        match dup.and_then(|j| Some((j, drawn[j]?))) {
+            Some((j, s)) => {
+                label = format!(
+                    "{label} (same curve as {})",
+                    curves[j].experiment.summary.name
+                );
+                series[s].styles.push(style);
+                drawn[k] = Some(s);
+            }
+            None => {
+                drawn[k] = Some(series.len());
+                series.push(Series {
+                    points: pts.clone(),
+                    styles: vec![style],
+                });
+            }
+        }
+        legend.push(LegendEntry { label, style });
+    }
+    (series, legend, notes)
+}
+
+/// `R_k` on a log axis against `x`.
+pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
+    let cs = curves(run, |e| {
+        e.trace
+            .iter()
+            .map(|r| (x.of(r), r.min_residual))
+            .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
+            .collect()
+    });
+    let (series, mut legend, notes) =
+        series_and_legend(&cs, "no positive, finite R_k to draw on a log axis");
+    let target = run.summary.target_residual;
+    let all_y = series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+    let Some(y) = Axis::log(R_DESC, all_y.chain([target])) else {
+        let mut lines = vec!["Nothing to draw.".to_string()];
+        lines.extend(notes);
+        return chart::message(x.title(), lines);
+    };
+    let xa = Axis::linear_from_zero(
+        x.desc(),
+        series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
+    );
+    let mut hlines = Vec::new();
+    if target.is_finite() && target > 0.0 {
+        hlines.push(HLine {
+            y: target,
+            style: LineStyle::reference(),
+        });
+        legend.push(LegendEntry {
+            label: format!("target R_k = {target}"),
+            style: LineStyle::reference(),
+        });
+    }
+    chart::render(&Figure {
+        title: x.title().to_string(),
+        panels: vec![Panel {
+            title: String::new(),
+            x: xa,
+            y,
+            series,
+            hlines,
+        }],
+        legend,
+        notes,
+    })
+}
+
+/// Wire bytes per agent per round: `Δwire_bytes / Δround / agents` between
+/// consecutive trace rows, at the later row's round.
+pub fn per_round_bytes(rows: &[TraceRow], agents: usize) -> Vec<(f64, f64)> {
+    let n = agents.max(1) as f64;
+    rows.windows(2)
+        .filter(|w| w[1].round > w[0].round && w[1].wire_bytes >= w[0].wire_bytes)
+        .map(|w| {
+            let dr = (w[1].round - w[0].round) as f64;
+            let db = (w[1].wire_bytes - w[0].wire_bytes) as f64;
+            (w[1].round as f64, db / dr / n)
+        })
+        .collect()
+}
+
+/// Wire bytes per agent per round against the round.
+pub fn bytes_per_round(run: &Run) -> Result<String> {
+    let agents = run.summary.agents;
+    let cs = curves(run, |e| per_round_bytes(&e.trace, agents));
+    let (series, legend, notes) = series_and_legend(
+        &cs,
+        "a single trace row: no round to take a difference over",
+    );
+    let title = "Wire bytes per agent per round (headers included)";
+    if series.is_empty() {
+        let mut lines = vec!["Nothing to draw.".to_string()];
+        lines.extend(notes);
+        return chart::message(title, lines);
+    }
+    let x = Axis::linear_from_zero(
+        "round k",
+        series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
+    );
+    let y = Axis::linear_with_headroom(
+        "wire bytes per agent per round",
+        series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
+    );
+    chart::render(&Figure {
+        title: title.to_string(),
+        panels: vec![Panel {
+            title: String::new(),
+            x,
+            y,
+            series,
+            hlines: Vec::new(),
+        }],
+        legend,
+        notes,
+    })
+}
+
+/// Latency percentile distributions: round time (all agents) and message
+/// latency (all directed edges), one line per experiment.
+pub fn latency(run: &Run) -> Result<String> {
+    let title = "Latency percentile distribution";
+    let names: Vec<String> = run
+        .experiments
+        .iter()
+        .map(|e| e.summary.name.clone())
+        .collect();
+    if !run.has_process_engine() {
+        let mut lines = vec![
+            format!(
+                "There are no latency figures for an in-process run (engine {}): every agent",
+                run.summary.engine
+            ),
+            "ran inside cpsgd, so no round, exchange or message latency was measured.".to_string(),
+            "Run with --engine processes to measure them.".to_string(),
+            String::new(),
+            "Experiments of this run:".to_string(),
+        ];
+        lines.extend(names.iter().map(|n| format!("  {n}")));
+        return chart::message(title, lines);
+    }
+    let round_curves = curves(run, |e| {
+        e.latency
+            .as_ref()
+            .map(|l| percentile_axis::curve(&l.round_time))
+            .unwrap_or_default()
+    });
+    let message_curves = curves(run, |e| {
+        e.latency
+            .as_ref()
+            .map(|l| percentile_axis::curve(&l.message))
+            .unwrap_or_default()
+    });
+    let mut legend = Vec::new();
+    let mut notes = Vec::new();
+    for (i, e) in run.experiments.iter().enumerate() {
+        if e.latency.is_some() {
+            legend.push(LegendEntry {
+                label: e.summary.name.clone(),
+                style: LineStyle::nth(i),
+            });
+        } else {
+            let why = e
+                .notes
+                .iter()
+                .find(|n| n.contains("latency"))
+                .cloned()
+                .unwrap_or_else(|| "no latency histograms".to_string());
+            notes.push(truncate(
+                &format!(
+                    "no latency curves for {} ({}): {why}",
+                    e.summary.name, e.summary.status
+                ),
+                240,
+            ));
+        }
+    }
+    let panel = |title: &str, cs: &[Curve<'_>]| {
+        let series: Vec<Series> = cs
+            .iter()
+            .filter(|c| !c.points.is_empty())
+            .map(|c| Series {
+                points: c.points.clone(),
+                styles: vec![LineStyle::nth(c.index)],
+            })
+            .collect();
+        let y = Axis::log(
+            "latency, µs (log scale)",
+            series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
+        )?;
+        Some(Panel {
+            title: title.to_string(),
+            x: Axis::percentile("percentile"),
+            y,
+            series,
+            hlines: Vec::new(),
+        })
+    };
+    let panels: Vec<Panel> = [
+        panel("round time, all agents", &round_curves),
+        panel("message latency, all directed edges", &message_curves),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if panels.is_empty() {
+        let mut lines = vec!["No latency histogram of this run holds a sample.".to_string()];
+        lines.extend(notes);
+        lines.push("Experiments of this run:".to_string());
+        lines.extend(names.iter().map(|n| format!("  {n}")));
+        return chart::message(title, lines);
+    }
+    chart::render(&Figure {
+        title: title.to_string(),
+        panels,
+        legend,
+        notes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(round: u64, wire_bytes: u64) -> TraceRow {
+        TraceRow {
+            round,
+            residual: 1.0,
+            min_residual: 1.0,
+            consensus_error: 0.0,
+            grad_norm_sq: 0.0,
+            suboptimality: 0.0,
+            bits: 0,
+            wire_bytes,
+        }
+    }
+
+    #[test]
+    fn bytes_per_round_are_trace_deltas_per_agent() {
+        let rows = [row(0, 0), row(1, 400), row(3, 1200)];
+        assert_eq!(per_round_bytes(&rows, 4), [(1.0, 100.0), (3.0, 100.0)]);
+        assert!(per_round_bytes(&rows[..1], 4).is_empty());
+        assert!(per_round_bytes(&[], 4).is_empty());
+        // a repeated round (never written, but not a division by zero)
+        assert_eq!(per_round_bytes(&[row(2, 5), row(2, 9)], 0), []);
+    }
+}

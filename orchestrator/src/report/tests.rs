@@ -1,0 +1,320 @@
+//! Rendering synthetic run folders: every file is written, is well-formed,
+//! names every experiment, and is the same bytes when drawn again.
+
+use super::*;
+use crate::claims::{Claim, Verdict};
+use crate::process::latency::{Percentiles, write_hlog};
+use crate::summary::{ExperimentSummary, GraphSummary, Latency, Summary};
+use hdrhistogram::Histogram;
+use shared::metrics::{TRACE_HEADER, TraceRow};
+use std::time::Duration;
+
+/// A scratch folder removed on drop.
+struct Dir(PathBuf);
+
+impl Dir {
+    fn new(name: &str) -> Self {
+        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let p = std::env::temp_dir().join(format!(
+            "cpsgd-report-unit-{}-{name}-{n}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn experiment(name: &str, status: &str) -> ExperimentSummary {
+    ExperimentSummary {
+        name: name.into(),
+        algorithm: "cp-sgd".into(),
+        compressor: "top-2".into(),
+        status: status.into(),
+        error: (status != "ok").then(|| format!("{name} went <wrong> & stopped")),
+        rounds: 20,
+        rounds_completed: 20,
+        final_residual: 0.5,
+        min_residual: 0.4,
+        bits: 1000,
+        wire_bytes: 4000,
+        payload_bytes: 10,
+        message_bytes: 50,
+        message_bits: 80,
+        rounds_to_target: Some(7),
+        bits_to_target: Some(500),
+        wire_bytes_to_target: Some(2000),
+        wall_seconds: 0.01,
+        rounds_per_second: None,
+        latency: None,
+        bytes_published: None,
+        bytes_delivered: None,
+    }
+}
+
+fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
+    Summary {
+        cpsgd_version: "0.1.0".into(),
+        partial: true,
+        reason: Some("stopped by <SIGINT>".into()),
+        engine: engine.into(),
+        transport: if engine == "processes" {
+            "iceoryx2"
+        } else {
+            "none"
+        }
+        .into(),
+        config_source: "test & \"config\"".into(),
+        agents: 4,
+        dim: 6,
+        rounds: 20,
+        seed: 1,
+        graph: GraphSummary {
+            kind: "ring".into(),
+            edges: 4,
+            max_degree: 2,
+            laplacian_lambda2: 2.0,
+            mixing_spectral_gap: 0.33,
+        },
+        x_star: vec![0.1, f64::NAN],
+        f_star: 0.6,
+        optimum_grad_norm: 1e-12,
+        target_residual: 1.0,
+        wall_seconds: 0.5,
+        experiments,
+        claims: vec![Claim {
+            claim: "CP-SGD-T converges faster than Choco-SGD".into(),
+            subject: "T-tuned".into(),
+            as_printed: false,
+            verdict: Verdict::Mixed,
+            evidence: "to R_k < 1: 3 rounds vs 4 rounds <evidence>".into(),
+        }],
+    }
+}
+
+fn rows(n: u64, residual: impl Fn(u64) -> f64) -> Vec<TraceRow> {
+    let mut min = f64::INFINITY;
+    (0..n)
+        .map(|k| {
+            let r = residual(k);
+            if r < min || min.is_nan() {
+                min = r;
+            }
+            TraceRow {
+                round: k,
+                residual: r,
+                min_residual: min,
+                consensus_error: 0.0,
+                grad_norm_sq: 0.0,
+                suboptimality: 0.0,
+                bits: k * 320,
+                wire_bytes: k * 4 * 50,
+            }
+        })
+        .collect()
+}
+
+fn write_trace(dir: &Path, name: &str, rows: &[TraceRow]) {
+    let d = dir.join(name);
+    std::fs::create_dir_all(&d).unwrap();
+    let mut text = format!("{TRACE_HEADER}\n");
+    for r in rows {
+        text += &r.csv();
+        text.push('\n');
+    }
+    std::fs::write(d.join("trace.csv"), text).unwrap();
+}
+
+fn write_summary(dir: &Path, s: &Summary) {
+    let json = serde_json::to_string_pretty(s).unwrap();
+    std::fs::write(dir.join("summary.json"), json).unwrap();
+    std::fs::write(dir.join("config.toml"), "rounds = 20 # <&>\n").unwrap();
+}
+
+/// Every edge case in one folder: a normal curve, an identical one, zero,
+/// negative and NaN residuals, a single row, a failed experiment without a
+/// trace, a damaged row.
+fn edge_case_folder(engine: &str) -> (Dir, Vec<String>) {
+    let d = Dir::new(engine);
+    let names = ["A<&>", "same-as-A", "zeros", "single", "failed", "damaged"];
+    let mut exps: Vec<ExperimentSummary> = names.iter().map(|n| experiment(n, "ok")).collect();
+    exps[4] = experiment("failed", "failed");
+    exps[4].final_residual = f64::NAN;
+    exps[4].min_residual = f64::NAN;
+    exps[4].rounds_to_target = None;
+    write_trace(&d.0, names[0], &rows(21, |k| 10.0 / (k + 1) as f64));
+    write_trace(&d.0, names[1], &rows(21, |k| 10.0 / (k + 1) as f64));
+    write_trace(
+        &d.0,
+        names[2],
+        &rows(21, |k| match k % 4 {
+            0 => 0.0,
+            1 => -1.0,
+            2 => f64::NAN,
+            _ => 1e-300,
+        }),
+    );
+    write_trace(&d.0, names[3], &rows(1, |_| 3.0));
+    write_trace(&d.0, names[5], &rows(5, |k| 2.0 + k as f64));
+    let damaged = d.0.join(names[5]).join("trace.csv");
+    let mut t = std::fs::read_to_string(&damaged).unwrap();
+    t += "5,1.0,1.0,0,0"; // a half-written last line
+    std::fs::write(&damaged, t).unwrap();
+    write_summary(&d.0, &summary(engine, exps));
+    (d, names.iter().map(|s| s.to_string()).collect())
+}
+
+fn read_all(paths: &[PathBuf]) -> Vec<Vec<u8>> {
+    paths.iter().map(|p| std::fs::read(p).unwrap()).collect()
+}
+
+fn check_files(paths: &[PathBuf], names: &[String]) {
+    let files: Vec<String> = paths
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        files,
+        [
+            "residual_vs_round.svg",
+            "residual_vs_bits.svg",
+            "residual_vs_wire_bytes.svg",
+            "bytes_per_round.svg",
+            "latency.svg",
+            "index.html"
+        ]
+    );
+    for p in paths {
+        let text = std::fs::read_to_string(p).unwrap();
+        if p.extension().unwrap() == "svg" {
+            let doc = roxmltree::Document::parse(&text)
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            let all: String = doc
+                .descendants()
+                .filter(|n| n.is_text())
+                .filter_map(|n| n.text())
+                .collect();
+            for n in names {
+                assert!(
+                    all.contains(n.as_str()),
+                    "{} does not name {n}",
+                    p.display()
+                );
+            }
+        } else {
+            for n in names {
+                assert!(text.contains(&html::escape(n)), "index.html lacks {n}");
+            }
+            assert!(!text.contains("http://") && !text.contains("https://"));
+            assert!(!text.contains("<script"));
+            assert!(
+                text.contains("rounds = 20 # &lt;&amp;&gt;"),
+                "escaped config"
+            );
+            assert!(text.contains("holds only in part"));
+            assert!(text.contains("a tuned row, not in the paper"));
+            assert!(text.contains("stopped by &lt;SIGINT&gt;"));
+            assert!(text.contains("failed went &lt;wrong&gt; &amp; stopped"));
+        }
+    }
+}
+
+#[test]
+fn edge_cases_render_without_panicking_and_deterministically() {
+    let (d, names) = edge_case_folder("in-process");
+    let first = render(&d.0).unwrap();
+    check_files(&first, &names);
+    let a = read_all(&first);
+    let second = render(&d.0).unwrap();
+    assert_eq!(first, second);
+    assert_eq!(a, read_all(&second), "the same folder gives the same bytes");
+    let latency = std::fs::read_to_string(&first[4]).unwrap();
+    assert!(latency.contains("no latency figures for an in-process run"));
+    let round = std::fs::read_to_string(&first[0]).unwrap();
+    assert!(round.contains("same-as-A (same curve as A&lt;&amp;&gt;)"));
+}
+
+#[test]
+fn process_runs_plot_percentile_distributions_from_hlogs() {
+    let (d, names) = edge_case_folder("processes");
+    // latency for the first two experiments only; the rest are noted
+    let mut s = load(&d.0).unwrap().summary;
+    for (k, e) in s.experiments.iter_mut().enumerate().take(2) {
+        let mut h = Histogram::<u64>::new(3).unwrap();
+        for v in 1..=200u64 {
+            h.record(v * 1000 * (k as u64 + 1)).unwrap();
+        }
+        let p = Percentiles::of(&h);
+        e.latency = Some(Latency {
+            round_time: p,
+            exchange: p,
+            message: p,
+            gradient: p,
+            encode: p,
+            wait: p,
+            decode: p,
+            step: p,
+        });
+        e.rounds_per_second = Some(1234.5);
+        let folder = d.0.join(&e.name);
+        let entries: Vec<(String, &Histogram<u64>, Duration)> = (0..4)
+            .map(|i| (format!("agent{i}"), &h, Duration::from_millis(10)))
+            .collect();
+        write_hlog(&folder.join("round_time.hlog"), "round time", &entries).unwrap();
+        let edges: Vec<(String, &Histogram<u64>, Duration)> = (0..4)
+            .map(|i| {
+                (
+                    format!("{}-to-{i}", (i + 1) % 4),
+                    &h,
+                    Duration::from_millis(10),
+                )
+            })
+            .collect();
+        write_hlog(&folder.join("message.hlog"), "message latency", &edges).unwrap();
+    }
+    write_summary(&d.0, &s);
+    let paths = render(&d.0).unwrap();
+    check_files(&paths, &names);
+    let latency = std::fs::read_to_string(&paths[4]).unwrap();
+    for tick in ["0%", "90%", "99%", "99.9%", "99.99%"] {
+        assert!(latency.contains(&format!("\n{tick}\n")), "tick {tick}");
+    }
+    assert!(latency.contains("round time, all agents"));
+    assert!(latency.contains("message latency, all directed edges"));
+    assert!(latency.contains("no latency curves for zeros"));
+    let html = std::fs::read_to_string(&paths[5]).unwrap();
+    assert!(html.contains("round time p99, µs") && html.contains("1234.5"));
+    let again = render(&d.0).unwrap();
+    assert_eq!(read_all(&paths), read_all(&again));
+}
+
+#[test]
+fn a_folder_without_summary_is_refused() {
+    let d = Dir::new("empty");
+    let err = render(&d.0).unwrap_err();
+    assert!(format!("{err:#}").contains("no summary.json"), "{err:#}");
+    std::fs::write(d.0.join("summary.json"), "{\"not\": \"a summary\"}").unwrap();
+    assert!(render(&d.0).is_err());
+}
+
+#[test]
+fn nan_figures_written_as_null_read_back_as_nan() {
+    let mut e = experiment("x", "failed");
+    e.final_residual = f64::NAN;
+    e.min_residual = f64::INFINITY;
+    let s = summary("in-process", vec![e]);
+    let json = serde_json::to_string(&s).unwrap();
+    assert!(json.contains("\"final_residual\":null"));
+    let back = load::parse_summary(&json).unwrap();
+    assert!(back.experiments[0].final_residual.is_nan());
+    assert!(back.experiments[0].min_residual.is_nan());
+    assert!(back.x_star[1].is_nan());
+    assert_eq!(back.x_star[0], 0.1);
+}

@@ -1,0 +1,382 @@
+//! The report: every run writes plots and one self-contained page, and
+//! `cpsgd report DIR` redraws them, byte for byte, from DIR alone.
+
+use crate::support::{Scratch, run_cpsgd, stderr};
+use serde_json::Value;
+use std::path::Path;
+
+const SMALL: &str = r#"
+rounds = 30
+seed = 5
+[problem]
+kind = "logistic-nonconvex"
+dim = 6
+samples_per_agent = 30
+noise_variance = 0.5
+[graph]
+kind = "ring"
+agents = 4
+[report]
+target_residual = 5.0
+[[experiment]]
+name = "cp-top2"
+algorithm = "cp-sgd"
+compressor = { kind = "top-k", k = 2 }
+gamma = 4.0
+omega = 0.5
+eta = 0.05
+alpha_x = 0.2
+[[experiment]]
+name = "choco-2bit"
+algorithm = "choco-sgd"
+compressor = { kind = "b-bit", bits = 2 }
+gamma = 0.2
+eta = 0.05
+[[experiment]]
+name = "dsgd"
+algorithm = "dsgd"
+eta = 0.05
+"#;
+
+const NAMES: [&str; 3] = ["cp-top2", "choco-2bit", "dsgd"];
+
+const PLOTS: [&str; 5] = [
+    "residual_vs_round.svg",
+    "residual_vs_bits.svg",
+    "residual_vs_wire_bytes.svg",
+    "latency.svg",
+    "bytes_per_round.svg",
+];
+
+const TRACE_HEADER: &str =
+    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes";
+
+/// Every file the report writes.
+fn report_files() -> Vec<&'static str> {
+    let mut f = PLOTS.to_vec();
+    f.push("index.html");
+    f
+}
+
+fn run(cfg: Option<&Path>, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["run"];
+    if let Some(c) = cfg {
+        args.push(c.to_str().unwrap());
+    }
+    args.extend(["--out", out.to_str().unwrap()]);
+    args.extend(extra);
+    run_cpsgd(&args)
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// All text content of an SVG, which must parse as XML.
+fn svg_text(path: &Path) -> String {
+    let text = read(path);
+    let doc = roxmltree::Document::parse(&text)
+        .unwrap_or_else(|e| panic!("{} is not XML: {e}", path.display()));
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    doc.descendants()
+        .filter(|n| n.is_text())
+        .filter_map(|n| n.text())
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Every file of a run folder exists and parses, and every plot and the
+/// page name every experiment.
+fn check_run_folder(out: &Path, names: &[&str], processes: bool) {
+    for name in names {
+        let trace = read(&out.join(name).join("trace.csv"));
+        assert_eq!(trace.lines().next(), Some(TRACE_HEADER), "{name}");
+    }
+    let summary: Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    for key in [
+        "partial",
+        "engine",
+        "transport",
+        "agents",
+        "dim",
+        "rounds",
+        "seed",
+        "graph",
+        "x_star",
+        "f_star",
+        "optimum_grad_norm",
+        "target_residual",
+        "wall_seconds",
+        "claims",
+        "experiments",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    for key in [
+        "kind",
+        "edges",
+        "max_degree",
+        "laplacian_lambda2",
+        "mixing_spectral_gap",
+    ] {
+        assert!(summary["graph"].get(key).is_some(), "graph lacks {key}");
+    }
+    let exps = summary["experiments"].as_array().unwrap();
+    assert_eq!(exps.len(), names.len());
+    for e in exps {
+        let mut keys = vec![
+            "name",
+            "algorithm",
+            "compressor",
+            "status",
+            "rounds",
+            "rounds_completed",
+            "final_residual",
+            "min_residual",
+            "bits",
+            "wire_bytes",
+            "payload_bytes",
+            "message_bytes",
+            "message_bits",
+            "rounds_to_target",
+            "bits_to_target",
+            "wire_bytes_to_target",
+            "wall_seconds",
+        ];
+        if processes {
+            keys.extend([
+                "rounds_per_second",
+                "bytes_published",
+                "bytes_delivered",
+                "latency",
+            ]);
+        }
+        for key in keys {
+            assert!(e.get(key).is_some(), "{}: lacks {key}", e["name"]);
+        }
+    }
+    for plot in PLOTS {
+        let text = svg_text(&out.join(plot));
+        for name in names {
+            assert!(text.contains(name), "{plot} does not name {name}");
+        }
+    }
+    let html = read(&out.join("index.html"));
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    for name in names {
+        assert!(html.contains(name), "index.html does not name {name}");
+    }
+    for bad in ["http://", "https://", "<script", "<link", "src=", "@import"] {
+        assert!(!html.contains(bad), "index.html refers to {bad}");
+    }
+    assert_eq!(
+        html.matches("<svg").count(),
+        PLOTS.len(),
+        "every plot inline"
+    );
+    assert!(html.contains("<pre>rounds = "), "the resolved config");
+}
+
+fn snapshot(out: &Path) -> Vec<(String, Vec<u8>)> {
+    report_files()
+        .into_iter()
+        .map(|f| (f.to_string(), std::fs::read(out.join(f)).unwrap()))
+        .collect()
+}
+
+/// Deletes the report's files, redraws them with `cpsgd report`, and
+/// compares them with the ones the run wrote.
+fn assert_report_redraws(out: &Path) {
+    let before = snapshot(out);
+    for f in report_files() {
+        std::fs::remove_file(out.join(f)).unwrap();
+    }
+    let o = run_cpsgd(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let printed = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        printed.trim(),
+        out.join("index.html").display().to_string(),
+        "prints the page's path"
+    );
+    for (f, bytes) in before {
+        assert!(
+            std::fs::read(out.join(&f)).unwrap() == bytes,
+            "{f} differs after cpsgd report"
+        );
+    }
+}
+
+#[test]
+fn an_in_process_run_writes_every_plot_and_the_page() {
+    let s = Scratch::new("report-inproc");
+    let cfg = s.write("small.toml", SMALL);
+    let out = s.path().join("out");
+    let o = run(Some(&cfg), &out, &["--engine", "in-process"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let line = format!("report: {}", out.join("index.html").display());
+    assert!(stdout.lines().any(|l| l == line), "{stdout}");
+    check_run_folder(&out, &NAMES, false);
+    let latency = svg_text(&out.join("latency.svg"));
+    assert!(
+        latency.contains("no latency figures for an in-process run"),
+        "{latency}"
+    );
+    let html = read(&out.join("index.html"));
+    assert!(html.contains("in-process") && html.contains("ring"));
+    assert!(!html.contains("id=\"claims\""), "no claims here");
+}
+
+#[test]
+fn quiet_runs_print_nothing_and_still_write_the_report() {
+    let s = Scratch::new("report-quiet");
+    let cfg = s.write("small.toml", SMALL);
+    let out = s.path().join("out");
+    let o = run(Some(&cfg), &out, &["--engine", "in-process", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.stdout.is_empty());
+    for f in report_files() {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+}
+
+#[test]
+fn cpsgd_report_redraws_byte_identical_files() {
+    let s = Scratch::new("report-redraw");
+    let cfg = s.write("small.toml", SMALL);
+    let out = s.path().join("out");
+    let o = run(Some(&cfg), &out, &["--engine", "in-process", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_report_redraws(&out);
+    // and once more over the files it wrote itself
+    assert_report_redraws(&out);
+}
+
+#[test]
+fn the_paper_run_page_states_every_claim() {
+    let s = Scratch::new("report-paper");
+    let out = s.path().join("out");
+    let o = run(
+        None,
+        &out,
+        &["--engine", "in-process", "--rounds", "300", "-q"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names = [
+        "DSGD",
+        "Choco-SGD-C1",
+        "CP-SGD-F-C1",
+        "CP-SGD-F-C2",
+        "CP-SGD-T-C1",
+        "CP-SGD-T-C1-tuned",
+    ];
+    check_run_folder(&out, &names, false);
+    let summary: Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    let claims = summary["claims"].as_array().unwrap();
+    assert!(!claims.is_empty(), "the paper config gives claims");
+    let html = read(&out.join("index.html"));
+    assert!(html.contains("id=\"claims\""));
+    for c in claims {
+        let words = match c["verdict"].as_str().unwrap() {
+            "holds" => "holds",
+            "mixed" => "holds only in part",
+            "does-not-hold" => "does not hold",
+            other => panic!("verdict {other}"),
+        };
+        let row = format!(
+            "<strong>{}</strong></td><td{}>{}</td><td><span class=\"verdict",
+            c["subject"].as_str().unwrap(),
+            if c["as_printed"].as_bool().unwrap() {
+                ""
+            } else {
+                " class=\"tuned\""
+            },
+            if c["as_printed"].as_bool().unwrap() {
+                "as printed in the paper"
+            } else {
+                "a tuned row, not in the paper"
+            }
+        );
+        assert!(html.contains(&row), "claim row {row}");
+        assert!(html.contains(&format!(">{words}</span>")), "{words}");
+        let evidence = c["evidence"]
+            .as_str()
+            .unwrap()
+            .replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;");
+        assert!(html.contains(&evidence), "evidence {evidence}");
+    }
+}
+
+#[test]
+fn a_folder_without_summary_is_a_usage_error() {
+    let s = Scratch::new("report-bad");
+    let o = run_cpsgd(&["report", s.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("summary.json"), "{}", stderr(&o));
+    let missing = s.path().join("nope");
+    let o = run_cpsgd(&["report", missing.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn a_failed_run_keeps_its_report_and_an_experiment_without_trace_is_listed() {
+    let s = Scratch::new("report-fail");
+    let cfg = s.write(
+        "div.toml",
+        &SMALL.replacen("eta = 0.05\nalpha_x", "eta = 80.0\nalpha_x", 1),
+    );
+    let out = s.path().join("out");
+    let o = run(Some(&cfg), &out, &["--engine", "in-process", "-q"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    check_run_folder(&out, &NAMES, false);
+    let html = read(&out.join("index.html"));
+    assert!(html.contains("diverged"), "status in the table");
+    // a trace gone missing: the experiment stays in the table and is named
+    // in every plot's notes
+    std::fs::remove_file(out.join("cp-top2/trace.csv")).unwrap();
+    let o = run_cpsgd(&["report", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for plot in ["residual_vs_round.svg", "bytes_per_round.svg"] {
+        let text = svg_text(&out.join(plot));
+        assert!(text.contains("no curve for cp-top2"), "{plot}: {text}");
+    }
+    let html = read(&out.join("index.html"));
+    assert!(html.contains("cp-top2: no trace.csv"));
+}
+
+#[test]
+fn a_process_run_plots_latency_percentiles_from_its_hlogs() {
+    let s = Scratch::new("report-proc");
+    let cfg = s.write("small.toml", SMALL);
+    let out = s.path().join("out");
+    let o = run(Some(&cfg), &out, &["--engine", "processes", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for name in NAMES {
+        assert!(out.join(name).join("round_time.hlog").is_file());
+        assert!(out.join(name).join("message.hlog").is_file());
+    }
+    check_run_folder(&out, &NAMES, true);
+    let latency = svg_text(&out.join("latency.svg"));
+    for label in [
+        "0%",
+        "90%",
+        "99%",
+        "99.9%",
+        "99.99%",
+        "round time, all agents",
+        "message latency, all directed edges",
+    ] {
+        assert!(
+            latency.lines().any(|l| l.trim() == label),
+            "latency.svg lacks {label}"
+        );
+    }
+    assert!(!latency.contains("in-process run"));
+    let html = read(&out.join("index.html"));
+    assert!(html.contains("round time p99, µs") && html.contains("rounds/s"));
+    assert!(html.contains("processes") && html.contains("iceoryx2"));
+    assert_report_redraws(&out);
+}
