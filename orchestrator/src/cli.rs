@@ -30,6 +30,8 @@ pub enum Command {
     },
     /// Compare transports end to end: iceoryx2 against Unix sockets.
     Bench(crate::command::bench::BenchArgs),
+    /// Remove shared memory left by cpsgd runs that died.
+    Clean,
 }
 
 /// Which engine runs the agents.

@@ -7,6 +7,7 @@ mod command;
 mod failure;
 mod output;
 mod process;
+mod progress;
 mod report;
 mod summary;
 
@@ -15,6 +16,14 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
+    // logging through `tracing`, filtered by RUST_LOG (default: warnings)
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
     match command::dispatch(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {

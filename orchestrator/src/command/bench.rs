@@ -127,7 +127,7 @@ fn measure(
         transport: transport.into(),
         bench_payload: Some(payload),
     };
-    let o = process::run(&inst, dir, bin, &opts)?;
+    let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
     if let Some(f) = o.failure {
         return Err(f.context(format!("{topology}/{payload}B/{transport}")));
     }

@@ -2,6 +2,7 @@
 
 pub mod bench;
 mod check;
+pub mod clean;
 mod report;
 pub mod run;
 
@@ -17,6 +18,7 @@ pub fn dispatch(cli: Cli) -> CmdResult {
         Command::Check { config } => check::check(&config),
         Command::Report { dir } => report::report(&dir),
         Command::Bench(args) => bench::bench(args),
+        Command::Clean => clean::clean(),
     }
 }
 

@@ -5,6 +5,7 @@ use crate::claims::{self, Verdict};
 use crate::cli::{Engine, RunArgs};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::output::{self, TraceWriter};
+use crate::progress::Bars;
 use crate::summary::{ExperimentSummary, GraphSummary, Summary};
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
@@ -35,21 +36,32 @@ pub fn run(args: RunArgs) -> CmdResult {
         inst.plan.config.to_toml().as_bytes(),
     )
     .map_err(Failure::Run)?;
+    let names: Vec<String> = inst
+        .plan
+        .experiments
+        .iter()
+        .map(|e| e.name.clone())
+        .collect();
+    let bars = Bars::new(&names, inst.plan.rounds(), args.quiet);
+    node::signals::install();
     let (experiments, engine, transport, partial, failure) = match &node_bin {
         None => (
-            run_in_process(&inst, &out),
+            run_in_process(&inst, &out, &bars),
             "in-process",
             "none",
             None,
             None,
         ),
         Some(bin) => {
-            node::signals::install();
+            let removed = crate::command::clean::remove_dead_runs();
+            if !args.quiet {
+                crate::command::clean::report(&removed);
+            }
             let opts = crate::process::spawn::Options {
                 transport: args.transport.name().into(),
                 bench_payload: None,
             };
-            let o = crate::process::run(&inst, &out, bin, &opts).map_err(Failure::Run)?;
+            let o = crate::process::run(&inst, &out, bin, &opts, &bars).map_err(Failure::Run)?;
             if !o.leftovers.is_empty() && !args.quiet {
                 eprintln!(
                     "note: removed {} shared-memory files the agents left behind",
@@ -79,6 +91,9 @@ pub fn run(args: RunArgs) -> CmdResult {
     if partial.is_some() {
         summary.partial = true;
         summary.reason = partial;
+    } else if let Some(e) = summary.experiments.iter().find(|e| e.status == "stopped") {
+        summary.partial = true;
+        summary.reason = e.error.clone();
     }
     let json = serde_json::to_string_pretty(&summary).expect("a summary serializes");
     output::write_atomic(&out.join("summary.json"), json.as_bytes()).map_err(Failure::Run)?;
@@ -104,6 +119,16 @@ pub fn run(args: RunArgs) -> CmdResult {
             eprintln!("error: {e:#}");
         }
         return Err(Failure::Run(f));
+    }
+    if summary.partial {
+        if let Some(e) = report_error {
+            eprintln!("error: {e:#}");
+        }
+        return Err(Failure::Run(anyhow::anyhow!(
+            "{}; the rounds completed so far are in {} (summary.json is marked partial)",
+            summary.reason.as_deref().unwrap_or("the run stopped early"),
+            out.display()
+        )));
     }
     let failed: Vec<String> = summary
         .experiments
@@ -136,7 +161,7 @@ fn apply_overrides(loaded: &mut Loaded, args: &RunArgs) {
 }
 
 /// Runs every experiment in-process, several at once on a multi-core host.
-fn run_in_process(inst: &Instance, out: &Path) -> Vec<ExperimentSummary> {
+fn run_in_process(inst: &Instance, out: &Path, bars: &Bars) -> Vec<ExperimentSummary> {
     let n = inst.plan.experiments.len();
     let threads = std::thread::available_parallelism()
         .map_or(1, |p| p.get())
@@ -155,7 +180,7 @@ fn run_in_process(inst: &Instance, out: &Path) -> Vec<ExperimentSummary> {
                         }
                         mine.push((
                             i,
-                            run_one(inst, i, &out.join(&inst.plan.experiments[i].name)),
+                            run_one(inst, i, &out.join(&inst.plan.experiments[i].name), bars),
                         ));
                     }
                     mine
@@ -174,7 +199,7 @@ fn run_in_process(inst: &Instance, out: &Path) -> Vec<ExperimentSummary> {
         .collect()
 }
 
-fn run_one(inst: &Instance, index: usize, dir: &Path) -> ExperimentSummary {
+fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> ExperimentSummary {
     let started = Instant::now();
     let target = inst.plan.config.report.target_residual;
     let mut progress = Progress::new(target);
@@ -184,6 +209,12 @@ fn run_one(inst: &Instance, index: usize, dir: &Path) -> ExperimentSummary {
         Ok(mut w) => {
             let r = run_experiment(inst, index, &mut |row| {
                 progress.observe(row);
+                bars.set(index, row.round);
+                if node::signals::requested() {
+                    // a Ctrl-C or SIGTERM: keep what is written, stop here
+                    let _ = w.row(row);
+                    return ControlFlow::Break(());
+                }
                 match w.row(row) {
                     Ok(()) => ControlFlow::Continue(()),
                     Err(e) => {
@@ -199,8 +230,14 @@ fn run_one(inst: &Instance, index: usize, dir: &Path) -> ExperimentSummary {
         (_, Some(e)) | (Err(e), _) => ("failed", Some(format!("{e:#}"))),
         (Ok(Ok(_)), None) => ("ok", None),
         (Ok(Err(EngineError::Diverged(e))), None) => ("diverged", Some(e.to_string())),
+        (Ok(Err(EngineError::Stopped { round })), None) => (
+            "stopped",
+            Some(format!("stopped by a signal after round {round}")),
+        ),
         (Ok(Err(e)), None) => ("failed", Some(e.to_string())),
     };
+    bars.finish(index, status);
+    tracing::info!(experiment = %inst.plan.experiments[index].name, status, "experiment ended");
     experiment_summary(
         inst,
         index,

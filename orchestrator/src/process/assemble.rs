@@ -34,11 +34,19 @@ pub struct Assembly<'a> {
     pub done: Vec<Option<(Status, AgentStats)>>,
     /// The first divergence reported.
     pub divergence: Option<String>,
+    index: usize,
+    /// The run's progress bars.
+    pub bars: crate::progress::Bars,
 }
 
 impl<'a> Assembly<'a> {
     /// Starts experiment `index`, creating its trace file.
-    pub fn new(inst: &'a Instance, index: usize, out: &Path) -> Result<Self> {
+    pub fn new(
+        inst: &'a Instance,
+        index: usize,
+        out: &Path,
+        bars: crate::progress::Bars,
+    ) -> Result<Self> {
         let n = inst.plan.agents();
         let dir = out.join(&inst.plan.experiments[index].name);
         Ok(Self {
@@ -52,6 +60,8 @@ impl<'a> Assembly<'a> {
             spare: Vec::new(),
             done: (0..n).map(|_| None).collect(),
             divergence: None,
+            index,
+            bars,
         })
     }
 
@@ -99,6 +109,7 @@ impl<'a> Assembly<'a> {
             self.builder.wire_bytes = p.wire;
             let row = self.builder.row(round, snap);
             self.progress.observe(&row);
+            self.bars.set(self.index, round);
             if let Some(w) = &mut self.writer {
                 w.row(&row)?;
             }

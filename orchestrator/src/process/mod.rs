@@ -37,14 +37,20 @@ pub struct Outcome {
 }
 
 /// Runs every experiment of `inst` on agent processes.
-pub fn run(inst: &Instance, out: &Path, node_bin: &Path, opts: &spawn::Options) -> Result<Outcome> {
+pub fn run(
+    inst: &Instance,
+    out: &Path,
+    node_bin: &Path,
+    opts: &spawn::Options,
+    bars: &crate::progress::Bars,
+) -> Result<Outcome> {
     let prefix = names::new_prefix(std::process::id());
     let n = inst.plan.agents();
     let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
     let result = {
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
         let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
-        supervise(inst, out, node_bin, &prefix, opts, collector)
+        supervise(inst, out, node_bin, &prefix, opts, collector, bars)
     };
     let leftovers = cleanup::remove_run(&prefix);
     let mut outcome = result?;
@@ -138,11 +144,12 @@ fn supervise(
     prefix: &str,
     opts: &spawn::Options,
     mut collector: IoxCollector,
+    bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
     let mut st = State {
         asm: (0..inst.plan.experiments.len())
-            .map(|i| Assembly::new(inst, i, out))
+            .map(|i| Assembly::new(inst, i, out, bars.clone()))
             .collect::<Result<_>>()?,
         ready: 0,
         finished: vec![false; n],
@@ -295,6 +302,7 @@ fn finalize(
         .max()
         .unwrap_or(0) as f64
         / 1e9;
+    a.bars.finish(index, status);
     let mut summary = experiment_summary(inst, index, &a.progress, status, error, wall);
     let stats: Vec<(usize, &AgentStats)> = a
         .done
