@@ -136,6 +136,7 @@ pub fn run<T: Transport>(
         stats.rounds = t + 1;
     }
     stats.wall_ns = now_ns() - start_ns;
+    stats.peak_rss_kib = crate::stats::peak_rss_kib();
     transport.finish(startup)?;
     let mut scratch = Vec::new();
     let done = Head {

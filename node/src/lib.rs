@@ -2,6 +2,7 @@
 
 pub mod clock;
 pub mod exchange;
+pub mod fault;
 pub mod runtime;
 pub mod signals;
 pub mod stats;

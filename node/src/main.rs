@@ -6,9 +6,11 @@
 //! arguments or config.
 
 use clap::Parser;
+use node::fault::{Fault, Faulty};
 use node::runtime::{self, NodeError};
 use node::signals;
 use node::telemetry::{Head, TelemetrySink, kind};
+use node::transport::Transport;
 use node::transport::iox::{self, IoxPorts, WaitStrategy};
 use node::transport::telemetry_iox::IoxTelemetry;
 use node::transport::uds::UdsTransport;
@@ -109,6 +111,30 @@ fn wait_for_release() {
     }
 }
 
+/// Runs the agent over `transport`, with an injected fault if asked, and
+/// stays until released.
+fn drive<T: Transport>(
+    plan: &Plan,
+    id: usize,
+    bench: Option<usize>,
+    fault: Option<Fault>,
+    transport: &mut T,
+    telemetry: &mut IoxTelemetry,
+) -> Result<(), NodeError> {
+    let r = match (fault, bench) {
+        (Some(f), _) => {
+            let mut faulty = Faulty::new(transport, f);
+            runtime::run(plan, id, &mut faulty, telemetry)
+        }
+        (None, Some(n)) => node::exchange::run(plan, id, n, transport, telemetry),
+        (None, None) => runtime::run(plan, id, transport, telemetry),
+    };
+    if r.is_ok() {
+        wait_for_release();
+    }
+    r
+}
+
 fn run(
     plan: &Plan,
     id: usize,
@@ -140,6 +166,7 @@ fn run(
         }
         _ => WaitStrategy::Block,
     };
+    let fault = Fault::from_env(id).map_err(NodeError::Setup)?;
     let mut telemetry =
         IoxTelemetry::open(&node, plan.agents(), node::telemetry::max_sample_len(d))?;
     let result = match kind {
@@ -147,25 +174,11 @@ fn run(
             let ports = IoxPorts::open(&node, &plan.graph, id, max_payload)?;
             let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
             let mut transport = ports.transport(wait, plan.agents() > cores)?;
-            let r = match bench {
-                Some(n) => node::exchange::run(plan, id, n, &mut transport, &mut telemetry),
-                None => runtime::run(plan, id, &mut transport, &mut telemetry),
-            };
-            if r.is_ok() {
-                wait_for_release();
-            }
-            r
+            drive(plan, id, bench, fault, &mut transport, &mut telemetry)
         }
         TransportKind::Uds => {
             let mut transport = UdsTransport::open(prefix, &plan.graph, id, max_payload)?;
-            let r = match bench {
-                Some(n) => node::exchange::run(plan, id, n, &mut transport, &mut telemetry),
-                None => runtime::run(plan, id, &mut transport, &mut telemetry),
-            };
-            if r.is_ok() {
-                wait_for_release();
-            }
-            r
+            drive(plan, id, bench, fault, &mut transport, &mut telemetry)
         }
     };
     if let Err(e) = &result {

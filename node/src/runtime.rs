@@ -52,6 +52,31 @@ pub enum NodeError {
     Setup(String),
 }
 
+/// A timeout as reported in [`NodeError::Timeout`]'s text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TimeoutReport {
+    /// The agents waited for.
+    pub missing: Vec<usize>,
+    /// The round waited for.
+    pub round: u64,
+}
+
+/// Reads a [`NodeError::Timeout`] message back (the orchestrator gets it
+/// as text); `None` for any other message.
+pub fn parse_timeout(text: &str) -> Option<TimeoutReport> {
+    let rest = text.split("waiting for the round-").nth(1)?;
+    let (round, rest) = rest.split_once(' ')?;
+    let list = rest.split("from agent(s) [").nth(1)?.split(']').next()?;
+    let missing = list
+        .split(',')
+        .map(|a| a.trim().parse().ok())
+        .collect::<Option<Vec<usize>>>()?;
+    Some(TimeoutReport {
+        missing,
+        round: round.parse().ok()?,
+    })
+}
+
 fn stopped() -> NodeError {
     NodeError::Stopped(match signals::signal() {
         Some(libc::SIGTERM) => "SIGTERM".into(),
@@ -215,6 +240,7 @@ pub fn run<T: Transport>(
             )?;
         }
         stats.wall_ns = now_ns() - exp_start;
+        stats.peak_rss_kib = crate::stats::peak_rss_kib();
         let done = Head {
             status: status as u32,
             round: stats.rounds,
@@ -394,5 +420,28 @@ fn gather<T: Transport>(
             });
         }
         transport.wait(got, (timeout - waited).min(POLL_SLICE))?;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timeouts_read_back() {
+        let e = NodeError::Timeout {
+            missing: vec![3, 5],
+            experiment: 1,
+            round: 42,
+            waited: Duration::from_millis(2100),
+        };
+        assert_eq!(
+            parse_timeout(&e.to_string()),
+            Some(TimeoutReport {
+                missing: vec![3, 5],
+                round: 42
+            })
+        );
+        assert_eq!(parse_timeout("protocol error: x"), None);
     }
 }

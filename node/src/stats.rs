@@ -40,6 +40,21 @@ pub struct AgentStats {
     pub rounds: u64,
     /// Wall time of the experiment, ns.
     pub wall_ns: u64,
+    /// Peak resident memory of the agent process so far, KiB.
+    pub peak_rss_kib: u64,
+}
+
+/// Peak resident set size of this process, KiB (`getrusage`).
+pub fn peak_rss_kib() -> u64 {
+    // SAFETY: a zeroed rusage is a valid out-parameter.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: RUSAGE_SELF with a valid pointer.
+    let r = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    if r == 0 {
+        ru.ru_maxrss.max(0) as u64
+    } else {
+        0
+    }
 }
 
 impl AgentStats {
@@ -56,6 +71,7 @@ impl AgentStats {
             bytes_received: vec![0; neighbors.len()],
             rounds: 0,
             wall_ns: 0,
+            peak_rss_kib: 0,
         }
     }
 
@@ -86,6 +102,7 @@ impl AgentStats {
         put(out, self.bytes_published);
         put(out, self.rounds);
         put(out, self.wall_ns);
+        put(out, self.peak_rss_kib);
         let mut ser = V2Serializer::new();
         let hists = [&self.round_time, &self.exchange]
             .into_iter()
@@ -120,6 +137,7 @@ impl AgentStats {
         let bytes_published = r.u64()?;
         let rounds = r.u64()?;
         let wall_ns = r.u64()?;
+        let peak_rss_kib = r.u64()?;
         let mut de = Deserializer::new();
         let mut next = || -> Result<Histogram<u64>, String> {
             let n = r.u64()? as usize;
@@ -142,6 +160,7 @@ impl AgentStats {
             bytes_received,
             rounds,
             wall_ns,
+            peak_rss_kib,
         })
     }
 }

@@ -23,6 +23,9 @@ pub enum Command {
         /// The config file.
         config: PathBuf,
     },
+    /// Run a config over a grid of overrides, resumably, and draw the
+    /// bits-to-accuracy frontier.
+    Sweep(crate::command::sweep::SweepArgs),
     /// Redraw the plots and the HTML page of a run folder from its files.
     Report {
         /// The run folder (holding summary.json).

@@ -113,6 +113,10 @@ pub struct ExperimentSummary {
     /// (process engine).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bytes_delivered: Option<u64>,
+    /// Largest peak resident memory of any agent process, KiB (process
+    /// engine).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agent_peak_rss_kib: Option<u64>,
 }
 
 /// Latency figures of one experiment, µs.

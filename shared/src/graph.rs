@@ -91,6 +91,9 @@ impl Graph {
             return Err(GraphError::TooFewAgents(n));
         }
         let mut neighbors = vec![Vec::new(); n];
+        // a set, not a scan of the neighbour list: a dense graph of a few
+        // thousand agents stays O(edges)
+        let mut seen = std::collections::HashSet::new();
         for (a, b, at) in edges {
             if a >= n || b >= n {
                 return Err(GraphError::UnknownAgent { a, b, n, at });
@@ -98,7 +101,7 @@ impl Graph {
             if a == b {
                 return Err(GraphError::SelfLoop { agent: a, at });
             }
-            if neighbors[a].contains(&b) {
+            if !seen.insert((a.min(b), a.max(b))) {
                 return Err(GraphError::Duplicate { a, b, at });
             }
             neighbors[a].push(b);

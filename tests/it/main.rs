@@ -1,6 +1,9 @@
 //! cpsgd's integration tests: the real binaries, real processes, real files.
 
+mod bad_input;
 mod cli;
+mod failures;
 mod processes;
 mod report;
 mod support;
+mod sweep;

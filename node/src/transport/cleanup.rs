@@ -117,3 +117,19 @@ pub fn pid_alive(pid: u32) -> bool {
     let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
     r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
+
+/// Takes group and other permissions off every file of `prefix`.
+/// iceoryx2 0.10 creates the per-prefix `.global_mgmt` segment readable and
+/// writable by everyone; a run's files are its user's only.
+pub fn restrict_permissions(prefix: &str) {
+    use std::os::unix::fs::PermissionsExt as _;
+    for f in files_of(prefix) {
+        if let Ok(m) = std::fs::symlink_metadata(&f)
+            && m.file_type().is_file()
+            && m.permissions().mode() & 0o077 != 0
+        {
+            let mode = m.permissions().mode() & 0o700;
+            let _ = std::fs::set_permissions(&f, std::fs::Permissions::from_mode(mode));
+        }
+    }
+}

@@ -60,3 +60,30 @@ pub trait Transport {
     /// sent something, or `timeout` passes.
     fn wait(&mut self, have: &[bool], timeout: Duration) -> Result<(), TransportError>;
 }
+
+impl<T: Transport + ?Sized> Transport for &mut T {
+    fn connect(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        (**self).connect(timeout)
+    }
+    fn send<E>(
+        &mut self,
+        header: MessageHeader,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        (**self).send(header, len, fill)
+    }
+    fn receive<R>(
+        &mut self,
+        slot: usize,
+        f: impl FnOnce(MessageHeader, &[u8]) -> R,
+    ) -> Result<Option<R>, TransportError> {
+        (**self).receive(slot, f)
+    }
+    fn finish(&mut self, timeout: Duration) -> Result<(), TransportError> {
+        (**self).finish(timeout)
+    }
+    fn wait(&mut self, have: &[bool], timeout: Duration) -> Result<(), TransportError> {
+        (**self).wait(have, timeout)
+    }
+}

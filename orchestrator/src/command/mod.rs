@@ -5,6 +5,7 @@ mod check;
 pub mod clean;
 mod report;
 pub mod run;
+pub mod sweep;
 
 use crate::cli::{Cli, Command};
 use crate::failure::{Classify, CmdResult};
@@ -18,6 +19,7 @@ pub fn dispatch(cli: Cli) -> CmdResult {
         Command::Check { config } => check::check(&config),
         Command::Report { dir } => report::report(&dir),
         Command::Bench(args) => bench::bench(args),
+        Command::Sweep(args) => sweep::sweep(args),
         Command::Clean => clean::clean(),
     }
 }

@@ -2,16 +2,17 @@
 
 use super::{Loaded, load_config, resolve};
 use crate::claims::{self, Verdict};
-use crate::cli::{Engine, RunArgs};
+use crate::cli::{Engine, RunArgs, TransportArg};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::output::{self, TraceWriter};
 use crate::progress::Bars;
 use crate::summary::{ExperimentSummary, GraphSummary, Summary};
+use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
 use shared::wire::HEADER_LEN;
 use std::ops::ControlFlow;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 pub fn run(args: RunArgs) -> CmdResult {
@@ -24,12 +25,51 @@ pub fn run(args: RunArgs) -> CmdResult {
         ),
         Engine::InProcess => None,
     };
+    execute(Job {
+        plan,
+        name: loaded.name,
+        source: loaded.source,
+        out: args.out,
+        node_bin,
+        transport: args.transport,
+        quiet: args.quiet,
+        bars: !args.quiet,
+        clean_dead_runs: true,
+    })
+}
+
+/// One run, validated and ready: what [`execute`] needs. `cpsgd run`
+/// builds one from its arguments; `cpsgd sweep` one per grid point.
+#[derive(Debug)]
+pub struct Job {
+    /// The resolved plan.
+    pub plan: Plan,
+    /// Short name for the default output folder.
+    pub name: String,
+    /// Where the config came from (`config_source` of the summary).
+    pub source: String,
+    /// Output folder (default: `runs/<name>-<UTC time>`).
+    pub out: Option<PathBuf>,
+    /// The agent binary: the process engine; `None`: in-process.
+    pub node_bin: Option<PathBuf>,
+    /// Transport of the process engine.
+    pub transport: TransportArg,
+    /// Print no results table, notes or report path.
+    pub quiet: bool,
+    /// Draw the progress bars (when stderr is a terminal).
+    pub bars: bool,
+    /// Remove the leftovers of dead cpsgd runs before spawning agents.
+    pub clean_dead_runs: bool,
+}
+
+/// Runs every experiment of `job.plan` and writes the run folder:
+/// `config.toml`, the traces, `summary.json` and the report.
+pub fn execute(job: Job) -> CmdResult {
     let started = Instant::now();
-    let inst = Instance::new(plan).run_ctx("cannot compute the optimum x*")?;
-    let out = args
+    let inst = Instance::new(job.plan).run_ctx("cannot compute the optimum x*")?;
+    let out = job
         .out
-        .clone()
-        .unwrap_or_else(|| output::default_out_dir(&loaded.name));
+        .unwrap_or_else(|| output::default_out_dir(&job.name));
     std::fs::create_dir_all(&out).run_ctx(format!("cannot create {}", out.display()))?;
     output::write_atomic(
         &out.join("config.toml"),
@@ -42,9 +82,9 @@ pub fn run(args: RunArgs) -> CmdResult {
         .iter()
         .map(|e| e.name.clone())
         .collect();
-    let bars = Bars::new(&names, inst.plan.rounds(), args.quiet);
+    let bars = Bars::new(&names, inst.plan.rounds(), !job.bars);
     node::signals::install();
-    let (experiments, engine, transport, partial, failure) = match &node_bin {
+    let (experiments, engine, transport, partial, failure) = match &job.node_bin {
         None => (
             run_in_process(&inst, &out, &bars),
             "in-process",
@@ -53,16 +93,18 @@ pub fn run(args: RunArgs) -> CmdResult {
             None,
         ),
         Some(bin) => {
-            let removed = crate::command::clean::remove_dead_runs();
-            if !args.quiet {
-                crate::command::clean::report(&removed);
+            if job.clean_dead_runs {
+                let removed = crate::command::clean::remove_dead_runs();
+                if !job.quiet {
+                    crate::command::clean::report(&removed);
+                }
             }
             let opts = crate::process::spawn::Options {
-                transport: args.transport.name().into(),
+                transport: job.transport.name().into(),
                 bench_payload: None,
             };
             let o = crate::process::run(&inst, &out, bin, &opts, &bars).map_err(Failure::Run)?;
-            if !o.leftovers.is_empty() && !args.quiet {
+            if !o.leftovers.is_empty() && !job.quiet {
                 eprintln!(
                     "note: removed {} shared-memory files the agents left behind",
                     o.leftovers.len()
@@ -71,7 +113,7 @@ pub fn run(args: RunArgs) -> CmdResult {
             (
                 o.experiments,
                 "processes",
-                args.transport.name(),
+                job.transport.name(),
                 o.partial,
                 o.failure,
             )
@@ -81,7 +123,7 @@ pub fn run(args: RunArgs) -> CmdResult {
     let claims = claims::assess(&experiments, target);
     let mut summary = build_summary(
         &inst,
-        &loaded,
+        &job.source,
         engine,
         transport,
         experiments,
@@ -97,14 +139,14 @@ pub fn run(args: RunArgs) -> CmdResult {
     }
     let json = serde_json::to_string_pretty(&summary).expect("a summary serializes");
     output::write_atomic(&out.join("summary.json"), json.as_bytes()).map_err(Failure::Run)?;
-    if !args.quiet {
+    if !job.quiet {
         print_summary(&summary, &out);
     }
     // summary.json and the traces are written: a report that cannot be drawn
     // is an error, but loses nothing (`cpsgd report DIR` draws it again)
     let report_error = match crate::report::render(&out) {
         Ok(_) => {
-            if !args.quiet {
+            if !job.quiet {
                 println!("report: {}", out.join(crate::report::INDEX).display());
             }
             None
@@ -232,7 +274,13 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
         (Ok(Err(EngineError::Diverged(e))), None) => ("diverged", Some(e.to_string())),
         (Ok(Err(EngineError::Stopped { round })), None) => (
             "stopped",
-            Some(format!("stopped by a signal after round {round}")),
+            Some(format!(
+                "interrupted by {} after round {round}",
+                match node::signals::signal() {
+                    Some(libc::SIGINT) => "SIGINT",
+                    _ => "SIGTERM",
+                }
+            )),
         ),
         (Ok(Err(e)), None) => ("failed", Some(e.to_string())),
     };
@@ -286,12 +334,13 @@ pub fn experiment_summary(
         latency: None,
         bytes_published: None,
         bytes_delivered: None,
+        agent_peak_rss_kib: None,
     }
 }
 
 fn build_summary(
     inst: &Instance,
-    loaded: &Loaded,
+    source: &str,
     engine: &str,
     transport: &str,
     experiments: Vec<ExperimentSummary>,
@@ -307,7 +356,7 @@ fn build_summary(
         reason: None,
         engine: engine.into(),
         transport: transport.into(),
-        config_source: loaded.source.clone(),
+        config_source: source.to_string(),
         agents: plan.agents(),
         dim: plan.problem.dim,
         rounds: plan.rounds(),

@@ -49,6 +49,7 @@ pub fn run(
     let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
     let result = {
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
+        cleanup::restrict_permissions(&prefix);
         let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
         supervise(inst, out, node_bin, &prefix, opts, collector, bars)
     };
@@ -193,29 +194,12 @@ fn supervise(
         }
         for (i, status) in agents.poll() {
             if !(status.success() && st.finished[i]) {
-                // what it queued before dying still counts
-                drain(&mut collector, &mut st);
-                let reason = st
-                    .failed
-                    .iter()
-                    .find(|(a, _)| *a == i)
-                    .map(|(_, m)| m.clone())
-                    .unwrap_or_default();
-                let tail = agents.stderr_tail(i, 12);
-                failure = Some(anyhow!(
-                    "agent {i} (pid {}) {} before finishing{}{}",
-                    agents.pid(i),
-                    describe(status),
-                    if reason.is_empty() {
-                        String::new()
-                    } else {
-                        format!(": {reason}")
-                    },
-                    if tail.is_empty() {
-                        String::new()
-                    } else {
-                        format!("\n--- last lines of its stderr ---\n{tail}")
-                    }
+                failure = Some(diagnose(
+                    &mut agents,
+                    i,
+                    status,
+                    &mut |st2: &mut State<'_>| drain(&mut collector, st2),
+                    &mut st,
                 ));
                 break;
             }
@@ -270,6 +254,82 @@ fn supervise(
     })
 }
 
+/// Explains the first agent failure. When agents time out waiting, the
+/// one they wait for is the culprit (stopped, hung or overloaded), not the
+/// first waiter to give up: failures are collected for a moment so the
+/// waits-for picture is complete.
+fn diagnose(
+    agents: &mut Agents,
+    first: usize,
+    status: std::process::ExitStatus,
+    drain: &mut dyn FnMut(&mut State<'_>) -> usize,
+    st: &mut State<'_>,
+) -> anyhow::Error {
+    let mut exits = vec![(first, status)];
+    let start = Instant::now();
+    let timeouts_of = |st: &State<'_>| {
+        st.failed
+            .iter()
+            .filter_map(|(a, m)| node::runtime::parse_timeout(m).map(|w| (*a, w)))
+            .collect::<Vec<_>>()
+    };
+    drain(st);
+    if !timeouts_of(st).is_empty() {
+        // others are likely about to time out too
+        while start.elapsed() < Duration::from_millis(600) {
+            drain(st);
+            exits.extend(agents.poll());
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    let timeouts = timeouts_of(st);
+    let waiters: Vec<usize> = timeouts.iter().map(|(a, _)| *a).collect();
+    let mut suspects: Vec<usize> = timeouts
+        .iter()
+        .flat_map(|(_, w)| w.missing.iter().copied())
+        .filter(|a| !waiters.contains(a))
+        .collect();
+    suspects.sort_unstable();
+    suspects.dedup();
+    let reason = |i: usize| {
+        st.failed
+            .iter()
+            .find(|(a, _)| *a == i)
+            .map(|(_, m)| format!(": {m}"))
+            .unwrap_or_default()
+    };
+    let tail = |agents: &Agents, i: usize| {
+        let t = agents.stderr_tail(i, 12);
+        if t.is_empty() {
+            String::new()
+        } else {
+            format!("\n--- last lines of agent {i}'s stderr ---\n{t}")
+        }
+    };
+    if !suspects.is_empty() {
+        let names: Vec<String> = suspects.iter().map(|a| a.to_string()).collect();
+        let mut w = waiters.clone();
+        w.sort_unstable();
+        let round = timeouts
+            .iter()
+            .find(|(_, t)| t.missing.iter().any(|m| suspects.contains(m)))
+            .map_or(0, |(_, t)| t.round);
+        return anyhow!(
+            "agent {} stopped responding (stopped, hung or overloaded): agent(s) {:?} timed out waiting for its round-{round} message{}",
+            names.join(", "),
+            w,
+            tail(agents, suspects[0])
+        );
+    }
+    anyhow!(
+        "agent {first} (pid {}) {} before finishing{}{}",
+        agents.pid(first),
+        describe(status),
+        reason(first),
+        tail(agents, first)
+    )
+}
+
 fn finalize(
     inst: &Instance,
     index: usize,
@@ -316,6 +376,7 @@ fn finalize(
         let rounds = stats.iter().map(|(_, s)| s.rounds).min().unwrap_or(0);
         summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);
         summary.bytes_published = Some(stats.iter().map(|(_, s)| s.bytes_published).sum());
+        summary.agent_peak_rss_kib = stats.iter().map(|(_, s)| s.peak_rss_kib).max();
         summary.bytes_delivered = Some(
             stats
                 .iter()

@@ -87,6 +87,56 @@ pub struct LegendEntry {
     pub label: String,
     /// Sample line.
     pub style: LineStyle,
+    /// A marker sample instead of the line, for a [`Mark`].
+    pub mark: Option<MarkStyle>,
+}
+
+/// Shape of a marker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// A filled circle.
+    Circle,
+    /// A filled square.
+    Square,
+    /// A filled triangle.
+    Triangle,
+}
+
+/// How a marker is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkStyle {
+    /// Colour.
+    pub color: RGBColor,
+    /// Shape.
+    pub shape: Shape,
+}
+
+impl MarkStyle {
+    /// The style of marker `i`: ten colours, then the next shape.
+    pub fn nth(i: usize) -> Self {
+        const SHAPES: [Shape; 3] = [Shape::Circle, Shape::Square, Shape::Triangle];
+        Self {
+            color: PALETTE[i % PALETTE.len()],
+            shape: SHAPES[(i / PALETTE.len()) % SHAPES.len()],
+        }
+    }
+}
+
+/// One point with optional error bars, in data units.
+#[derive(Debug, Clone)]
+pub struct Mark {
+    /// Position.
+    pub x: f64,
+    /// Position.
+    pub y: f64,
+    /// Horizontal bar `(lo, hi)`.
+    pub x_span: Option<(f64, f64)>,
+    /// Vertical bar `(lo, hi)`.
+    pub y_span: Option<(f64, f64)>,
+    /// Marker.
+    pub style: MarkStyle,
+    /// Short text beside the marker (its legend number); empty for none.
+    pub tag: String,
 }
 
 /// How an axis labels its ticks.
@@ -176,6 +226,52 @@ impl Axis {
             minor,
             format: Format::Log,
         })
+    }
+
+    /// Like [`Axis::log`], with every value at least `margin` decades
+    /// inside the frame, so a marker is never drawn on it.
+    pub fn log_with_margin(
+        desc: &str,
+        values: impl Iterator<Item = f64>,
+        margin: f64,
+    ) -> Option<Self> {
+        let logs: Vec<f64> = values
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .map(f64::log10)
+            .collect();
+        let a = logs.iter().copied().fold(f64::INFINITY, f64::min);
+        let b = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if logs.is_empty() {
+            return None;
+        }
+        let lo = (a - margin).floor();
+        let mut hi = (b + margin).ceil();
+        if hi <= lo {
+            hi = lo + 1.0;
+        }
+        let (ticks, minor) = decade_ticks(lo, hi);
+        Some(Self {
+            desc: desc.to_string(),
+            log: true,
+            lo,
+            hi,
+            ticks,
+            minor,
+            format: Format::Log,
+        })
+    }
+
+    /// This log axis, widened to whole decades holding `v` too (no
+    /// margin); unchanged when `v` cannot be shown.
+    pub fn reaching(mut self, v: f64) -> Self {
+        if !(self.log && v.is_finite() && v > 0.0) {
+            return self;
+        }
+        let l = v.log10();
+        self.lo = self.lo.min((l + 1e-9).floor());
+        self.hi = self.hi.max((l - 1e-9).ceil());
+        (self.ticks, self.minor) = decade_ticks(self.lo, self.hi);
+        self
     }
 
     /// The percentile axis: 0% to 99.99%, ticks at every nine.
@@ -364,6 +460,8 @@ pub struct Panel {
     pub series: Vec<Series>,
     /// Reference lines.
     pub hlines: Vec<HLine>,
+    /// Markers with error bars.
+    pub marks: Vec<Mark>,
 }
 
 /// A whole figure: a title, panels side by side, a legend and notes.
@@ -589,6 +687,84 @@ fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
             }
         }
     }
+    for m in &p.marks {
+        let (Some(x), Some(y)) = (p.x.map(m.x), p.y.map(m.y)) else {
+            continue;
+        };
+        let bar = ShapeStyle {
+            color: m.style.color.to_rgba(),
+            filled: false,
+            stroke_width: 2,
+        };
+        if let Some((lo, hi)) = m.x_span
+            && let (Some(a), Some(b)) = (p.x.map(lo), p.x.map(hi))
+            && b > a
+        {
+            chart.draw_series(std::iter::once(PathElement::new(vec![(a, y), (b, y)], bar)))?;
+            for end in [a, b] {
+                chart.draw_series(std::iter::once(
+                    EmptyElement::at((end, y)) + PathElement::new(vec![(0, -5), (0, 5)], bar),
+                ))?;
+            }
+        }
+        if let Some((lo, hi)) = m.y_span
+            && let (Some(a), Some(b)) = (p.y.map(lo), p.y.map(hi))
+            && b > a
+        {
+            chart.draw_series(std::iter::once(PathElement::new(vec![(x, a), (x, b)], bar)))?;
+            for end in [a, b] {
+                chart.draw_series(std::iter::once(
+                    EmptyElement::at((x, end)) + PathElement::new(vec![(-5, 0), (5, 0)], bar),
+                ))?;
+            }
+        }
+        let (px, py) = chart.backend_coord(&(x, y));
+        let (bx, by) = area.get_base_pixel();
+        draw_marker(area, (px - bx, py - by), m.style)?;
+        if !m.tag.is_empty() {
+            area.draw(&Text::new(
+                m.tag.clone(),
+                (px - bx + 8, py - by - 12),
+                TextStyle::from((FONT, 13).into_font())
+                    .pos(Pos::new(HPos::Left, VPos::Center))
+                    .color(&BLACK),
+            ))?;
+        }
+    }
+    Ok(())
+}
+
+/// A marker centred on pixel `at` of `area`, outlined in white so
+/// overlapping markers stay apart.
+fn draw_marker(area: &Area<'_>, at: (i32, i32), style: MarkStyle) -> Result<()> {
+    let fill = ShapeStyle {
+        color: style.color.to_rgba(),
+        filled: true,
+        stroke_width: 1,
+    };
+    let edge = ShapeStyle {
+        color: WHITE.to_rgba(),
+        filled: false,
+        stroke_width: 1,
+    };
+    let (x, y) = at;
+    match style.shape {
+        Shape::Circle => {
+            area.draw(&Circle::new(at, 6, fill))?;
+            area.draw(&Circle::new(at, 6, edge))?;
+        }
+        Shape::Square => {
+            area.draw(&Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], fill))?;
+            area.draw(&Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], edge))?;
+        }
+        Shape::Triangle => {
+            let pts = vec![(x, y - 7), (x + 7, y + 5), (x - 7, y + 5)];
+            area.draw(&Polygon::new(pts.clone(), fill))?;
+            let mut closed = pts;
+            closed.push((x, y - 7));
+            area.draw(&PathElement::new(closed, edge))?;
+        }
+    }
     Ok(())
 }
 
@@ -650,7 +826,9 @@ fn draw_legend(
         let x = 20 + col as i32 * col_w;
         let y = 14 + row as i32 * row_h;
         let style = shape(e.style, 3);
-        if e.style.dashed {
+        if let Some(m) = e.mark {
+            draw_marker(area, (x + 16, y), m)?;
+        } else if e.style.dashed {
             area.draw(&PathElement::new(vec![(x, y), (x + 12, y)], style))?;
             area.draw(&PathElement::new(vec![(x + 20, y), (x + 32, y)], style))?;
         } else {

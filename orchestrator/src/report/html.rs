@@ -41,7 +41,8 @@ pub fn inline_svg(svg: &str) -> String {
     svg[start..].replacen(" xmlns=\"http://www.w3.org/2000/svg\"", "", 1)
 }
 
-const CSS: &str = r#"
+/// The stylesheet of every page.
+pub(super) const CSS: &str = r#"
 :root { color-scheme: light; }
 body { margin: 0; background: #f4f5f7; color: #1d2330;
   font: 15px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; }
@@ -84,7 +85,7 @@ pre { background: #f7f8fa; border: 1px solid #e3e6ea; padding: 12px 14px; overfl
 "#;
 
 /// `1234567` as `1,234,567`.
-fn thousands(n: u64) -> String {
+pub(super) fn thousands(n: u64) -> String {
     let s = n.to_string();
     let mut out = String::new();
     for (i, c) in s.chars().enumerate() {
@@ -96,7 +97,8 @@ fn thousands(n: u64) -> String {
     out
 }
 
-fn sci(v: f64) -> String {
+/// `v` as `1.234e-1`; `—` for NaN.
+pub(super) fn sci(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.3e}")
     } else if v.is_nan() {
@@ -106,7 +108,8 @@ fn sci(v: f64) -> String {
     }
 }
 
-fn fixed(v: f64, decimals: usize) -> String {
+/// `v` with `decimals` decimals; `—` when not finite.
+pub(super) fn fixed(v: f64, decimals: usize) -> String {
     if v.is_finite() {
         format!("{v:.decimals$}")
     } else {
@@ -114,7 +117,8 @@ fn fixed(v: f64, decimals: usize) -> String {
     }
 }
 
-fn fact(out: &mut String, name: &str, value: &str) {
+/// One `<dt>`/`<dd>` pair of a facts list.
+pub(super) fn fact(out: &mut String, name: &str, value: &str) {
     let _ = write!(
         out,
         "<div><dt>{}</dt><dd>{}</dd></div>",

@@ -10,8 +10,9 @@ mod html;
 mod load;
 mod percentile_axis;
 mod plots;
+pub mod sweep;
 
-pub use load::{Run, load};
+pub use load::{Run, load, parse_summary};
 
 use crate::output::write_atomic;
 use anyhow::Result;

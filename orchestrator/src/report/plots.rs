@@ -130,7 +130,11 @@ fn series_and_legend(
                 });
             }
         }
-        legend.push(LegendEntry { label, style });
+        legend.push(LegendEntry {
+            label,
+            style,
+            mark: None,
+        });
     }
     (series, legend, notes)
 }
@@ -166,6 +170,7 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
         legend.push(LegendEntry {
             label: format!("target R_k = {target}"),
             style: LineStyle::reference(),
+            mark: None,
         });
     }
     chart::render(&Figure {
@@ -176,6 +181,7 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             y,
             series,
             hlines,
+            marks: Vec::new(),
         }],
         legend,
         notes,
@@ -226,6 +232,7 @@ pub fn bytes_per_round(run: &Run) -> Result<String> {
             y,
             series,
             hlines: Vec::new(),
+            marks: Vec::new(),
         }],
         legend,
         notes,
@@ -274,6 +281,7 @@ pub fn latency(run: &Run) -> Result<String> {
             legend.push(LegendEntry {
                 label: e.summary.name.clone(),
                 style: LineStyle::nth(i),
+                mark: None,
             });
         } else {
             let why = e
@@ -310,6 +318,7 @@ pub fn latency(run: &Run) -> Result<String> {
             y,
             series,
             hlines: Vec::new(),
+            marks: Vec::new(),
         })
     };
     let panels: Vec<Panel> = [

@@ -56,6 +56,7 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         latency: None,
         bytes_published: None,
         bytes_delivered: None,
+        agent_peak_rss_kib: None,
     }
 }
 

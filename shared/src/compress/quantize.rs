@@ -336,6 +336,12 @@ impl Compressor for Quantizer {
         let l = self.levels;
         let max = 2 * l;
         let step = norm / self.xi / l as f64;
+        // The largest output is `L · step`, about `‖x‖ / ξ`; for a norm near
+        // the top of f64's range it can round up to infinity (QSGD, ξ = 1).
+        // Rounding is monotonic, so if it is finite every output is.
+        if !(l as f64 * step).is_finite() {
+            return Err(DecodeError::NonFinite { position: 0 });
+        }
         let mut codes = std::mem::take(&mut *self.scratch.borrow_mut());
         codes.resize(self.d, 0);
         let result = (|| {

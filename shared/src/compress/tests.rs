@@ -286,6 +286,41 @@ fn quantizer_rejects_padding_and_negative_norm() {
     ));
 }
 
+#[test]
+fn qsgd_rejects_a_norm_whose_top_level_overflows() {
+    // Regression (found reviewing the fuzz target decode_qsgd): with f64 on
+    // the wire, ‖x‖ = f64::MAX and s = 3 levels, 3 · (MAX / 3) rounds to
+    // infinity, and code 0 (level −3) decoded to −inf.
+    let c = Quantizer::qsgd(1, 3, WireFloat::F64);
+    let mut bytes = f64::MAX.to_le_bytes().to_vec();
+    bytes.push(0); // one 3-bit code: 0 = level -3
+    let mut out = vec![0.0; 1];
+    assert_eq!(
+        c.decode(&bytes, &mut out),
+        Err(DecodeError::NonFinite { position: 0 })
+    );
+    // a norm whose levels stay finite still decodes
+    bytes[..8].copy_from_slice(&(f64::MAX / 2.0).to_le_bytes());
+    c.decode(&bytes, &mut out).unwrap();
+    assert!(out[0].is_finite() && out[0] < 0.0);
+    // every level count near the top of the range: never a non-finite Ok
+    for s in [1u32, 2, 3, 5, 7, 255, 65535] {
+        for b in [1u32, 2, 8, 16] {
+            for c in [
+                Quantizer::qsgd(3, s, WireFloat::F64),
+                Quantizer::paper_b_bit(3, b, WireFloat::F64),
+            ] {
+                let mut bytes = vec![0u8; c.payload_len()];
+                bytes[..8].copy_from_slice(&f64::MAX.to_le_bytes());
+                let mut out = vec![0.0; 3];
+                if c.decode(&bytes, &mut out).is_ok() {
+                    assert!(out.iter().all(|v| v.is_finite()), "s={s} b={b}: {out:?}");
+                }
+            }
+        }
+    }
+}
+
 fn arb_vec() -> impl Strategy<Value = Vec<f64>> {
     proptest::collection::vec(
         prop_oneof![

@@ -33,14 +33,28 @@ pub enum ConfigError {
     #[error("{key}: {message}")]
     Invalid { key: String, message: String },
     /// The graph cannot be used.
+    // Not `#[from]`: that would also make the inner error the `source`, and
+    // a report of the whole chain (`{:#}`) would print its message twice.
     #[error("graph: {0}")]
-    Graph(#[from] GraphError),
+    Graph(GraphError),
     /// An input file's content is wrong.
     #[error("{0}")]
-    Data(#[from] DataError),
+    Data(DataError),
     /// An input file cannot be read.
     #[error("{path}: {message}")]
     Io { path: String, message: String },
+}
+
+impl From<GraphError> for ConfigError {
+    fn from(e: GraphError) -> Self {
+        ConfigError::Graph(e)
+    }
+}
+
+impl From<DataError> for ConfigError {
+    fn from(e: DataError) -> Self {
+        ConfigError::Data(e)
+    }
 }
 
 fn invalid(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
@@ -51,13 +65,42 @@ fn invalid(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
 }
 
 /// A number or a schedule `{ scale, power }`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Param {
     /// A constant.
     Number(f64),
     /// `scale * k^power`.
     Schedule(Schedule),
+}
+
+/// Written by hand rather than `#[serde(untagged)]` so a wrong value says
+/// what was expected (and an unknown schedule key is named), instead of
+/// "data did not match any variant".
+impl<'de> Deserialize<'de> for Param {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Param;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a number or a schedule { scale = …, power = … }")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Param, E> {
+                Ok(Param::Number(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Param, E> {
+                Ok(Param::Number(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Param, E> {
+                Ok(Param::Number(v as f64))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Param, A::Error> {
+                Schedule::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(Param::Schedule)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Param {
@@ -266,7 +309,7 @@ pub struct ExperimentConfig {
 impl Config {
     /// Parses TOML text.
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Syntax(e.to_string().trim_end().to_string()))
+        toml::from_str(text).map_err(|e| syntax_error(text, &e))
     }
 
     /// The embedded paper config.
@@ -296,6 +339,108 @@ impl Config {
         if let Some(f) = &mut self.graph.file {
             fix(f);
         }
+    }
+}
+
+/// One line naming the key (as far as the text shows it), the line and
+/// the column, and what is wrong: `experiment[1].compressor: line 12,
+/// column 39: unknown field `z`, expected one of …`. The TOML crate's own
+/// message quotes the source over several lines; a config error is one line.
+fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
+    let message = e
+        .message()
+        .trim()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ");
+    let Some(span) = e.span() else {
+        return ConfigError::Syntax(message);
+    };
+    let mut at = span.start.min(text.len());
+    while !text.is_char_boundary(at) {
+        at -= 1;
+    }
+    let before = &text[..at];
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = before.matches('\n').count() + 1;
+    let column = before[line_start..].chars().count() + 1;
+    let place = format!("line {line}, column {column}");
+    ConfigError::Syntax(match key_at(text, line_start) {
+        Some(key) => format!("{key}: {place}: {message}"),
+        None => format!("{place}: {message}"),
+    })
+}
+
+/// The dotted key of the line starting at byte `line_start`, from the
+/// table headers above it and the key before its `=`: `problem.dim`,
+/// `experiment[2].eta`. A best effort for messages only (multi-line
+/// strings and arrays can mislead it; the line and column are exact).
+fn key_at(text: &str, line_start: usize) -> Option<String> {
+    // `[name]` / `[[name]]` with a plain (dotted, maybe quoted) key
+    fn header(line: &str) -> Option<(&str, bool)> {
+        let l = line.split('#').next().unwrap_or("").trim();
+        let (inner, array) = if let Some(r) = l.strip_prefix("[[") {
+            (r.strip_suffix("]]")?, true)
+        } else {
+            (l.strip_prefix('[')?.strip_suffix(']')?, false)
+        };
+        let inner = inner.trim();
+        let plain = !inner.is_empty()
+            && inner
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.\" ".contains(c));
+        plain.then_some((inner, array))
+    }
+    fn plain_key(k: &str) -> Option<&str> {
+        let k = k.trim();
+        let ok = !k.is_empty()
+            && k.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.\"".contains(c));
+        ok.then_some(k)
+    }
+    let mut table: Option<String> = None;
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    let mut enter = |line: &str, table: &mut Option<String>| {
+        if let Some((name, array)) = header(line) {
+            let name = name.replace(' ', "");
+            *table = Some(if array {
+                let i = match counts.iter_mut().find(|(n, _)| *n == name) {
+                    Some((_, c)) => {
+                        *c += 1;
+                        *c - 1
+                    }
+                    None => {
+                        counts.push((name.clone(), 1));
+                        0
+                    }
+                };
+                format!("{name}[{i}]")
+            } else {
+                name
+            });
+            true
+        } else {
+            false
+        }
+    };
+    for line in text[..line_start].lines() {
+        enter(line, &mut table);
+    }
+    let current = text[line_start..].lines().next().unwrap_or("");
+    if enter(current, &mut table) {
+        return table;
+    }
+    if current.trim_start().starts_with('[') {
+        // a header that does not parse belongs to no table
+        return None;
+    }
+    let key = current.split_once('=').and_then(|(k, _)| plain_key(k));
+    match (table, key) {
+        (Some(t), Some(k)) => Some(format!("{t}.{k}")),
+        (Some(t), None) => Some(t),
+        (None, k) => k.map(str::to_string),
     }
 }
 
@@ -358,7 +503,12 @@ pub struct Plan {
 
 fn read(path: &str) -> Result<String, ConfigError> {
     std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
-        path: path.to_string(),
+        // a name with a newline in it must not break the one-line message
+        path: if path.chars().any(char::is_control) {
+            format!("{path:?}")
+        } else {
+            path.to_string()
+        },
         message: e.to_string(),
     })
 }
@@ -462,16 +612,20 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
             let cols = g
                 .cols
                 .ok_or_else(|| invalid("graph.cols", "required by graph \"torus\""))?;
+            let count = rows.saturating_mul(cols);
             if let Some(n) = g.agents
-                && n != rows * cols
+                && n != count
             {
                 return Err(invalid(
                     "graph.agents",
-                    format!("torus {rows} x {cols} has {} agents, got {n}", rows * cols),
+                    format!("torus {rows} x {cols} has {count} agents, got {n}"),
                 ));
             }
-            if rows * cols > 4096 {
-                return Err(invalid("graph.rows", "at most 4096 agents"));
+            if count > 4096 {
+                return Err(invalid(
+                    "graph.rows",
+                    format!("at most 4096 agents, got {rows} x {cols}"),
+                ));
             }
             Graph::torus(rows as usize, cols as usize)?
         }

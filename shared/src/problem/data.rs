@@ -41,6 +41,15 @@ fn line_err(file: &str, line: usize, reason: impl Into<String>) -> DataError {
     }
 }
 
+/// Largest feature index a LIBSVM file may use (the bound of `problem.dim`).
+const MAX_DIM: usize = 100_000_000;
+
+/// Largest `samples × dimension` of one file's dense feature matrix: 2^28
+/// values, 2 GiB. Every agent keeps its matrix dense, and the orchestrator
+/// holds all of them, so a typo'd index (`1 99999999:1`) must not turn a
+/// small file into tens of GiB.
+const MAX_VALUES: usize = 1 << 28;
+
 /// Parses LIBSVM text `label idx:val idx:val …` (1-based, increasing
 /// indices; `#` starts a comment). With `dim = None` the dimension is the
 /// largest index of the file; otherwise indices may not exceed `dim`.
@@ -120,6 +129,13 @@ pub fn parse_libsvm(
                     format!("feature index {i} exceeds problem.dim = {d}"),
                 ));
             }
+            if i > MAX_DIM {
+                return Err(line_err(
+                    file,
+                    line_no,
+                    format!("feature index {i} exceeds the largest dimension, {MAX_DIM}"),
+                ));
+            }
             let v: f64 = v_s
                 .parse()
                 .map_err(|_| line_err(file, line_no, format!("value {v_s:?} is not a number")))?;
@@ -149,6 +165,15 @@ pub fn parse_libsvm(
             reason: "no sample has any feature".into(),
         });
     }
+    if rows.len().saturating_mul(d) > MAX_VALUES {
+        return Err(DataError::Shape {
+            file: file.to_string(),
+            reason: format!(
+                "{} samples x {d} features is too large (at most {MAX_VALUES} values per file)",
+                rows.len()
+            ),
+        });
+    }
     let mut features = vec![0.0; rows.len() * d];
     for (j, row) in rows.iter().enumerate() {
         for &(i, v) in row {
@@ -176,7 +201,9 @@ pub fn parse_x0_csv(
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
-        let mut row = Vec::with_capacity(dim);
+        // a row has at most one number per two bytes: no huge reservation
+        // for a short line under a large problem.dim
+        let mut row = Vec::with_capacity(dim.min(line.len() / 2 + 1));
         for cell in line.split(',') {
             let c = cell.trim();
             let v: f64 = c
@@ -240,6 +267,31 @@ mod tests {
                 file: "a.svm".into()
             }
         );
+    }
+
+    #[test]
+    fn a_huge_index_is_an_error_not_a_huge_allocation() {
+        // one typo'd index would have asked for 4e9 x 8 bytes per sample
+        let e = parse_libsvm("1 1:1 4000000000:1\n", "a.svm", None, Loss::Logistic).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("a.svm:1: feature index 4000000000 exceeds"),
+            "{e}"
+        );
+        // an index beyond usize: not a number we can use
+        let e = parse_libsvm(
+            "1 99999999999999999999999:1\n",
+            "a.svm",
+            None,
+            Loss::Logistic,
+        )
+        .unwrap_err();
+        assert!(e.to_string().starts_with("a.svm:1: index"), "{e}");
+        // each index fine, the dense matrix too large
+        let text = "1 100000000:1\n-1 1:1\n0 2:1\n";
+        let e = parse_libsvm(text, "a.svm", None, Loss::Logistic).unwrap_err();
+        assert!(e.to_string().contains("too large"), "{e}");
+        assert!(parse_libsvm("1 100000000:1\n", "a.svm", None, Loss::Logistic).is_ok());
     }
 
     #[test]
