@@ -44,17 +44,19 @@ pub struct AgentStats {
     pub peak_rss_kib: u64,
 }
 
-/// Peak resident set size of this process, KiB (`getrusage`).
+/// Peak resident set size of this process, KiB: `VmHWM` of
+/// `/proc/self/status`. (`getrusage`'s maximum survives `exec`, so in an
+/// agent it would report the orchestrator it was forked from.) Read at the
+/// end of an experiment, outside the round loop.
 pub fn peak_rss_kib() -> u64 {
-    // SAFETY: a zeroed rusage is a valid out-parameter.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: RUSAGE_SELF with a valid pointer.
-    let r = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
-    if r == 0 {
-        ru.ru_maxrss.max(0) as u64
-    } else {
-        0
-    }
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        })
+        .unwrap_or(0)
 }
 
 impl AgentStats {
