@@ -164,23 +164,6 @@ fn start_long(s: &Scratch, engine: &str) -> (KillOnDrop, std::path::PathBuf) {
     (child, out)
 }
 
-fn finish(mut guard: KillOnDrop) -> Output {
-    let child = guard.0.take().unwrap();
-    let pid = child.id();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(child.wait_with_output());
-    });
-    match rx.recv_timeout(Duration::from_secs(120)) {
-        Ok(o) => o.unwrap(),
-        Err(_) => {
-            // SAFETY: killing the process this test started.
-            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-            panic!("watchdog: cpsgd did not stop");
-        }
-    }
-}
-
 #[test]
 fn a_stopped_agent_fails_the_run_and_is_named() {
     let s = Scratch::new("sigstop");
@@ -188,7 +171,7 @@ fn a_stopped_agent_fails_the_run_and_is_named() {
     let victim = agent_pid(&out, 3).unwrap();
     // SAFETY: stopping a process this test started (through cpsgd).
     unsafe { libc::kill(victim as i32, libc::SIGSTOP) };
-    let o = finish(child);
+    let o = crate::support::finish(child, Duration::from_secs(120));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("agent 3 stopped responding"), "{err}");
@@ -205,7 +188,7 @@ fn sigterm_stops_every_agent_and_keeps_the_rounds_done() {
         let pid = child.0.as_ref().unwrap().id();
         // SAFETY: signalling the process this test started.
         unsafe { libc::kill(pid as i32, libc::SIGTERM) };
-        let o = finish(child);
+        let o = crate::support::finish(child, Duration::from_secs(120));
         assert_ne!(o.status.code(), Some(0), "{engine}");
         assert!(stderr(&o).contains("SIGTERM"), "{engine}: {}", stderr(&o));
         let sum = summary(&out);
@@ -270,7 +253,7 @@ fn an_agent_killed_during_start_up_is_reported() {
     };
     // SAFETY: killing a process this test started (through cpsgd).
     unsafe { libc::kill(victim as i32, libc::SIGKILL) };
-    let o = finish(child);
+    let o = crate::support::finish(child, Duration::from_secs(120));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("agent 5"), "{err}");

@@ -308,7 +308,7 @@ fn a_killed_agent_fails_the_run_and_leaves_nothing_behind() {
     // SAFETY: killing a process this test started (through cpsgd).
     unsafe { libc::kill(victim as i32, libc::SIGKILL) };
     let killed_at = Instant::now();
-    let o = wait_output(child, Duration::from_secs(120));
+    let o = crate::support::finish(child, Duration::from_secs(120));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("agent 2") && err.contains("SIGKILL"), "{err}");
@@ -317,21 +317,4 @@ fn a_killed_agent_fails_the_run_and_leaves_nothing_behind() {
     let sum = summary(&out);
     assert_eq!(sum["partial"], true);
     assert_clean(&out);
-}
-
-fn wait_output(mut guard: crate::support::KillOnDrop, limit: Duration) -> std::process::Output {
-    let child = guard.0.take().expect("a child");
-    let pid = child.id();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(child.wait_with_output());
-    });
-    match rx.recv_timeout(limit) {
-        Ok(o) => o.unwrap(),
-        Err(_) => {
-            // SAFETY: killing the process this test started.
-            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-            panic!("watchdog: cpsgd still running after {limit:?}");
-        }
-    }
 }

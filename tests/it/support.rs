@@ -198,3 +198,22 @@ impl Drop for KillOnDrop {
         }
     }
 }
+
+/// Waits for a guarded child's output, killing it after `limit` (a
+/// watchdog, far above any expected duration).
+pub fn finish(mut guard: KillOnDrop, limit: Duration) -> Output {
+    let child = guard.0.take().expect("a child");
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(limit) {
+        Ok(o) => o.expect("wait"),
+        Err(_) => {
+            // SAFETY: killing the process this test started.
+            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+            panic!("watchdog: cpsgd still running after {limit:?}");
+        }
+    }
+}

@@ -77,3 +77,82 @@ impl Oracle {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::synthetic;
+    use crate::problem::Loss;
+
+    #[test]
+    fn minibatch_of_every_sample_is_the_exact_gradient() {
+        let p = synthetic(Loss::Logistic, 0.001, 1.0, 6, 40, 1, 0);
+        let x = vec![0.3; 6];
+        let mut exact = vec![0.0; 6];
+        p.gradient(&x, &mut exact);
+        let kind = OracleKind::Minibatch {
+            batch: 40,
+            variance: 0.0,
+            mean: 0.0,
+        };
+        let mut o = Oracle::new(kind, p.samples(), 1, 0);
+        let mut g = vec![0.0; 6];
+        o.sample(&p, &x, &mut g);
+        for (a, b) in g.iter().zip(&exact) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn small_minibatches_are_unbiased_and_reproducible() {
+        let p = synthetic(Loss::Logistic, 0.001, 1.0, 4, 50, 2, 1);
+        let x = vec![-0.2, 0.1, 0.4, 0.0];
+        let mut exact = vec![0.0; 4];
+        p.gradient(&x, &mut exact);
+        let kind = OracleKind::Minibatch {
+            batch: 5,
+            variance: 0.0,
+            mean: 0.0,
+        };
+        let (mut a, mut b) = (Oracle::new(kind, 50, 7, 1), Oracle::new(kind, 50, 7, 1));
+        let (mut ga, mut gb) = (vec![0.0; 4], vec![0.0; 4]);
+        let mut mean = [0.0; 4];
+        let trials = 20_000;
+        for _ in 0..trials {
+            a.sample(&p, &x, &mut ga);
+            b.sample(&p, &x, &mut gb);
+            assert_eq!(ga, gb, "same seed, same batches");
+            for (m, v) in mean.iter_mut().zip(&ga) {
+                *m += v / trials as f64;
+            }
+        }
+        for (m, e) in mean.iter().zip(&exact) {
+            assert!((m - e).abs() < 0.01, "{m} vs {e}");
+        }
+    }
+
+    #[test]
+    fn gaussian_noise_has_the_configured_mean_and_variance() {
+        let p = synthetic(Loss::Squared, 0.0, 1.0, 3, 10, 3, 0);
+        let x = vec![0.0; 3];
+        let mut exact = vec![0.0; 3];
+        p.gradient(&x, &mut exact);
+        let kind = OracleKind::Gaussian {
+            variance: 0.5,
+            mean: 0.2,
+        };
+        let mut o = Oracle::new(kind, 10, 1, 0);
+        let mut g = vec![0.0; 3];
+        let (mut s, mut s2, n) = (0.0, 0.0, 60_000.0);
+        for _ in 0..60_000 {
+            o.sample(&p, &x, &mut g);
+            let e = g[1] - exact[1];
+            s += e;
+            s2 += e * e;
+        }
+        let mean = s / n;
+        let var = s2 / n - mean * mean;
+        assert!((mean - 0.2).abs() < 0.02, "{mean}");
+        assert!((var - 0.5).abs() < 0.03, "{var}");
+    }
+}
