@@ -1,5 +1,6 @@
 //! One cpsgd agent as an OS process: transports, the round loop, telemetry.
 
+pub mod agent_main;
 pub mod clock;
 pub mod exchange;
 pub mod fault;

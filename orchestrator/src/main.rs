@@ -15,6 +15,10 @@ use clap::Parser as _;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // started under the agent's name (see process::spawn): be the agent
+    if process::spawn::invoked_as_agent() {
+        return node::agent_main::main();
+    }
     let args = cli::Cli::parse();
     // logging through `tracing`, filtered by RUST_LOG (default: warnings)
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()

@@ -318,3 +318,26 @@ fn a_killed_agent_fails_the_run_and_leaves_nothing_behind() {
     assert_eq!(sum["partial"], true);
     assert_clean(&out);
 }
+
+#[test]
+fn cpsgd_alone_runs_its_agents_without_cpsgd_node() {
+    // `cargo run --bin cpsgd` builds no cpsgd-node: cpsgd becomes the agent
+    let s = Scratch::new("alone");
+    let bin = s.path().join("cpsgd");
+    std::fs::copy(crate::support::cpsgd_bin(), &bin).unwrap();
+    let cfg = s.write("paper.toml", &all_kinds("kind = \"paper\"", "f32"));
+    let (p, i) = (s.path().join("p"), s.path().join("i"));
+    let mut c = std::process::Command::new(&bin);
+    c.args([
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        p.to_str().unwrap(),
+        "-q",
+    ]);
+    let o = run_with_watchdog(c, crate::support::WATCHDOG);
+    assert!(o.status.success(), "{}", stderr(&o));
+    run(&cfg, &i, "in-process");
+    assert_same_traces(&p, &i);
+    assert_clean(&p);
+}

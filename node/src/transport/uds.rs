@@ -296,8 +296,7 @@ impl Transport for UdsTransport {
             for slot in 0..self.links.len() {
                 self.fill(slot)?;
             }
-            let none = vec![true; 0];
-            self.poll(&none, true, Duration::from_millis(10))?;
+            self.poll(&[], true, Duration::from_millis(10))?;
         }
         let n = HEADER_LEN + len;
         if n > self.max_msg {

@@ -7,20 +7,30 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-/// The `cpsgd-node` binary: `--node-bin`, or next to this executable.
+/// The name agents run under.
+pub const AGENT_NAME: &str = "cpsgd-node";
+
+/// Whether this process was started as an agent: `cpsgd` carries the agent
+/// program too and becomes it when run under the agent's name.
+pub fn invoked_as_agent() -> bool {
+    std::env::args_os()
+        .next()
+        .map(PathBuf::from)
+        .and_then(|p| p.file_name().map(|n| n == AGENT_NAME))
+        .unwrap_or(false)
+}
+
+/// The agent program: `--node-bin`, else `cpsgd-node` next to this
+/// executable, else this executable itself (run under the agent's name),
+/// so `cargo run --bin cpsgd` works without building `cpsgd-node` first.
 pub fn node_binary(explicit: Option<&Path>) -> Result<PathBuf> {
     if let Some(p) = explicit {
         anyhow::ensure!(p.is_file(), "--node-bin {}: no such file", p.display());
         return Ok(p.to_path_buf());
     }
     let exe = std::env::current_exe().context("cannot locate the cpsgd executable")?;
-    let p = exe.with_file_name("cpsgd-node");
-    anyhow::ensure!(
-        p.is_file(),
-        "cannot find cpsgd-node next to {} (build it with `cargo build --release -p node`, or pass --node-bin)",
-        exe.display()
-    );
-    Ok(p)
+    let p = exe.with_file_name(AGENT_NAME);
+    Ok(if p.is_file() { p } else { exe })
 }
 
 /// How to start the agents.
@@ -72,6 +82,8 @@ impl Agents {
             let err =
                 File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
             let mut cmd = Command::new(bin);
+            // `cpsgd` itself becomes the agent when started under its name
+            cmd.arg0(AGENT_NAME);
             if let Some(b) = opts.bench_payload {
                 cmd.arg("--bench-payload").arg(b.to_string());
             }
