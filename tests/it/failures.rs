@@ -134,33 +134,8 @@ fn a_hung_agent_is_named_by_its_neighbours_deadline() {
 fn start_long(s: &Scratch, engine: &str) -> (KillOnDrop, std::path::PathBuf) {
     let cfg = s.write("long.toml", &long());
     let out = s.path().join(format!("out-{engine}"));
-    let mut c = cpsgd();
-    c.args([
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-        "--engine",
-        engine,
-    ])
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped());
-    let child = KillOnDrop(Some(c.spawn().unwrap()));
-    let start = Instant::now();
-    loop {
-        let rows = std::fs::read_to_string(out.join("cp/trace.csv"))
-            .map(|t| t.lines().count())
-            .unwrap_or(0);
-        if rows >= 3 && (engine == "in-process" || pids(&out).len() == 6) {
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "the run never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let agents = if engine == "processes" { 6 } else { 0 };
+    let child = crate::support::start_run(&cfg, &out, &["--engine", engine], "cp", 3, agents);
     (child, out)
 }
 

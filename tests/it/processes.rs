@@ -5,7 +5,6 @@ use crate::support::{
 };
 use serde_json::Value;
 use std::path::Path;
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// Every algorithm, and every compressor kind, in one config.
@@ -279,32 +278,9 @@ fn a_killed_agent_fails_the_run_and_leaves_nothing_behind() {
         "rounds = 10000000\nseed = 1\nlog_every = 1000\n[problem]\nkind = \"logistic-nonconvex\"\nsamples_per_agent = 20\n[graph]\nkind = \"paper\"\n[[experiment]]\nname = \"cp\"\nalgorithm = \"cp-sgd\"\ncompressor = { kind = \"top-k\", k = 2 }\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n",
     );
     let out = s.path().join("out");
-    let mut c = cpsgd();
-    c.args([
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ])
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped());
-    let child = crate::support::KillOnDrop(Some(c.spawn().unwrap()));
     // wait (bounded) until the agents are running and have logged rounds
-    let start = Instant::now();
-    let victim = loop {
-        let rows = std::fs::read_to_string(out.join("cp/trace.csv"))
-            .map(|t| t.lines().count())
-            .unwrap_or(0);
-        if let Some(pid) = agent_pid(&out, 2).filter(|_| rows >= 3) {
-            break pid;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "the run never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let child = crate::support::start_run(&cfg, &out, &[], "cp", 3, 6);
+    let victim = agent_pid(&out, 2).unwrap();
     // SAFETY: killing a process this test started (through cpsgd).
     unsafe { libc::kill(victim as i32, libc::SIGKILL) };
     let killed_at = Instant::now();

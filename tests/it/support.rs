@@ -217,3 +217,44 @@ pub fn finish(mut guard: KillOnDrop, limit: Duration) -> Output {
         }
     }
 }
+
+/// Starts `cpsgd run CONFIG --out OUT -q EXTRA…` in the background and waits
+/// (bounded) until its trace `experiment/trace.csv` has `rows` lines and,
+/// for the process engine, the roster lists `agents` agents.
+pub fn start_run(
+    config: &Path,
+    out: &Path,
+    extra: &[&str],
+    experiment: &str,
+    rows: usize,
+    agents: usize,
+) -> KillOnDrop {
+    let mut c = cpsgd();
+    c.args([
+        "run",
+        config.to_str().expect("utf-8 path"),
+        "--out",
+        out.to_str().expect("utf-8 path"),
+        "-q",
+    ])
+    .args(extra)
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    let child = KillOnDrop(Some(c.spawn().expect("spawn cpsgd")));
+    let trace = out.join(experiment).join("trace.csv");
+    let start = Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&trace)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        let listed = (0..agents).filter(|&i| agent_pid(out, i).is_some()).count();
+        if n >= rows && listed == agents {
+            return child;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
