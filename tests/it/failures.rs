@@ -3,10 +3,9 @@
 //! Every wait is bounded; no test asserts how fast anything is.
 
 use crate::support::{
-    KillOnDrop, Scratch, WATCHDOG, agent_pid, cpsgd, leftovers, run_prefix, run_with_watchdog,
-    stderr,
+    KillOnDrop, Scratch, WATCHDOG, agent_pid, assert_clean, cpsgd, leftovers, run_prefix,
+    run_with_watchdog, stderr, summary,
 };
-use serde_json::Value;
 use std::path::Path;
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
@@ -33,16 +32,6 @@ alpha_x = 0.2
 
 fn long() -> String {
     SHORT.replace("rounds = 200", "rounds = 100000000\nlog_every = 100")
-}
-
-fn summary(out: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
-}
-
-fn assert_clean(out: &Path) {
-    let prefix = run_prefix(out).expect("the run wrote its roster");
-    let left = leftovers(&prefix);
-    assert!(left.is_empty(), "files left behind: {left:?}");
 }
 
 fn pids(out: &Path) -> Vec<u32> {

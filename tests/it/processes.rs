@@ -1,7 +1,8 @@
 //! The process engine: one OS process per agent over iceoryx2.
 
 use crate::support::{
-    Scratch, agent_pid, cpsgd, leftovers, run_cpsgd, run_prefix, run_with_watchdog, stderr,
+    Scratch, agent_pid, assert_clean, cpsgd, run_cpsgd, run_prefix, run_with_watchdog, stderr,
+    summary,
 };
 use serde_json::Value;
 use std::path::Path;
@@ -53,10 +54,6 @@ fn run_with(cfg: &Path, out: &Path, extra: &[&str]) {
     assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
 }
 
-fn summary(out: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
-}
-
 fn assert_same_traces(a: &Path, b: &Path) {
     let s = summary(a);
     for e in s["experiments"].as_array().unwrap() {
@@ -71,12 +68,6 @@ fn assert_same_traces(a: &Path, b: &Path) {
             b.display()
         );
     }
-}
-
-fn assert_clean(out: &Path) {
-    let prefix = run_prefix(out).expect("the run wrote its roster");
-    let left = leftovers(&prefix);
-    assert!(left.is_empty(), "files left behind: {left:?}");
 }
 
 #[test]

@@ -258,3 +258,17 @@ pub fn start_run(
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// The summary.json of a run folder.
+pub fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary.json"))
+        .expect("valid JSON")
+}
+
+/// Asserts that nothing of the run under `out` is left in shared memory,
+/// iceoryx2's folder or the socket folder.
+pub fn assert_clean(out: &Path) {
+    let prefix = run_prefix(out).expect("the run wrote its roster");
+    let left = leftovers(&prefix);
+    assert!(left.is_empty(), "files left behind: {left:?}");
+}
