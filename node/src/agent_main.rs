@@ -17,10 +17,8 @@ use crate::transport::telemetry_iox::IoxTelemetry;
 use crate::transport::uds::UdsTransport;
 use clap::Parser;
 use shared::config::{Config, Plan};
-use std::io::Read as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// One agent of a cpsgd run (started by `cpsgd run`).
@@ -54,29 +52,10 @@ enum TransportKind {
     Uds,
 }
 
-static STDIN_CLOSED: AtomicBool = AtomicBool::new(false);
-
-/// The orchestrator holds our stdin open while it lives; EOF means it is
-/// done with us, or gone.
-fn watch_stdin() {
-    std::thread::spawn(|| {
-        let mut buf = [0u8; 64];
-        let mut stdin = std::io::stdin();
-        while let Ok(n) = stdin.read(&mut buf) {
-            if n == 0 {
-                break;
-            }
-        }
-        STDIN_CLOSED.store(true, Ordering::SeqCst);
-        signals::request();
-    });
-}
-
-/// Runs one agent; the process's exit code.
 pub fn main() -> ExitCode {
     let args = Args::parse();
     signals::install();
-    watch_stdin();
+    crate::control::watch_stdin();
     let id = args.agent;
     let plan = match std::fs::read_to_string(&args.config)
         .map_err(|e| format!("cannot read {}: {e}", args.config.display()))
@@ -106,7 +85,7 @@ pub fn main() -> ExitCode {
 /// orchestrator releases it, so neighbours can still read its last messages.
 fn wait_for_release() {
     let start = Instant::now();
-    while !STDIN_CLOSED.load(Ordering::SeqCst) && start.elapsed() < Duration::from_secs(600) {
+    while !crate::control::closed() && start.elapsed() < Duration::from_secs(600) {
         if signals::signal().is_some() {
             break;
         }

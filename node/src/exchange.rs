@@ -36,6 +36,7 @@ pub fn run<T: Transport>(
         ..Head::default()
     };
     sink.send(head(kind::READY), 0, &mut |_| {})?;
+    crate::control::wait_for_go(startup).map_err(NodeError::Stopped)?;
     let nb = plan.graph.neighbors(id).to_vec();
     let mut stats = AgentStats::new(&nb);
     let mut got = vec![false; nb.len()];

@@ -2,6 +2,7 @@
 
 pub mod agent_main;
 pub mod clock;
+pub mod control;
 pub mod exchange;
 pub mod fault;
 pub mod runtime;

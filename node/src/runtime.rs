@@ -111,6 +111,13 @@ pub fn run<T: Transport>(
         ..Head::default()
     };
     sink.send(head(kind::READY, 0), 0, &mut |_| {})?;
+    crate::control::wait_for_go(startup).map_err(|e| {
+        if signals::requested() {
+            stopped()
+        } else {
+            NodeError::Setup(e)
+        }
+    })?;
     let local = plan.local_problem(id);
     let x0 = plan.initial_point(id);
     let nb = plan.graph.neighbors(id).to_vec();
@@ -190,6 +197,7 @@ pub fn run<T: Transport>(
                 .round_timeout_ms
                 .map(Duration::from_millis)
                 .unwrap_or(Duration::from_secs(5) + slowest * 4);
+
             got.fill(false);
             let g = gather(
                 transport, &mut agent, &nb, &mut got, &mut stats, &aborted, e, t, msg_bytes, &want,

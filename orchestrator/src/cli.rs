@@ -70,9 +70,13 @@ impl TransportArg {
 pub struct RunArgs {
     /// Config file; without one, the embedded paper config.
     pub config: Option<PathBuf>,
-    /// Output folder (default: runs/<config name>-<UTC time>).
+    /// Output folder (default: a new runs/<config name>-<UTC time>). It
+    /// must not exist or be empty.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace `--out` when it holds an earlier cpsgd run (and nothing else).
+    #[arg(long, requires = "out")]
+    pub force: bool,
     /// Engine.
     #[arg(long, value_enum, default_value_t = Engine::Processes)]
     pub engine: Engine,
@@ -82,13 +86,44 @@ pub struct RunArgs {
     /// How agents exchange messages (process engine).
     #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
     pub transport: TransportArg,
-    /// Override `rounds`.
-    #[arg(long)]
+    /// Override `rounds` (0 is left to the config's validation).
+    #[arg(long, value_parser = whole_number, allow_hyphen_values = true)]
     pub rounds: Option<u64>,
     /// Override `seed`.
-    #[arg(long)]
+    #[arg(long, value_parser = whole_number, allow_hyphen_values = true)]
     pub seed: Option<u64>,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// A whole number, 0 or more (a `-5` is read as a value and refused here,
+/// rather than taken for an unknown flag, whose tip would not help).
+pub fn whole_number(s: &str) -> Result<u64, String> {
+    s.trim()
+        .parse::<u64>()
+        .map_err(|_| "expected a whole number (0, 1, 2, …)".to_string())
+}
+
+/// A factor of 1 or more (a regression threshold).
+pub fn factor(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 1.0 => Ok(v),
+        _ => Err("expected a number of at least 1 (a factor)".to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_checked() {
+        assert_eq!(whole_number("0"), Ok(0));
+        assert!(whole_number("-1").is_err());
+        assert_eq!(factor("3"), Ok(3.0));
+        assert!(factor("0").is_err());
+        assert!(factor("0.5").is_err());
+        assert!(factor("NaN").is_err());
+    }
 }

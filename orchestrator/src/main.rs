@@ -5,6 +5,7 @@ mod claims;
 mod cli;
 mod command;
 mod failure;
+mod outdir;
 mod output;
 mod process;
 mod progress;
@@ -26,6 +27,8 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        // colour codes only for a person at a terminal, never into a file
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
         .init();
     match command::dispatch(args) {

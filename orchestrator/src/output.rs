@@ -11,24 +11,21 @@ use std::path::{Path, PathBuf};
 /// Writes `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    // errors name the file the caller asked for, not the temporary one
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", path.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
-/// The default output folder: `runs/<name>-<UTC yyyymmdd-hhmmss>`.
-pub fn default_out_dir(name: &str) -> PathBuf {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
+/// `yyyymmdd-hhmmss` of a UTC time in seconds since 1970.
+pub fn utc_stamp(secs: u64) -> String {
     let (days, rem) = (secs / 86_400, secs % 86_400);
     let (y, m, d) = civil_from_days(days as i64);
-    PathBuf::from("runs").join(format!(
-        "{name}-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
         rem / 3600,
         rem / 60 % 60,
         rem % 60
-    ))
+    )
 }
 
 /// Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
@@ -101,5 +98,6 @@ mod tests {
         assert_eq!(civil_from_days(0), (1970, 1, 1));
         assert_eq!(civil_from_days(20_436), (2025, 12, 14));
         assert_eq!(civil_from_days(11_016), (2000, 2, 29));
+        assert_eq!(utc_stamp(1_765_670_400 + 3_723), "20251214-010203");
     }
 }

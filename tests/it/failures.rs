@@ -167,7 +167,8 @@ fn sigterm_stops_every_agent_and_keeps_the_rounds_done() {
         let trace = std::fs::read_to_string(out.join("cp/trace.csv")).unwrap();
         assert!(trace.ends_with('\n'));
         let rows: Vec<&str> = trace.lines().skip(1).collect();
-        assert!(rows.len() >= 3);
+        // at least the rows on disk when the signal was sent
+        assert!(rows.len() >= 2, "{engine}: {trace}");
         for (k, r) in rows.iter().enumerate() {
             assert_eq!(r.split(',').count(), 8, "{engine}: row {k}: {r}");
             assert!(
@@ -324,4 +325,48 @@ fn cpsgd_clean_removes_only_the_leftovers_of_dead_runs() {
     assert!(!dead_file.exists(), "the dead run's file is still there");
     assert!(out.contains(&dead), "{out}");
     assert!(out.contains(&format!("left alone: run {live}")), "{out}");
+}
+
+#[test]
+fn signals_stop_a_64_agent_run_at_any_moment() {
+    // the orchestrator of a 64-agent run is busy evaluating every logged
+    // round; a stop request must still be seen (the run is long enough
+    // that an ignored signal would end in the watchdog)
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/ring64.toml");
+    let s = Scratch::new("sig64");
+    for (k, (sig, name, rows)) in [
+        (libc::SIGINT, "SIGINT", 2),
+        (libc::SIGTERM, "SIGTERM", 6),
+        (libc::SIGINT, "SIGINT", 12),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = s.path().join(format!("run{k}"));
+        let child = crate::support::start_run(
+            Path::new(config),
+            &out,
+            &["--rounds", "1000000"],
+            "CP-SGD-F-top50",
+            rows,
+            64,
+        );
+        let agents: Vec<u32> = (0..64).filter_map(|i| agent_pid(&out, i)).collect();
+        let pid = child.0.as_ref().unwrap().id();
+        // SAFETY: signalling the process this test started.
+        unsafe { libc::kill(pid as i32, sig) };
+        let o = crate::support::finish(child, Duration::from_secs(120));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{name} at row {rows}: {err}");
+        assert!(err.contains(name), "{err}");
+        let sum = summary(&out);
+        assert_eq!(sum["partial"], true, "{sum}");
+        let e = &sum["experiments"][0];
+        assert_eq!(e["status"], "stopped");
+        assert!(e["rounds_completed"].as_u64().unwrap() < 1_000_000);
+        let trace = std::fs::read_to_string(out.join("CP-SGD-F-top50/trace.csv")).unwrap();
+        assert!(trace.ends_with('\n') && trace.lines().count() > rows);
+        assert!(agents.iter().all(|&p| !alive(p)), "an agent survived");
+        assert_clean(&out);
+    }
 }

@@ -3,6 +3,7 @@
 mod bad_input;
 mod cli;
 mod failures;
+mod first_use;
 mod processes;
 mod report;
 mod support;

@@ -76,8 +76,21 @@ pub fn files_of(prefix: &str) -> Vec<PathBuf> {
     out
 }
 
+/// Whether `path`, a file of `prefix`, is one that every run leaves for
+/// its orchestrator to remove: iceoryx2's per-prefix `.global_mgmt`
+/// segment (kept after every node has exited cleanly), and the socket
+/// folder of the Unix-socket transport.
+pub fn left_by_design(path: &Path, prefix: &str) -> bool {
+    let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
+        return false;
+    };
+    (path.parent() == Some(Path::new(SHM_DIR)) && name.ends_with(".global_mgmt"))
+        || path == super::uds::socket_dir(prefix)
+}
+
 /// Removes everything of a finished (or dead) run of `prefix`: first
-/// through iceoryx2, then any file left. Returns the paths removed by hand.
+/// through iceoryx2, then any file left. Returns the paths removed by hand
+/// (including those [`left_by_design`]).
 pub fn remove_run(prefix: &str) -> Vec<PathBuf> {
     remove_dead_nodes(prefix);
     let files = files_of(prefix);

@@ -171,8 +171,16 @@ impl IoxCollector {
         })
     }
 
-    /// Hands every queued message to `f`, oldest first; returns how many.
-    pub fn drain(&mut self, f: &mut dyn FnMut(Head, &[u8])) -> Result<usize, TransportError> {
+    /// Hands queued messages to `f`, oldest first, until the queue is
+    /// empty or `until` has passed; returns how many. Agents may publish
+    /// faster than `f` consumes, so the queue need never run dry: the
+    /// deadline keeps the caller's other duties (stop requests, exits)
+    /// on time.
+    pub fn drain(
+        &mut self,
+        until: Instant,
+        f: &mut dyn FnMut(Head, &[u8]),
+    ) -> Result<usize, TransportError> {
         let mut n = 0;
         while let Some(s) = self
             .subscriber
@@ -181,6 +189,9 @@ impl IoxCollector {
         {
             f((*s.user_header()).into(), s.payload());
             n += 1;
+            if Instant::now() >= until {
+                break;
+            }
         }
         Ok(n)
     }

@@ -23,18 +23,18 @@ pub struct BenchArgs {
     pub compare: Option<PathBuf>,
     /// Allowed regression of an in-run ratio (UDS median over iceoryx2
     /// median): fail when it shrinks below baseline / threshold.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = crate::cli::factor)]
     pub threshold: f64,
     /// Allowed regression of an absolute median round time: fail when it
     /// grows above baseline × this.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = crate::cli::factor)]
     pub abs_threshold: f64,
     /// A tenth of the rounds: a quick look, noisier.
     #[arg(long)]
     pub quick: bool,
     /// Runs per case; the one with the lowest median counts (where
     /// processes land on cores is luck on a small machine).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub repeat: u32,
     /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
     #[arg(long)]
@@ -166,10 +166,15 @@ pub fn bench(args: BenchArgs) -> CmdResult {
             )
         }
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| output::default_out_dir("bench").join("bench.json"));
+    let out = match &args.out {
+        Some(p) => {
+            crate::outdir::check_file(p).map_err(Failure::Usage)?;
+            p.clone()
+        }
+        None => crate::outdir::prepare(&crate::outdir::OutRequest::Default("bench".into()))
+            .map_err(Failure::Usage)?
+            .join("bench.json"),
+    };
     // the runs themselves are scratch: only the figures are kept
     let root = std::env::temp_dir().join(format!("cpsgd-bench-{}", std::process::id()));
     let _cleanup = RemoveOnDrop(root.clone());

@@ -3,7 +3,8 @@
 use super::{Loaded, load_config, resolve};
 use crate::claims::{self, Verdict};
 use crate::cli::{Engine, RunArgs, TransportArg};
-use crate::failure::{Classify, CmdResult, Failure};
+use crate::failure::{CmdResult, Failure};
+use crate::outdir::{self, OutRequest};
 use crate::output::{self, TraceWriter};
 use crate::progress::Bars;
 use crate::summary::{ExperimentSummary, GraphSummary, Summary};
@@ -27,9 +28,14 @@ pub fn run(args: RunArgs) -> CmdResult {
     };
     execute(Job {
         plan,
-        name: loaded.name,
         source: loaded.source,
-        out: args.out,
+        out: match args.out {
+            Some(path) => OutRequest::Given {
+                path,
+                force: args.force,
+            },
+            None => OutRequest::Default(loaded.name),
+        },
         node_bin,
         transport: args.transport,
         quiet: args.quiet,
@@ -44,12 +50,10 @@ pub fn run(args: RunArgs) -> CmdResult {
 pub struct Job {
     /// The resolved plan.
     pub plan: Plan,
-    /// Short name for the default output folder.
-    pub name: String,
     /// Where the config came from (`config_source` of the summary).
     pub source: String,
-    /// Output folder (default: `runs/<name>-<UTC time>`).
-    pub out: Option<PathBuf>,
+    /// Output folder (default: a new `runs/<name>-<UTC time>`).
+    pub out: OutRequest,
     /// The agent binary: the process engine; `None`: in-process.
     pub node_bin: Option<PathBuf>,
     /// Transport of the process engine.
@@ -66,11 +70,21 @@ pub struct Job {
 /// `config.toml`, the traces, `summary.json` and the report.
 pub fn execute(job: Job) -> CmdResult {
     let started = Instant::now();
-    let inst = Instance::new(job.plan).run_ctx("cannot compute the optimum x*")?;
-    let out = job
-        .out
-        .unwrap_or_else(|| output::default_out_dir(&job.name));
-    std::fs::create_dir_all(&out).run_ctx(format!("cannot create {}", out.display()))?;
+    // the folder is claimed before anything runs: a bad one is bad usage
+    let out = outdir::prepare(&job.out).map_err(Failure::Usage)?;
+    // a stop request from here on is ours to handle, also during set-up
+    node::signals::install();
+    let inst = match Instance::new(job.plan) {
+        Ok(i) if !node::signals::requested() => i,
+        result => {
+            // nothing of this run is in the folder yet: leave no empty one
+            let _ = std::fs::remove_dir(&out);
+            return Err(Failure::Run(match result {
+                Err(e) => anyhow::Error::new(e).context("cannot compute the optimum x*"),
+                Ok(_) => anyhow::anyhow!("interrupted before any experiment started"),
+            }));
+        }
+    };
     output::write_atomic(
         &out.join("config.toml"),
         inst.plan.config.to_toml().as_bytes(),
@@ -83,7 +97,6 @@ pub fn execute(job: Job) -> CmdResult {
         .map(|e| e.name.clone())
         .collect();
     let bars = Bars::new(&names, inst.plan.rounds(), !job.bars);
-    node::signals::install();
     let (experiments, engine, transport, partial, failure) = match &job.node_bin {
         None => (
             run_in_process(&inst, &out, &bars),
@@ -243,6 +256,7 @@ fn run_in_process(inst: &Instance, out: &Path, bars: &Bars) -> Vec<ExperimentSum
 
 fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> ExperimentSummary {
     let started = Instant::now();
+    tracing::info!(experiment = %inst.plan.experiments[index].name, "experiment started");
     let target = inst.plan.config.report.target_residual;
     let mut progress = Progress::new(target);
     let mut write_error = None;
@@ -284,7 +298,8 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
         ),
         (Ok(Err(e)), None) => ("failed", Some(e.to_string())),
     };
-    bars.finish(index, status);
+    let rounds = progress.last.map_or(0, |r| r.round);
+    bars.finish(index, status, rounds, started.elapsed().as_secs_f64());
     tracing::info!(experiment = %inst.plan.experiments[index].name, status, "experiment ended");
     experiment_summary(
         inst,

@@ -33,7 +33,8 @@ const MAX_ID: usize = 96;
 pub struct SweepArgs {
     /// The sweep file: a base config and a [grid] of keys over values.
     pub sweep: PathBuf,
-    /// Output folder (default: runs/sweep-<sweep file stem>); running the
+    /// Output folder (default: runs/sweep-<sweep file stem>, or
+    /// runs/<stem> when the stem starts with "sweep"); running the
     /// same sweep into the same folder again resumes it.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -874,9 +875,11 @@ fn run_point(
     let plan = Plan::resolve(point.config.clone()).map_err(|e| format!("config: {e}"))?;
     execute(Job {
         plan,
-        name: point.id.clone(),
         source: format!("{}, grid point {}", sweep.source, point.id),
-        out: Some(dir.to_path_buf()),
+        out: crate::outdir::OutRequest::Given {
+            path: dir.to_path_buf(),
+            force: false,
+        },
         node_bin: node_bin.map(Path::to_path_buf),
         transport: TransportArg::Iceoryx2,
         quiet: true,
@@ -904,7 +907,13 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
             .sweep
             .file_stem()
             .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
-        PathBuf::from("runs").join(format!("sweep-{stem}"))
+        // `sweep-compressors.toml` sweeps into runs/sweep-compressors
+        let name = if stem.starts_with("sweep") {
+            stem
+        } else {
+            format!("sweep-{stem}")
+        };
+        PathBuf::from("runs").join(name)
     });
     let runs = out.join("runs");
     let done: Vec<bool> = sweep

@@ -35,6 +35,7 @@ pub struct Assembly<'a> {
     /// The first divergence reported.
     pub divergence: Option<String>,
     index: usize,
+    name: String,
     /// The run's progress bars.
     pub bars: crate::progress::Bars,
 }
@@ -61,6 +62,7 @@ impl<'a> Assembly<'a> {
             done: (0..n).map(|_| None).collect(),
             divergence: None,
             index,
+            name: inst.plan.experiments[index].name.clone(),
             bars,
         })
     }
@@ -108,6 +110,9 @@ impl<'a> Assembly<'a> {
             self.builder.bits = p.bits;
             self.builder.wire_bytes = p.wire;
             let row = self.builder.row(round, snap);
+            if round == 0 {
+                tracing::info!(experiment = %self.name, "experiment started");
+            }
             self.progress.observe(&row);
             self.bars.set(self.index, round);
             if let Some(w) = &mut self.writer {

@@ -32,7 +32,8 @@ pub struct Outcome {
     pub partial: Option<String>,
     /// Set when the run failed (an agent died or broke the protocol).
     pub failure: Option<anyhow::Error>,
-    /// Files the cleanup removed by hand (normally none).
+    /// Files the cleanup removed by hand that a run that ends normally
+    /// does not leave (normally none: they are what dead agents left).
     pub leftovers: Vec<std::path::PathBuf>,
 }
 
@@ -53,7 +54,10 @@ pub fn run(
         let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
         supervise(inst, out, node_bin, &prefix, opts, collector, bars)
     };
-    let leftovers = cleanup::remove_run(&prefix);
+    let leftovers = cleanup::remove_run(&prefix)
+        .into_iter()
+        .filter(|f| !cleanup::left_by_design(f, &prefix))
+        .collect();
     let mut outcome = result?;
     outcome.leftovers = leftovers;
     Ok(outcome)
@@ -76,6 +80,9 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
         kind::READY => {
             st.ready += 1;
             st.started.get_or_insert_with(Instant::now);
+            if st.ready == st.finished.len() {
+                tracing::info!(agents = st.ready, "every agent is connected and ready");
+            }
         }
         kind::ITERATE => {
             let a = st
@@ -169,9 +176,13 @@ fn supervise(
     )?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
-    let drain = |collector: &mut IoxCollector, st: &mut State<'_>| -> usize {
+    // one pass of the supervision loop drains telemetry for at most this
+    // long, so a stop request or an agent's exit is seen within it (plus
+    // one message's work) however fast the agents publish
+    const DRAIN_SLICE: Duration = Duration::from_millis(20);
+    let drain = |collector: &mut IoxCollector, st: &mut State<'_>, slice: Duration| -> usize {
         let mut err = None;
-        let r = collector.drain(&mut |h, p| {
+        let r = collector.drain(Instant::now() + slice, &mut |h, p| {
             if err.is_none()
                 && let Err(e) = handle(st, h, p)
             {
@@ -186,8 +197,14 @@ fn supervise(
             0
         })
     };
+    let mut started = false;
     loop {
-        let got = drain(&mut collector, &mut st);
+        let got = drain(&mut collector, &mut st, DRAIN_SLICE);
+        if !started && st.ready == n {
+            // every agent is connected: round 0 starts everywhere at once
+            agents.go();
+            started = true;
+        }
         if let Some(e) = st.error.take() {
             failure = Some(e.context("bad telemetry"));
             break;
@@ -198,7 +215,7 @@ fn supervise(
                     &mut agents,
                     i,
                     status,
-                    &mut |st2: &mut State<'_>| drain(&mut collector, st2),
+                    &mut |st2: &mut State<'_>| drain(&mut collector, st2, DRAIN_SLICE),
                     &mut st,
                 ));
                 break;
@@ -209,8 +226,16 @@ fn supervise(
         }
         if st.finished.iter().all(|&f| f) {
             agents.release();
-            if !agents.wait_all(Duration::from_secs(10)) {
-                failure = Some(anyhow!("agents did not exit after finishing"));
+            let t = Instant::now();
+            // a deadline, not an expectation: 64 agents leaving a loaded
+            // 2-core machine can take seconds
+            let exited = agents.wait_all(Duration::from_secs(60));
+            tracing::info!(seconds = t.elapsed().as_secs_f64(), "the agents exited");
+            if !exited {
+                failure = Some(anyhow!(
+                    "agent(s) {:?} did not exit within 60 s after finishing",
+                    agents.running()
+                ));
             }
             break;
         }
@@ -230,7 +255,10 @@ fn supervise(
         }
     }
     agents.stop(Duration::from_secs(1));
-    drain(&mut collector, &mut st);
+    // what the agents sent before they stopped; bounded, so a stop ends
+    // the run promptly even with a long queue
+    let deadline = Instant::now() + Duration::from_millis(500);
+    while Instant::now() < deadline && drain(&mut collector, &mut st, DRAIN_SLICE) > 0 {}
     if failure.is_none()
         && let Some(e) = st.error.take()
     {
@@ -362,7 +390,13 @@ fn finalize(
         .max()
         .unwrap_or(0) as f64
         / 1e9;
-    a.bars.finish(index, status);
+    tracing::info!(
+        experiment = %inst.plan.experiments[index].name,
+        status,
+        rounds = a.progress.last.map_or(0, |r| r.round),
+        seconds = wall,
+        "experiment ended"
+    );
     let mut summary = experiment_summary(inst, index, &a.progress, status, error, wall);
     let stats: Vec<(usize, &AgentStats)> = a
         .done
@@ -375,6 +409,7 @@ fn finalize(
         summary.latency = Some(write_latency(&dir, &stats)?);
         let rounds = stats.iter().map(|(_, s)| s.rounds).min().unwrap_or(0);
         summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);
+        a.bars.finish(index, status, rounds, wall);
         summary.bytes_published = Some(stats.iter().map(|(_, s)| s.bytes_published).sum());
         summary.agent_peak_rss_kib = stats.iter().map(|(_, s)| s.peak_rss_kib).max();
         summary.bytes_delivered = Some(
@@ -383,6 +418,8 @@ fn finalize(
                 .map(|(_, s)| s.bytes_received.iter().sum::<u64>())
                 .sum(),
         );
+    } else {
+        a.bars.finish(index, status, 0, 0.0);
     }
     Ok(summary)
 }

@@ -116,7 +116,15 @@ impl Agents {
         }
         for (i, c) in agents.children.iter().enumerate() {
             who.push_str(&format!("agent {i} {}\n", c.id()));
+            tracing::debug!(agent = i, pid = c.id(), "agent started");
         }
+        tracing::info!(
+            agents = n,
+            program = %bin.display(),
+            transport = %opts.transport,
+            prefix,
+            "started the agent processes"
+        );
         std::fs::write(&roster, &who)
             .with_context(|| format!("cannot write {}", roster.display()))?;
         Ok(agents)
@@ -136,9 +144,27 @@ impl Agents {
         out
     }
 
+    /// The agents still running.
+    pub fn running(&self) -> Vec<usize> {
+        (0..self.exits.len())
+            .filter(|&i| self.exits[i].is_none())
+            .collect()
+    }
+
     /// Whether every agent has exited.
     pub fn all_exited(&self) -> bool {
         self.exits.iter().all(Option::is_some)
+    }
+
+    /// Starts every agent's round 0 (they wait for this once connected).
+    pub fn go(&mut self) {
+        use std::io::Write as _;
+        for s in self.stdins.iter_mut().flatten() {
+            // an agent that is gone is noticed by `poll`
+            let _ = s
+                .write_all(&[node::control::GO_BYTE])
+                .and_then(|()| s.flush());
+        }
     }
 
     /// Releases every agent: closes their stdin.
