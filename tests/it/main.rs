@@ -4,6 +4,7 @@ mod bad_input;
 mod cli;
 mod failures;
 mod first_use;
+mod observe;
 mod processes;
 mod report;
 mod support;

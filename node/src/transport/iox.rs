@@ -72,6 +72,38 @@ pub fn config(prefix: &str) -> Result<Config, TransportError> {
     Ok(cfg)
 }
 
+/// The run's iceoryx2 config as a TOML file's text, for `iox2` and other
+/// iceoryx2 tools (everything default but the prefix).
+pub fn config_toml(prefix: &str) -> Result<String, TransportError> {
+    toml::to_string(&config(prefix)?).map_err(|e| TransportError::new("iceoryx2 config", e))
+}
+
+/// The prefix an iceoryx2 config file sets, read the way iceoryx2 reads it.
+pub fn config_file_prefix(path: &std::path::Path) -> Result<String, TransportError> {
+    let p = iceoryx2::prelude::FilePath::new(path.as_os_str().as_encoded_bytes())
+        .map_err(|e| TransportError::new("config path", e))?;
+    let cfg = Config::from_file(&p).map_err(|e| TransportError::new("iceoryx2 config file", e))?;
+    Ok(cfg.global.prefix.to_string())
+}
+
+/// An iceoryx2 node of this crate's service type.
+pub type IoxNode = Node<ipc::Service>;
+
+/// A subscriber of an outbox.
+pub type OutboxSubscriber = iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], IoxHeader>;
+
+/// An outside subscriber of agent `i`'s outbox, as `iox2 service
+/// subscribe` would be one; `None` until the outbox exists.
+pub fn observe(node: &IoxNode, i: usize) -> Option<OutboxSubscriber> {
+    let svc = node
+        .service_builder(&ServiceName::new(&names::outbox(i)).ok()?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<IoxHeader>()
+        .open()
+        .ok()?;
+    svc.subscriber_builder().create().ok()
+}
+
 /// An iceoryx2 node of a run.
 pub fn node(cfg: &Config, name: &str) -> Result<Node<ipc::Service>, TransportError> {
     NodeBuilder::new()
@@ -109,12 +141,17 @@ fn outbox_service(
     .publish_subscribe::<[u8]>()
     .user_header::<IoxHeader>()
     .max_publishers(1)
-    .max_subscribers(deg)
-    .max_nodes(deg + 1)
+    .max_subscribers(deg + names::OBSERVERS)
+    .max_nodes(deg + 1 + names::OBSERVERS)
     .subscriber_max_buffer_size(names::OUTBOX_BUFFER)
     .subscriber_max_borrowed_samples(2)
     .history_size(0)
-    .enable_safe_overflow(false)
+    // Safe overflow is what lets an observer that stops reading never
+    // stall the publisher (it loses its own oldest samples instead). A
+    // neighbour never overflows: it holds at most rounds k and k+1 of
+    // OUTBOX_BUFFER = 4, and a message lost anyway would fail the round
+    // check of the next one, never go unnoticed.
+    .enable_safe_overflow(true)
     .open_or_create()
     .map_err(|e| TransportError::new(&format!("cannot open the outbox of agent {i}"), e))
 }

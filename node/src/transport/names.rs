@@ -18,6 +18,17 @@ pub const TELEMETRY: &str = "cpsgd/telemetry";
 /// queued at once (a neighbour is at most one round ahead), plus margin.
 pub const OUTBOX_BUFFER: usize = 4;
 
+/// Outside subscribers an outbox has room for (iceoryx2's own tools, such
+/// as `iox2 service hz`), beyond the agent's neighbours.
+pub const OBSERVERS: usize = 1;
+
+/// Where a run folder keeps the iceoryx2 config of its prefix: `iox2`
+/// started in `<run>/iceoryx2` reads `config/iceoryx2.toml`.
+pub const OBSERVER_DIR: &str = "iceoryx2";
+
+/// The config file below [`OBSERVER_DIR`].
+pub const OBSERVER_CONFIG: &str = "config/iceoryx2.toml";
+
 /// Telemetry samples queued per agent before a node waits for the
 /// orchestrator.
 pub const TELEMETRY_BUFFER: usize = 256;

@@ -126,6 +126,7 @@ fn measure(
     let opts = process::spawn::Options {
         transport: transport.into(),
         bench_payload: Some(payload),
+        announce: false,
     };
     let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
     if let Some(f) = o.failure {

@@ -115,6 +115,7 @@ pub fn execute(job: Job) -> CmdResult {
             let opts = crate::process::spawn::Options {
                 transport: job.transport.name().into(),
                 bench_payload: None,
+                announce: !job.quiet,
             };
             let o = crate::process::run(&inst, &out, bin, &opts, &bars).map_err(Failure::Run)?;
             if !o.leftovers.is_empty() && !job.quiet {

@@ -20,6 +20,7 @@ use node::transport::names;
 use node::transport::telemetry_iox::IoxCollector;
 use shared::engine::Instance;
 use spawn::{Agents, describe};
+use std::io::IsTerminal as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -48,6 +49,13 @@ pub fn run(
     let prefix = names::new_prefix(std::process::id());
     let n = inst.plan.agents();
     let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
+    let watch = write_observer_config(out, &prefix)?;
+    if opts.announce && std::io::stderr().is_terminal() {
+        eprintln!(
+            "watch it with iceoryx2's tools: cd {} && iox2 service list",
+            watch.display()
+        );
+    }
     let result = {
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
         cleanup::restrict_permissions(&prefix);
@@ -61,6 +69,18 @@ pub fn run(
     let mut outcome = result?;
     outcome.leftovers = leftovers;
     Ok(outcome)
+}
+
+/// Writes the iceoryx2 config of the run's prefix where `iox2` finds it
+/// when started in `out/iceoryx2`; returns that folder.
+fn write_observer_config(out: &Path, prefix: &str) -> Result<std::path::PathBuf> {
+    let dir = out.join(names::OBSERVER_DIR);
+    let file = dir.join(names::OBSERVER_CONFIG);
+    let text = iox::config_toml(prefix).map_err(|e| anyhow!("{e}"))?;
+    std::fs::create_dir_all(file.parent().expect("a config file has a folder"))
+        .with_context(|| format!("cannot create {}", dir.display()))?;
+    crate::output::write_atomic(&file, text.as_bytes())?;
+    Ok(dir)
 }
 
 struct State<'a> {

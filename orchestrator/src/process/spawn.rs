@@ -40,6 +40,9 @@ pub struct Options {
     pub transport: String,
     /// Exchange-only benchmark rounds of this many payload bytes.
     pub bench_payload: Option<usize>,
+    /// Tell the person at the terminal how to watch the run with
+    /// iceoryx2's tools.
+    pub announce: bool,
 }
 
 /// The running agents of one run.

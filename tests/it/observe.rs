@@ -1,0 +1,141 @@
+//! Watching a live run with iceoryx2's tools: the run folder carries the
+//! iceoryx2 config of its prefix, and an outside subscriber of an outbox
+//! (what `iox2 service subscribe` is) changes nothing the agents see and
+//! cannot stall the run, even when it stops reading.
+
+use crate::support::{KillOnDrop, Scratch, cpsgd, run_cpsgd, run_prefix, stderr};
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+const RUN: &str = r#"
+rounds = 5000
+seed = 5
+log_every = 100
+[problem]
+kind = "logistic-nonconvex"
+samples_per_agent = 20
+[graph]
+kind = "paper"
+[[experiment]]
+name = "cp"
+algorithm = "cp-sgd"
+compressor = { kind = "top-k", k = 2 }
+gamma = 4.0
+omega = 0.5
+eta = 0.05
+alpha_x = 0.2
+"#;
+
+/// Waits (bounded) for the run's roster, then for agent `i`'s outbox, and
+/// subscribes to it.
+fn attach(
+    out: &Path,
+    i: usize,
+) -> (
+    node::transport::iox::IoxNode,
+    node::transport::iox::OutboxSubscriber,
+) {
+    let start = Instant::now();
+    let prefix = loop {
+        if let Some(p) = run_prefix(out) {
+            break p;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no roster");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let cfg = node::transport::iox::config(&prefix).unwrap();
+    let ionode = node::transport::iox::node(&cfg, "observer").unwrap();
+    loop {
+        if let Some(s) = node::transport::iox::observe(&ionode, i) {
+            return (ionode, s);
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no outbox");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+#[test]
+fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
+    let s = Scratch::new("observe");
+    let cfg = s.write("run.toml", RUN);
+    let reference = s.path().join("in-process");
+    let o = run_cpsgd(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--engine",
+        "in-process",
+        "--out",
+        reference.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for reads in [true, false] {
+        let out = s.path().join(format!("observed-{reads}"));
+        let mut c = cpsgd();
+        c.args([
+            "run",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+        let mut child = KillOnDrop(Some(c.spawn().unwrap()));
+        let (ionode, sub) = attach(&out, 0);
+        let mut seen = 0u64;
+        let mut last_round = None;
+        let start = Instant::now();
+        loop {
+            let ended = child.0.as_mut().unwrap().try_wait().unwrap().is_some();
+            if reads {
+                while let Some(m) = sub.receive().unwrap() {
+                    let h: shared::wire::MessageHeader = (*m.user_header()).into();
+                    assert_eq!(h.sender, 0);
+                    if let Some(r) = last_round {
+                        assert!(h.round > r || h.experiment > 0, "rounds in order");
+                    }
+                    last_round = Some(h.round);
+                    seen += 1;
+                }
+            }
+            if ended {
+                break;
+            }
+            assert!(start.elapsed() < Duration::from_secs(300), "watchdog");
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        let o = crate::support::finish(child, Duration::from_secs(120));
+        assert!(o.status.success(), "observer reads={reads}: {}", stderr(&o));
+        if !reads {
+            // it was attached while messages flowed: its queue is full
+            while sub.receive().unwrap().is_some() {
+                seen += 1;
+            }
+        }
+        assert!(seen >= 1, "observer reads={reads} never saw a message");
+        let a = std::fs::read(reference.join("cp/trace.csv")).unwrap();
+        let b = std::fs::read(out.join("cp/trace.csv")).unwrap();
+        assert!(a == b, "observer reads={reads}: traces differ");
+        // the run removed its files, the observer's node's too; leaving
+        // now recreates nothing
+        drop(sub);
+        drop(ionode);
+        crate::support::assert_clean(&out);
+    }
+}
+
+#[test]
+fn the_run_folder_holds_the_iceoryx2_config_of_its_prefix() {
+    let s = Scratch::new("iox-config");
+    let cfg = s.write("run.toml", &RUN.replace("rounds = 5000", "rounds = 20"));
+    let out = s.path().join("out");
+    let o = run_cpsgd(&["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // the hint is for a terminal; a pipe gets none
+    assert!(!stderr(&o).contains("iox2"), "{}", stderr(&o));
+    let file = out.join("iceoryx2/config/iceoryx2.toml");
+    let prefix = node::transport::iox::config_file_prefix(&file).unwrap();
+    assert_eq!(Some(prefix), run_prefix(&out));
+}
