@@ -1,4 +1,5 @@
 use super::*;
+use crate::schedule::Schedule;
 
 fn err_of(text: &str) -> String {
     match Config::parse(text).and_then(Plan::resolve) {

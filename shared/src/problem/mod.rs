@@ -4,10 +4,12 @@
 mod data;
 mod optimum;
 mod oracle;
+mod synthetic;
 
 pub use data::{DataError, parse_libsvm, parse_x0_csv};
 pub use optimum::{Optimum, OptimumError, newton_cg};
 pub use oracle::{Oracle, OracleKind};
+pub use synthetic::synthetic;
 
 /// The per-sample loss.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -81,8 +81,8 @@ impl Oracle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::synthetic;
     use crate::problem::Loss;
+    use crate::problem::synthetic;
 
     #[test]
     fn minibatch_of_every_sample_is_the_exact_gradient() {

@@ -1,0 +1,641 @@
+//! Validation of a config into a [`Plan`]: every value checked, every
+//! input file read.
+
+use super::schema::{Config, ExperimentConfig, GraphConfig, Param, WAIT_STRATEGIES};
+use super::{ConfigError, invalid};
+use crate::algorithm::{AlgorithmKind, ExperimentSpec, Params};
+use crate::compress::CompressorSpec;
+use crate::graph::Graph;
+use crate::problem::{
+    DataError, LocalProblem, Loss, OracleKind, Problem, parse_libsvm, parse_x0_csv, synthetic,
+};
+use crate::rng::{self, Purpose};
+use crate::schedule::Schedule;
+use std::sync::Arc;
+
+/// Where agents' data come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DataSource {
+    /// Generated from the data stream of each agent.
+    Synthetic {
+        /// Samples per agent.
+        samples: usize,
+    },
+    /// Parsed from files (one per agent), kept in memory.
+    Files(Vec<Arc<LocalProblem>>),
+}
+
+/// Where the initial points come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InitialPoints {
+    /// Uniform on `[0,1]^d`, from each agent's stream.
+    UnitCube,
+    /// Parsed from a CSV file.
+    File(Vec<Vec<f64>>),
+}
+
+/// The resolved problem.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProblemSpec {
+    /// Loss.
+    pub loss: Loss,
+    /// λ.
+    pub lambda: f64,
+    /// α.
+    pub alpha: f64,
+    /// `d`.
+    pub dim: usize,
+    /// Data.
+    pub data: DataSource,
+    /// Initial points.
+    pub x0: InitialPoints,
+    /// Oracle.
+    pub oracle: OracleKind,
+    /// Tolerance of the optimum search.
+    pub optimum_tolerance: f64,
+}
+
+/// A validated config, ready to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The config as resolved (absolute paths, overrides applied).
+    pub config: Config,
+    /// The graph.
+    pub graph: Graph,
+    /// The problem.
+    pub problem: ProblemSpec,
+    /// The experiments.
+    pub experiments: Vec<ExperimentSpec>,
+    /// `[runtime] wait`.
+    pub wait: String,
+}
+
+fn read(path: &str) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+        // a name with a newline in it must not break the one-line message
+        path: if path.chars().any(char::is_control) {
+            format!("{path:?}")
+        } else {
+            path.to_string()
+        },
+        message: e.to_string(),
+    })
+}
+
+fn positive(key: &str, v: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(key, format!("must be a positive number, got {v}")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(
+            key,
+            format!("must be a non-negative number, got {v}"),
+        ))
+    }
+}
+
+fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
+    let kinds = [
+        "paper",
+        "ring",
+        "path",
+        "star",
+        "complete",
+        "torus",
+        "erdos-renyi",
+        "geometric",
+        "edges",
+    ];
+    let kind = g.kind.as_str();
+    if !kinds.contains(&kind) {
+        return Err(invalid(
+            "graph.kind",
+            format!(
+                "unknown graph {kind:?}; expected one of {}",
+                kinds.join(", ")
+            ),
+        ));
+    }
+    let only = |key: &str, present: bool, kinds: &[&str]| -> Result<(), ConfigError> {
+        if present && !kinds.contains(&kind) {
+            Err(invalid(
+                format!("graph.{key}"),
+                format!("not a parameter of graph {kind:?}"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    only("p", g.p.is_some(), &["erdos-renyi"])?;
+    only("radius", g.radius.is_some(), &["geometric"])?;
+    only("rows", g.rows.is_some(), &["torus"])?;
+    only("cols", g.cols.is_some(), &["torus"])?;
+    only("file", g.file.is_some(), &["edges"])?;
+    only("seed", g.seed.is_some(), &["erdos-renyi", "geometric"])?;
+    let agents = |need: bool| -> Result<usize, ConfigError> {
+        match g.agents {
+            Some(n) if n < 2 => Err(invalid(
+                "graph.agents",
+                format!("decentralized optimization needs at least 2 agents, got {n}"),
+            )),
+            Some(n) if n > 4096 => Err(invalid(
+                "graph.agents",
+                format!("at most 4096 agents, got {n}"),
+            )),
+            Some(n) => Ok(n as usize),
+            None if need => Err(invalid(
+                "graph.agents",
+                format!("required by graph {kind:?}"),
+            )),
+            None => Ok(0),
+        }
+    };
+    let gseed = g.seed.unwrap_or(seed);
+    let graph = match kind {
+        "paper" => {
+            if let Some(n) = g.agents
+                && n != 6
+            {
+                return Err(invalid(
+                    "graph.agents",
+                    format!("the paper graph has 6 agents, got {n}"),
+                ));
+            }
+            Graph::paper()
+        }
+        "ring" => Graph::ring(agents(true)?)?,
+        "path" => Graph::path(agents(true)?)?,
+        "star" => Graph::star(agents(true)?)?,
+        "complete" => Graph::complete(agents(true)?)?,
+        "torus" => {
+            let rows = g
+                .rows
+                .ok_or_else(|| invalid("graph.rows", "required by graph \"torus\""))?;
+            let cols = g
+                .cols
+                .ok_or_else(|| invalid("graph.cols", "required by graph \"torus\""))?;
+            let count = rows.saturating_mul(cols);
+            if let Some(n) = g.agents
+                && n != count
+            {
+                return Err(invalid(
+                    "graph.agents",
+                    format!("torus {rows} x {cols} has {count} agents, got {n}"),
+                ));
+            }
+            if count > 4096 {
+                return Err(invalid(
+                    "graph.rows",
+                    format!("at most 4096 agents, got {rows} x {cols}"),
+                ));
+            }
+            Graph::torus(rows as usize, cols as usize)?
+        }
+        "erdos-renyi" => {
+            let p =
+                g.p.ok_or_else(|| invalid("graph.p", "required by graph \"erdos-renyi\""))?;
+            if !(p > 0.0 && p <= 1.0) {
+                return Err(invalid("graph.p", format!("must be in (0, 1], got {p}")));
+            }
+            Graph::erdos_renyi(agents(true)?, p, gseed)?
+        }
+        "geometric" => {
+            let r = g
+                .radius
+                .ok_or_else(|| invalid("graph.radius", "required by graph \"geometric\""))?;
+            Graph::geometric(agents(true)?, positive("graph.radius", r)?, gseed)?
+        }
+        "edges" => {
+            let f = g
+                .file
+                .as_deref()
+                .ok_or_else(|| invalid("graph.file", "required by graph \"edges\""))?;
+            let text = read(f)?;
+            Graph::parse_edge_list(agents(true)?, &text, f)?
+        }
+        _ => unreachable!("checked above"),
+    };
+    Ok(graph)
+}
+
+fn resolve_experiment(
+    i: usize,
+    e: &ExperimentConfig,
+    dim: usize,
+) -> Result<ExperimentSpec, ConfigError> {
+    let key = |field: &str| format!("experiment[{i}].{field}");
+    let ctx = |err: ConfigError| match err {
+        ConfigError::Invalid { key, message } => ConfigError::Invalid {
+            key,
+            message: format!("{message} (in experiment {:?})", e.name),
+        },
+        other => other,
+    };
+    let name_ok = !e.name.is_empty()
+        && e.name != "."
+        && e.name != ".."
+        && e.name.len() <= 100
+        && e.name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c));
+    if !name_ok {
+        return Err(invalid(
+            key("name"),
+            format!(
+                "{:?} is not a usable name: use 1-100 letters, digits, '.', '_' or '-'",
+                e.name
+            ),
+        ));
+    }
+    let kind = AlgorithmKind::from_name(&e.algorithm).ok_or_else(|| {
+        ctx(invalid(
+            key("algorithm"),
+            format!(
+                "unknown algorithm {:?}; expected one of {}",
+                e.algorithm,
+                AlgorithmKind::NAMES.join(", ")
+            ),
+        ))
+    })?;
+    let (needs, optional_compressor): (&[&str], bool) = match kind {
+        AlgorithmKind::CpSgd => (&["eta", "gamma", "omega", "alpha_x"], false),
+        AlgorithmKind::PdSgd => (&["eta", "gamma", "omega"], true),
+        AlgorithmKind::Dsgd => (&["eta"], true),
+        AlgorithmKind::ChocoSgd => (&["eta", "gamma"], false),
+    };
+    let param = |field: &str, v: Option<Param>| -> Result<Option<Schedule>, ConfigError> {
+        let wanted = needs.contains(&field);
+        match (v, wanted) {
+            (None, true) => Err(ctx(invalid(
+                key(field),
+                format!("required by {}", kind.name()),
+            ))),
+            (Some(_), false) => Err(ctx(invalid(
+                key(field),
+                format!("not a parameter of {}", kind.name()),
+            ))),
+            (None, false) => Ok(None),
+            (Some(p), true) => {
+                let s = p.schedule();
+                if !(s.scale.is_finite() && s.scale > 0.0) {
+                    return Err(ctx(invalid(
+                        key(field),
+                        format!("must be positive, got {}", s.scale),
+                    )));
+                }
+                if !s.power.is_finite() || s.power.abs() > 10.0 {
+                    return Err(ctx(invalid(
+                        key(field),
+                        format!(
+                            "power must be a finite number in [-10, 10], got {}",
+                            s.power
+                        ),
+                    )));
+                }
+                Ok(Some(s))
+            }
+        }
+    };
+    let eta = param("eta", e.eta)?.expect("every algorithm needs eta");
+    let gamma = param("gamma", e.gamma)?;
+    let omega = param("omega", e.omega)?;
+    let alpha_x = param("alpha_x", e.alpha_x)?;
+    if let Some(a) = alpha_x
+        && a.is_constant()
+        && a.scale > 1.0
+    {
+        return Err(ctx(invalid(
+            key("alpha_x"),
+            format!("must be in (0, 1], got {}", a.scale),
+        )));
+    }
+    let compressor = match &e.compressor {
+        Some(c) => {
+            c.validate(dim)
+                .map_err(|m| ctx(invalid(key("compressor"), m)))?;
+            c.clone()
+        }
+        None if optional_compressor => CompressorSpec::identity(),
+        None => {
+            return Err(ctx(invalid(
+                key("compressor"),
+                format!("required by {}", kind.name()),
+            )));
+        }
+    };
+    Ok(ExperimentSpec {
+        name: e.name.clone(),
+        kind,
+        compressor,
+        params: Params {
+            eta,
+            gamma,
+            omega,
+            alpha_x,
+        },
+    })
+}
+
+impl Plan {
+    /// Validates `config` (paths already absolute) and reads every input
+    /// file it names.
+    pub fn resolve(config: Config) -> Result<Self, ConfigError> {
+        let c = &config;
+        if c.rounds == 0 {
+            return Err(invalid("rounds", "must be at least 1"));
+        }
+        if c.rounds > 1_000_000_000 {
+            return Err(invalid("rounds", format!("at most 1e9, got {}", c.rounds)));
+        }
+        if c.log_every == 0 {
+            return Err(invalid("log_every", "must be at least 1"));
+        }
+        positive("report.target_residual", c.report.target_residual)?;
+        if !WAIT_STRATEGIES.contains(&c.runtime.wait.as_str()) {
+            return Err(invalid(
+                "runtime.wait",
+                format!(
+                    "unknown wait strategy {:?}; expected one of {}",
+                    c.runtime.wait,
+                    WAIT_STRATEGIES.join(", ")
+                ),
+            ));
+        }
+        if c.runtime.round_timeout_ms == Some(0) {
+            return Err(invalid("runtime.round_timeout_ms", "must be at least 1"));
+        }
+        if c.runtime.startup_timeout_ms == 0 {
+            return Err(invalid("runtime.startup_timeout_ms", "must be at least 1"));
+        }
+        let graph = resolve_graph(&c.graph, c.seed)?;
+        let n = graph.len();
+        let p = &c.problem;
+        let loss = match p.kind.as_str() {
+            "logistic-nonconvex" => Loss::Logistic,
+            "least-squares" => Loss::Squared,
+            "quadratic" => Loss::Quadratic,
+            other => {
+                return Err(invalid(
+                    "problem.kind",
+                    format!(
+                        "unknown problem {other:?}; expected logistic-nonconvex or least-squares"
+                    ),
+                ));
+            }
+        };
+        let lambda = non_negative(
+            "problem.lambda",
+            p.lambda
+                .unwrap_or(if loss == Loss::Logistic { 0.001 } else { 0.0 }),
+        )?;
+        let alpha = positive("problem.alpha", p.alpha.unwrap_or(1.0))?;
+        let variance = non_negative("problem.noise_variance", p.noise_variance)?;
+        if !p.noise_mean.is_finite() {
+            return Err(invalid(
+                "problem.noise_mean",
+                format!("must be finite, got {}", p.noise_mean),
+            ));
+        }
+        let tolerance = positive(
+            "problem.optimum_tolerance",
+            p.optimum_tolerance.unwrap_or(1e-10),
+        )?;
+        if let Some(d) = p.dim
+            && !(1..=100_000_000).contains(&d)
+        {
+            return Err(invalid(
+                "problem.dim",
+                format!("must be in 1..=1e8, got {d}"),
+            ));
+        }
+        if loss == Loss::Quadratic {
+            if p.data_files.is_some() {
+                return Err(invalid(
+                    "problem.data_files",
+                    "not used by problem \"quadratic\"",
+                ));
+            }
+            if p.samples_per_agent.is_some() {
+                return Err(invalid(
+                    "problem.samples_per_agent",
+                    "not used by problem \"quadratic\"",
+                ));
+            }
+            if p.oracle.as_deref() == Some("minibatch") {
+                return Err(invalid(
+                    "problem.oracle",
+                    "problem \"quadratic\" has no samples to batch",
+                ));
+            }
+        }
+        let (data, dim, min_samples) = match &p.data_files {
+            Some(files) => {
+                if p.samples_per_agent.is_some() {
+                    return Err(invalid(
+                        "problem.samples_per_agent",
+                        "not used with problem.data_files",
+                    ));
+                }
+                if files.len() != n {
+                    return Err(invalid(
+                        "problem.data_files",
+                        format!(
+                            "{} files for {n} agents; give one file per agent",
+                            files.len()
+                        ),
+                    ));
+                }
+                let dim = p.dim.map(|d| d as usize);
+                let mut parsed = Vec::with_capacity(n);
+                for f in files {
+                    parsed.push((f, parse_libsvm(&read(f)?, f, dim, loss)?));
+                }
+                let d = match dim {
+                    Some(d) => d,
+                    None => {
+                        let (f0, first) = &parsed[0];
+                        for (f, data) in &parsed[1..] {
+                            if data.max_index != first.max_index {
+                                return Err(ConfigError::Data(DataError::Shape {
+                                    file: f.to_string(),
+                                    reason: format!(
+                                        "{} features, but {f0} has {}; set problem.dim if the files are sparse",
+                                        data.max_index, first.max_index
+                                    ),
+                                }));
+                            }
+                        }
+                        first.max_index
+                    }
+                };
+                let min_m = parsed
+                    .iter()
+                    .map(|(_, x)| x.targets.len())
+                    .min()
+                    .unwrap_or(0);
+                let locals = parsed
+                    .into_iter()
+                    .map(|(_, x)| {
+                        Arc::new(LocalProblem {
+                            loss,
+                            lambda,
+                            alpha,
+                            dim: d,
+                            features: x.features,
+                            targets: x.targets,
+                        })
+                    })
+                    .collect();
+                (DataSource::Files(locals), d, min_m)
+            }
+            None => {
+                let m = p.samples_per_agent.unwrap_or(200);
+                if m == 0 {
+                    return Err(invalid("problem.samples_per_agent", "must be at least 1"));
+                }
+                let d = p.dim.unwrap_or(10);
+                if m.saturating_mul(d) > 1 << 31 {
+                    return Err(invalid(
+                        "problem.samples_per_agent",
+                        format!("{m} samples x {d} dimensions per agent is too large"),
+                    ));
+                }
+                (
+                    DataSource::Synthetic {
+                        samples: m as usize,
+                    },
+                    d as usize,
+                    m as usize,
+                )
+            }
+        };
+        let oracle = match p.oracle.as_deref().unwrap_or("gaussian") {
+            "gaussian" => {
+                if p.batch_size.is_some() {
+                    return Err(invalid(
+                        "problem.batch_size",
+                        "only used with oracle = \"minibatch\"",
+                    ));
+                }
+                OracleKind::Gaussian {
+                    variance,
+                    mean: p.noise_mean,
+                }
+            }
+            "minibatch" => {
+                let b = p.batch_size.ok_or_else(|| {
+                    invalid("problem.batch_size", "required by oracle = \"minibatch\"")
+                })?;
+                if b == 0 || b as usize > min_samples {
+                    return Err(invalid(
+                        "problem.batch_size",
+                        format!("must be in 1..={min_samples} (samples per agent), got {b}"),
+                    ));
+                }
+                OracleKind::Minibatch {
+                    batch: b as usize,
+                    variance,
+                    mean: p.noise_mean,
+                }
+            }
+            other => {
+                return Err(invalid(
+                    "problem.oracle",
+                    format!("unknown oracle {other:?}; expected gaussian or minibatch"),
+                ));
+            }
+        };
+        let x0 = match &p.x0_file {
+            Some(f) => InitialPoints::File(parse_x0_csv(&read(f)?, f, n, dim)?),
+            None => InitialPoints::UnitCube,
+        };
+        if c.experiments.is_empty() {
+            return Err(invalid("experiment", "the config has no [[experiment]]"));
+        }
+        let mut experiments = Vec::with_capacity(c.experiments.len());
+        for (i, e) in c.experiments.iter().enumerate() {
+            let spec = resolve_experiment(i, e, dim)?;
+            if experiments
+                .iter()
+                .any(|x: &ExperimentSpec| x.name == spec.name)
+            {
+                return Err(invalid(
+                    format!("experiment[{i}].name"),
+                    format!("duplicate name {:?}", spec.name),
+                ));
+            }
+            experiments.push(spec);
+        }
+        let wait = c.runtime.wait.clone();
+        Ok(Self {
+            problem: ProblemSpec {
+                loss,
+                lambda,
+                alpha,
+                dim,
+                data,
+                x0,
+                oracle,
+                optimum_tolerance: tolerance,
+            },
+            graph,
+            experiments,
+            wait,
+            config,
+        })
+    }
+
+    /// Number of agents.
+    pub fn agents(&self) -> usize {
+        self.graph.len()
+    }
+
+    /// Rounds per experiment.
+    pub fn rounds(&self) -> u64 {
+        self.config.rounds
+    }
+
+    /// The objective of `agent`: parsed, or generated from its data stream.
+    pub fn local_problem(&self, agent: usize) -> Arc<LocalProblem> {
+        let p = &self.problem;
+        match &p.data {
+            DataSource::Files(locals) => locals[agent].clone(),
+            DataSource::Synthetic { samples } => Arc::new(synthetic(
+                p.loss,
+                p.lambda,
+                p.alpha,
+                p.dim,
+                *samples,
+                self.config.seed,
+                agent,
+            )),
+        }
+    }
+
+    /// The global objective.
+    pub fn global_problem(&self) -> Problem {
+        Problem {
+            locals: (0..self.agents()).map(|i| self.local_problem(i)).collect(),
+        }
+    }
+
+    /// Initial point of `agent`.
+    pub fn initial_point(&self, agent: usize) -> Vec<f64> {
+        match &self.problem.x0 {
+            InitialPoints::File(rows) => rows[agent].clone(),
+            InitialPoints::UnitCube => {
+                let mut r = rng::stream(self.config.seed, agent as u64, Purpose::InitialPoint);
+                (0..self.problem.dim)
+                    .map(|_| rng::uniform01(&mut r))
+                    .collect()
+            }
+        }
+    }
+}

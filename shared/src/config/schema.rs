@@ -1,0 +1,290 @@
+//! The config file's schema: what a config may say, with its defaults.
+
+use super::ConfigError;
+use super::syntax::syntax_error;
+use crate::compress::{CompressorSpec, WireFloat};
+use crate::schedule::Schedule;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The paper's experiment: its graph, problem and the five rows of its
+/// parameter table. `configs/paper.toml` is this file.
+pub const PAPER_CONFIG: &str = include_str!("../../../configs/paper.toml");
+
+/// A number or a schedule `{ scale, power }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Param {
+    /// A constant.
+    Number(f64),
+    /// `scale * k^power`.
+    Schedule(Schedule),
+}
+
+/// Written by hand rather than `#[serde(untagged)]` so a wrong value says
+/// what was expected (and an unknown schedule key is named), instead of
+/// "data did not match any variant".
+impl<'de> Deserialize<'de> for Param {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Param;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a number or a schedule { scale = …, power = … }")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Param, E> {
+                Ok(Param::Number(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Param, E> {
+                Ok(Param::Number(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Param, E> {
+                Ok(Param::Number(v as f64))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Param, A::Error> {
+                Schedule::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(Param::Schedule)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl Param {
+    /// As a schedule.
+    pub fn schedule(self) -> Schedule {
+        match self {
+            Param::Number(v) => Schedule::constant(v),
+            Param::Schedule(s) => s,
+        }
+    }
+}
+
+/// The whole config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Rounds per experiment.
+    pub rounds: u64,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Float width on the wire.
+    #[serde(default)]
+    pub wire_float: WireFloat,
+    /// Compute metrics (and stream iterates) every this many rounds.
+    #[serde(default = "one")]
+    pub log_every: u64,
+    /// The problem.
+    pub problem: ProblemConfig,
+    /// The graph.
+    pub graph: GraphConfig,
+    /// Report settings.
+    #[serde(default)]
+    pub report: ReportConfig,
+    /// Process-runtime settings.
+    #[serde(default)]
+    pub runtime: RuntimeConfig,
+    /// The experiments, run one after another on the same data.
+    #[serde(rename = "experiment", default)]
+    pub experiments: Vec<ExperimentConfig>,
+}
+
+fn one() -> u64 {
+    1
+}
+
+/// `[problem]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemConfig {
+    /// `logistic-nonconvex` or `least-squares`.
+    pub kind: String,
+    /// Dimension `d` (default 10 for synthetic data; inferred from data files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dim: Option<u64>,
+    /// Synthetic samples per agent `m` (default 200).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples_per_agent: Option<u64>,
+    /// Regularizer weight λ (default 0.001 for logistic, 0 for least squares).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<f64>,
+    /// Regularizer shape α (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
+    /// Variance σ² of the Gaussian gradient noise (0: exact gradients).
+    #[serde(default)]
+    pub noise_variance: f64,
+    /// Mean of the gradient noise (nonzero: biased gradients, Theorem 3).
+    #[serde(default)]
+    pub noise_mean: f64,
+    /// `gaussian` (default) or `minibatch`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<String>,
+    /// Samples per minibatch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub batch_size: Option<u64>,
+    /// One LIBSVM file per agent instead of synthetic data.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data_files: Option<Vec<String>>,
+    /// CSV of initial points, one row per agent (default uniform on [0,1]^d).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x0_file: Option<String>,
+    /// `‖∇f(x*)‖` the optimum search must reach (default 1e-10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimum_tolerance: Option<f64>,
+}
+
+/// `[graph]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraphConfig {
+    /// `paper`, `ring`, `path`, `star`, `complete`, `torus`, `erdos-renyi`,
+    /// `geometric` or `edges`.
+    pub kind: String,
+    /// Number of agents (6 for `paper`; `rows * cols` for `torus`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agents: Option<u64>,
+    /// Edge probability of `erdos-renyi`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p: Option<f64>,
+    /// Connection radius of `geometric`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// Rows of `torus`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rows: Option<u64>,
+    /// Columns of `torus`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cols: Option<u64>,
+    /// Edge-list file of `edges`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// Seed of random graphs (default: the top-level seed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+}
+
+/// `[report]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReportConfig {
+    /// Residual target of the "rounds / bits to reach" columns.
+    #[serde(default = "default_target")]
+    pub target_residual: f64,
+}
+
+fn default_target() -> f64 {
+    1.0
+}
+
+impl Default for ReportConfig {
+    fn default() -> Self {
+        Self {
+            target_residual: default_target(),
+        }
+    }
+}
+
+/// `[runtime]`: how agent processes wait and when they give up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RuntimeConfig {
+    /// `block`, `spin` or `spin-then-block`.
+    #[serde(default = "default_wait")]
+    pub wait: String,
+    /// Spin budget of `spin-then-block`, µs.
+    #[serde(default = "default_spin_us")]
+    pub spin_us: u64,
+    /// Deadline of one wait for neighbours, ms (default: 5 s plus four
+    /// times the slowest round seen).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub round_timeout_ms: Option<u64>,
+    /// Deadline of the start-up barrier, ms.
+    #[serde(default = "default_startup_ms")]
+    pub startup_timeout_ms: u64,
+}
+
+fn default_wait() -> String {
+    "spin-then-block".into()
+}
+fn default_spin_us() -> u64 {
+    200
+}
+fn default_startup_ms() -> u64 {
+    60_000
+}
+
+impl Default for RuntimeConfig {
+    fn default() -> Self {
+        Self {
+            wait: default_wait(),
+            spin_us: default_spin_us(),
+            round_timeout_ms: None,
+            startup_timeout_ms: default_startup_ms(),
+        }
+    }
+}
+
+/// Wait strategies of `[runtime] wait`.
+pub const WAIT_STRATEGIES: [&str; 3] = ["block", "spin", "spin-then-block"];
+
+/// One `[[experiment]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Name: letters, digits, `.`, `_`, `-`; unique.
+    pub name: String,
+    /// `cp-sgd`, `pd-sgd`, `dsgd` or `choco-sgd`.
+    pub algorithm: String,
+    /// Compressor (required by `cp-sgd` and `choco-sgd`; default identity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compressor: Option<CompressorSpec>,
+    /// Step size η.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eta: Option<Param>,
+    /// γ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<Param>,
+    /// ω.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub omega: Option<Param>,
+    /// α_x.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_x: Option<Param>,
+}
+
+impl Config {
+    /// Parses TOML text.
+    pub fn parse(text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| syntax_error(text, &e))
+    }
+
+    /// The embedded paper config.
+    pub fn paper() -> Self {
+        Self::parse(PAPER_CONFIG).expect("the embedded config parses")
+    }
+
+    /// TOML text of this config.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config always serializes")
+    }
+
+    /// Makes every relative file path absolute against `base`.
+    pub fn absolutize_paths(&mut self, base: &Path) {
+        let fix = |s: &mut String| {
+            let p = Path::new(s.as_str());
+            if p.is_relative() {
+                *s = base.join(p).to_string_lossy().into_owned();
+            }
+        };
+        if let Some(files) = &mut self.problem.data_files {
+            files.iter_mut().for_each(fix);
+        }
+        if let Some(f) = &mut self.problem.x0_file {
+            fix(f);
+        }
+        if let Some(f) = &mut self.graph.file {
+            fix(f);
+        }
+    }
+}
