@@ -4,26 +4,24 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rand_distr::{Distribution, StandardNormal};
-use shared::compress::{CompressorSpec, WireFloat};
+use shared::compress::{CodecId, CompressorSpec, WireFloat};
 use shared::rng::{self, Purpose};
 use std::hint::black_box;
 
+/// Every compressor: Top-1% and rand-1%, the 2-bit quantizer, QSGD-4.
 fn specs(d: usize) -> Vec<CompressorSpec> {
-    let k = (d / 100).max(1) as u64;
-    let s = |kind: &str, k: Option<u64>, bits: Option<u64>, levels: Option<u64>| CompressorSpec {
-        kind: kind.into(),
-        k,
-        bits,
-        levels,
-    };
-    vec![
-        s("identity", None, None, None),
-        s("top-k", Some(k), None, None),
-        s("rand-k", Some(k), None, None),
-        s("b-bit", None, Some(2), None),
-        s("qsgd", None, None, Some(4)),
-        s("sign", None, None, None),
-    ]
+    CodecId::ALL
+        .into_iter()
+        .map(|codec| {
+            let value = match codec {
+                CodecId::TopK | CodecId::RandK => (d / 100).max(1) as u64,
+                CodecId::BBit => 2,
+                CodecId::Qsgd => 4,
+                CodecId::Identity | CodecId::Sign => 0,
+            };
+            CompressorSpec::new(codec, value)
+        })
+        .collect()
 }
 
 fn input(d: usize) -> Vec<f64> {

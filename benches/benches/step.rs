@@ -3,7 +3,8 @@
 //! one (d = 1000).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use shared::algorithm::{Agent, AgentSetup};
+use shared::algorithm::{Agent, AgentSetup, AlgorithmKind};
+use shared::compress::CompressorSpec;
 use shared::config::{Config, Plan};
 use std::hint::black_box;
 
@@ -12,15 +13,13 @@ fn plan(dim: u64) -> Plan {
     c.problem.dim = Some(dim);
     let k = (dim / 5).max(1);
     for e in &mut c.experiments {
-        if let Some(comp) = &mut e.compressor
-            && comp.kind == "top-k"
-        {
-            comp.k = Some(k);
+        if let Some(CompressorSpec::TopK { k: top }) = &mut e.compressor {
+            *top = k;
         }
     }
     let mut pd = c.experiments[2].clone();
     pd.name = "PD-SGD".into();
-    pd.algorithm = "pd-sgd".into();
+    pd.algorithm = AlgorithmKind::PdSgd;
     pd.compressor = None;
     pd.alpha_x = None;
     c.experiments.push(pd);

@@ -14,9 +14,6 @@ use shared::config::{Config, Plan};
 use shared::problem::{Loss, parse_libsvm, parse_x0_csv};
 use shared::wire::{Expected, HEADER_LEN, MessageHeader};
 
-/// The decoders, in [`CodecId`] order.
-pub const KINDS: [&str; 6] = ["identity", "top-k", "rand-k", "b-bit", "qsgd", "sign"];
-
 /// Largest dimension the decoder targets try.
 pub const MAX_DIM: usize = 2048;
 
@@ -31,19 +28,14 @@ fn u16_at(data: &[u8], i: usize) -> u16 {
     ])
 }
 
-/// A valid spec of compressor `kind` (index into [`KINDS`]) for dimension
-/// `d`, its parameter drawn from `p`.
+/// A valid spec of compressor `kind` (index into [`CodecId::ALL`]) for
+/// dimension `d`, its parameter drawn from `p` within its valid range.
 pub fn spec_of(kind: usize, d: usize, p: u16) -> CompressorSpec {
-    let mut s = CompressorSpec::identity();
-    s.kind = KINDS[kind % KINDS.len()].to_string();
-    let p = p as u64;
-    match s.kind.as_str() {
-        "top-k" | "rand-k" => s.k = Some(1 + p % d as u64),
-        "b-bit" => s.bits = Some(1 + p % 16),
-        "qsgd" => s.levels = Some(1 + p % 65535),
-        _ => {}
-    }
-    s
+    let codec = CodecId::ALL[kind % CodecId::ALL.len()];
+    let value = codec.parameter(d).map_or(0, |(_, range)| {
+        range.start() + p as u64 % (range.end() - range.start() + 1)
+    });
+    CompressorSpec::new(codec, value)
 }
 
 /// A compressor and the rest of the input, from a 5-byte prefix:

@@ -16,7 +16,7 @@ use crate::transport::iox::{self, IoxPorts, WaitStrategy};
 use crate::transport::telemetry_iox::IoxTelemetry;
 use crate::transport::uds::UdsTransport;
 use clap::Parser;
-use shared::config::{Config, Plan};
+use shared::config::{Config, Plan, WaitKind};
 use std::io::Read as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -162,12 +162,12 @@ fn run(
         .max()
         .unwrap_or(1)
         .max(bench.unwrap_or(0));
-    let wait = match plan.wait.as_str() {
-        "spin" => WaitStrategy::Spin,
-        "spin-then-block" => {
+    let wait = match plan.config.runtime.wait {
+        WaitKind::Block => WaitStrategy::Block,
+        WaitKind::Spin => WaitStrategy::Spin,
+        WaitKind::SpinThenBlock => {
             WaitStrategy::SpinThenBlock(Duration::from_micros(plan.config.runtime.spin_us))
         }
-        _ => WaitStrategy::Block,
     };
     let fault = Fault::from_env(id).map_err(NodeError::Setup)?;
     let mut telemetry =

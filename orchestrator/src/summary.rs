@@ -49,7 +49,7 @@ pub struct Summary {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct GraphSummary {
     /// Config kind.
-    pub kind: String,
+    pub kind: shared::config::GraphKind,
     /// Undirected edges.
     pub edges: usize,
     /// Largest degree.

@@ -362,7 +362,7 @@ fn build_summary(
         rounds: plan.rounds(),
         seed: plan.config.seed,
         graph: GraphSummary {
-            kind: plan.config.graph.kind.clone(),
+            kind: plan.config.graph.kind,
             edges: plan.graph.edge_count(),
             max_degree: plan.graph.max_degree(),
             laplacian_lambda2: s.laplacian_lambda2,

@@ -500,7 +500,7 @@ fn one_line(s: &str) -> String {
 /// The config of a built tree, paths made absolute against the sweep
 /// file's folder, checked by [`Plan::resolve`].
 fn to_config(tree: &Value, sweep_dir: &Path) -> Result<Config, String> {
-    let mut c = Config::deserialize(tree.clone()).map_err(|e| one_line(&e.to_string()))?;
+    let mut c = Config::from_value(tree.clone()).map_err(|e| one_line(&e.to_string()))?;
     c.absolutize_paths(sweep_dir);
     Plan::resolve(c.clone()).map_err(|e| one_line(&e.to_string()))?;
     Ok(c)

@@ -147,7 +147,9 @@ fn header(out: &mut String, run: &Run) {
         "graph",
         &format!(
             "{}: {} edges, max degree {}",
-            s.graph.kind, s.graph.edges, s.graph.max_degree
+            s.graph.kind.name(),
+            s.graph.edges,
+            s.graph.max_degree
         ),
     );
     fact(

@@ -760,7 +760,7 @@ mod tests {
             rounds: 30,
             seed: 1,
             graph: GraphSummary {
-                kind: "ring".into(),
+                kind: shared::config::GraphKind::Ring,
                 edges: 4,
                 max_degree: 2,
                 laplacian_lambda2: 2.0,

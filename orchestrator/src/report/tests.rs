@@ -78,7 +78,7 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         rounds: 20,
         seed: 1,
         graph: GraphSummary {
-            kind: "ring".into(),
+            kind: shared::config::GraphKind::Ring,
             edges: 4,
             max_degree: 2,
             laplacian_lambda2: 2.0,

@@ -27,8 +27,9 @@ use crate::schedule::Schedule;
 use std::sync::Arc;
 use thiserror::Error;
 
-/// The algorithm of an experiment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The algorithm of an experiment; serde names it as a config does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum AlgorithmKind {
     /// Compressed primal–dual SGD, eqs. (eq:iterationxp2)–(citerationxc).
     CpSgd,
@@ -41,20 +42,6 @@ pub enum AlgorithmKind {
 }
 
 impl AlgorithmKind {
-    /// Names accepted in configs.
-    pub const NAMES: [&'static str; 4] = ["cp-sgd", "pd-sgd", "dsgd", "choco-sgd"];
-
-    /// Parses a config name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        Some(match s {
-            "cp-sgd" => Self::CpSgd,
-            "pd-sgd" => Self::PdSgd,
-            "dsgd" => Self::Dsgd,
-            "choco-sgd" => Self::ChocoSgd,
-            _ => return None,
-        })
-    }
-
     /// The config name.
     pub fn name(self) -> &'static str {
         match self {

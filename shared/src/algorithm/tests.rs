@@ -1,6 +1,7 @@
 //! Convergence behaviour the paper's theorems predict, on the paper problem
 //! and on a P–Ł least-squares problem.
 
+use crate::algorithm::AlgorithmKind;
 use crate::config::{Config, Param, Plan};
 use crate::engine::{EngineError, Instance, run_experiment};
 use crate::metrics::TraceRow;
@@ -82,7 +83,7 @@ fn uncompressed_primal_dual_converges_linearly() {
     c.wire_float = crate::compress::WireFloat::F64;
     let mut e = c.experiments[2].clone();
     e.name = "PD-SGD".into();
-    e.algorithm = "pd-sgd".into();
+    e.algorithm = AlgorithmKind::PdSgd;
     e.compressor = None;
     e.alpha_x = None;
     c.experiments = vec![e];

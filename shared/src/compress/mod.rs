@@ -79,7 +79,13 @@ impl WireFloat {
     }
 }
 
-/// Identifies a payload format in the message header.
+/// The compressors, one per payload format: the one table of compressor
+/// kinds. Its value is the format's id in the message header, [`name`]
+/// is the `kind` a config writes, and [`parameter`] the key of its one
+/// parameter.
+///
+/// [`name`]: CodecId::name
+/// [`parameter`]: CodecId::parameter
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u16)]
 pub enum CodecId {
@@ -98,17 +104,43 @@ pub enum CodecId {
 }
 
 impl CodecId {
+    /// Every compressor, in id order.
+    pub const ALL: [CodecId; 6] = [
+        CodecId::Identity,
+        CodecId::TopK,
+        CodecId::RandK,
+        CodecId::BBit,
+        CodecId::Qsgd,
+        CodecId::Sign,
+    ];
+
     /// The id of a header field value, if it names a codec.
     pub fn from_u16(v: u16) -> Option<Self> {
-        Some(match v {
-            1 => Self::Identity,
-            2 => Self::TopK,
-            3 => Self::RandK,
-            4 => Self::BBit,
-            5 => Self::Qsgd,
-            6 => Self::Sign,
-            _ => return None,
-        })
+        Self::ALL.into_iter().find(|c| *c as u16 == v)
+    }
+
+    /// Its `kind` in a config: `identity`, `top-k`, `rand-k`, `b-bit`,
+    /// `qsgd`, `sign`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            CodecId::Identity => "identity",
+            CodecId::TopK => "top-k",
+            CodecId::RandK => "rand-k",
+            CodecId::BBit => "b-bit",
+            CodecId::Qsgd => "qsgd",
+            CodecId::Sign => "sign",
+        }
+    }
+
+    /// The key of its parameter and the values it may take in dimension
+    /// `d`; `None` for a compressor without one.
+    pub fn parameter(self, d: usize) -> Option<(&'static str, std::ops::RangeInclusive<u64>)> {
+        match self {
+            CodecId::Identity | CodecId::Sign => None,
+            CodecId::TopK | CodecId::RandK => Some(("k", 1..=d as u64)),
+            CodecId::BBit => Some(("bits", 1..=16)),
+            CodecId::Qsgd => Some(("levels", 1..=65535)),
+        }
     }
 }
 
@@ -196,113 +228,121 @@ pub trait Compressor: Send + std::fmt::Debug {
 }
 
 /// Which compressor, as written in a config:
-/// `compressor = { kind = "top-k", k = 2 }`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CompressorSpec {
-    /// `identity`, `top-k`, `rand-k`, `b-bit`, `qsgd` or `sign`.
-    pub kind: String,
-    /// Coordinates kept by `top-k` and `rand-k`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub k: Option<u64>,
-    /// Bits `b` of the `b-bit` quantizer, 1..=16.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bits: Option<u64>,
-    /// Levels `s` of `qsgd`, 1..=65535.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub levels: Option<u64>,
+/// `compressor = { kind = "top-k", k = 2 }`. The variants are the rows of
+/// [`CodecId`]; serde names them and rejects a key another kind takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum CompressorSpec {
+    /// Every coordinate, as a float.
+    // `{}` rather than a unit variant: serde ignores the other keys of a
+    // unit variant's table, and `{ kind = "identity", k = 2 }` must fail
+    Identity {},
+    /// The `k` largest coordinates by magnitude.
+    TopK {
+        /// Coordinates kept.
+        k: u64,
+    },
+    /// `k` coordinates drawn uniformly, unscaled.
+    RandK {
+        /// Coordinates kept.
+        k: u64,
+    },
+    /// The paper's biased `b`-bit quantizer C2.
+    BBit {
+        /// Bits per coordinate, 1..=16.
+        bits: u64,
+    },
+    /// QSGD with `s` levels.
+    Qsgd {
+        /// Levels, 1..=65535.
+        levels: u64,
+    },
+    /// The scaled sign.
+    Sign {},
 }
-
-/// Compressor kinds accepted in configs.
-pub const COMPRESSOR_KINDS: [&str; 6] = ["identity", "top-k", "rand-k", "b-bit", "qsgd", "sign"];
 
 impl CompressorSpec {
     /// The identity compressor.
-    pub fn identity() -> Self {
-        Self {
-            kind: "identity".into(),
-            k: None,
-            bits: None,
-            levels: None,
+    pub const fn identity() -> Self {
+        Self::Identity {}
+    }
+
+    /// The compressor `codec` with its parameter set to `value` (ignored by
+    /// a compressor without one).
+    pub const fn new(codec: CodecId, value: u64) -> Self {
+        match codec {
+            CodecId::Identity => Self::Identity {},
+            CodecId::TopK => Self::TopK { k: value },
+            CodecId::RandK => Self::RandK { k: value },
+            CodecId::BBit => Self::BBit { bits: value },
+            CodecId::Qsgd => Self::Qsgd { levels: value },
+            CodecId::Sign => Self::Sign {},
         }
     }
 
-    /// Checks the spec against dimension `d`; the error says which key is
-    /// wrong (relative to the compressor table).
+    /// Its payload format.
+    pub const fn codec(&self) -> CodecId {
+        match self {
+            Self::Identity {} => CodecId::Identity,
+            Self::TopK { .. } => CodecId::TopK,
+            Self::RandK { .. } => CodecId::RandK,
+            Self::BBit { .. } => CodecId::BBit,
+            Self::Qsgd { .. } => CodecId::Qsgd,
+            Self::Sign {} => CodecId::Sign,
+        }
+    }
+
+    /// Its parameter's value, if it has one.
+    pub const fn value(&self) -> Option<u64> {
+        match *self {
+            Self::Identity {} | Self::Sign {} => None,
+            Self::TopK { k } | Self::RandK { k } => Some(k),
+            Self::BBit { bits } => Some(bits),
+            Self::Qsgd { levels } => Some(levels),
+        }
+    }
+
+    /// Checks the parameter against dimension `d`; the error says which
+    /// key is wrong (relative to the compressor table).
     pub fn validate(&self, d: usize) -> Result<(), String> {
-        let allow = |key: &str, present: bool, wanted: bool| -> Result<(), String> {
-            if present && !wanted {
+        let codec = self.codec();
+        match (codec.parameter(d), self.value()) {
+            (Some((key, range)), Some(v)) if !range.contains(&v) => {
+                let what = match codec {
+                    CodecId::TopK | CodecId::RandK => " (the dimension)",
+                    _ => "",
+                };
                 Err(format!(
-                    "{key}: not a parameter of compressor {:?}",
-                    self.kind
+                    "{key}: must be in {}..={}{what}, got {v}",
+                    range.start(),
+                    range.end()
                 ))
-            } else {
-                Ok(())
             }
-        };
-        let kind = self.kind.as_str();
-        if !COMPRESSOR_KINDS.contains(&kind) {
-            return Err(format!(
-                "kind: unknown compressor {kind:?}; expected one of {}",
-                COMPRESSOR_KINDS.join(", ")
-            ));
+            _ => Ok(()),
         }
-        allow("k", self.k.is_some(), matches!(kind, "top-k" | "rand-k"))?;
-        allow("bits", self.bits.is_some(), kind == "b-bit")?;
-        allow("levels", self.levels.is_some(), kind == "qsgd")?;
-        match kind {
-            "top-k" | "rand-k" => match self.k {
-                None => return Err(format!("k: required by compressor {kind:?}")),
-                Some(k) if k == 0 || k as usize > d => {
-                    return Err(format!("k: must be in 1..={d} (the dimension), got {k}"));
-                }
-                _ => {}
-            },
-            "b-bit" => match self.bits {
-                None => return Err("bits: required by compressor \"b-bit\"".into()),
-                Some(b) if !(1..=16).contains(&b) => {
-                    return Err(format!("bits: must be in 1..=16, got {b}"));
-                }
-                _ => {}
-            },
-            "qsgd" => match self.levels {
-                None => return Err("levels: required by compressor \"qsgd\"".into()),
-                Some(s) if !(1..=65535).contains(&s) => {
-                    return Err(format!("levels: must be in 1..=65535, got {s}"));
-                }
-                _ => {}
-            },
-            _ => {}
-        }
-        Ok(())
     }
 
     /// A short label: `identity`, `top-2`, `rand-5`, `2-bit`, `qsgd-4`, `sign`.
     pub fn label(&self) -> String {
-        match self.kind.as_str() {
-            "top-k" => format!("top-{}", self.k.unwrap_or(0)),
-            "rand-k" => format!("rand-{}", self.k.unwrap_or(0)),
-            "b-bit" => format!("{}-bit", self.bits.unwrap_or(0)),
-            "qsgd" => format!("qsgd-{}", self.levels.unwrap_or(0)),
-            other => other.to_string(),
+        match *self {
+            Self::TopK { k } => format!("top-{k}"),
+            Self::RandK { k } => format!("rand-{k}"),
+            Self::BBit { bits } => format!("{bits}-bit"),
+            Self::Qsgd { levels } => format!("qsgd-{levels}"),
+            Self::Identity {} | Self::Sign {} => self.codec().name().to_string(),
         }
     }
 
     /// Builds the compressor for dimension `d`; validates first.
     pub fn build(&self, d: usize, wire: WireFloat) -> Result<Box<dyn Compressor>, String> {
         self.validate(d)?;
-        Ok(match self.kind.as_str() {
-            "identity" => Box::new(Identity::new(d, wire)),
-            "top-k" => Box::new(TopK::new(d, self.k.unwrap_or(1) as usize, wire)),
-            "rand-k" => Box::new(RandK::new(d, self.k.unwrap_or(1) as usize, wire)),
-            "b-bit" => Box::new(Quantizer::paper_b_bit(
-                d,
-                self.bits.unwrap_or(1) as u32,
-                wire,
-            )),
-            "qsgd" => Box::new(Quantizer::qsgd(d, self.levels.unwrap_or(1) as u32, wire)),
-            "sign" => Box::new(ScaledSign::new(d, wire)),
-            _ => unreachable!("validated above"),
+        Ok(match *self {
+            Self::Identity {} => Box::new(Identity::new(d, wire)),
+            Self::TopK { k } => Box::new(TopK::new(d, k as usize, wire)),
+            Self::RandK { k } => Box::new(RandK::new(d, k as usize, wire)),
+            Self::BBit { bits } => Box::new(Quantizer::paper_b_bit(d, bits as u32, wire)),
+            Self::Qsgd { levels } => Box::new(Quantizer::qsgd(d, levels as u32, wire)),
+            Self::Sign {} => Box::new(ScaledSign::new(d, wire)),
         })
     }
 }

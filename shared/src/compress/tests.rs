@@ -2,27 +2,22 @@ use super::*;
 use crate::rng::{self, Purpose, Rng};
 use proptest::prelude::*;
 
-fn spec(kind: &str, k: Option<u64>, bits: Option<u64>, levels: Option<u64>) -> CompressorSpec {
-    CompressorSpec {
-        kind: kind.into(),
-        k,
-        bits,
-        levels,
-    }
+fn spec(codec: CodecId, value: u64) -> CompressorSpec {
+    CompressorSpec::new(codec, value)
 }
 
 fn all_specs(d: usize) -> Vec<CompressorSpec> {
     let k = (d as u64).div_ceil(3);
     vec![
         CompressorSpec::identity(),
-        spec("top-k", Some(k), None, None),
-        spec("rand-k", Some(k), None, None),
-        spec("b-bit", None, Some(1), None),
-        spec("b-bit", None, Some(2), None),
-        spec("b-bit", None, Some(8), None),
-        spec("b-bit", None, Some(16), None),
-        spec("qsgd", None, None, Some(4)),
-        spec("sign", None, None, None),
+        spec(CodecId::TopK, k),
+        spec(CodecId::RandK, k),
+        spec(CodecId::BBit, 1),
+        spec(CodecId::BBit, 2),
+        spec(CodecId::BBit, 8),
+        spec(CodecId::BBit, 16),
+        spec(CodecId::Qsgd, 4),
+        spec(CodecId::Sign, 0),
     ]
 }
 
@@ -155,10 +150,10 @@ fn compressing_zero_gives_zero() {
 fn payload_sizes_and_nominal_bits() {
     let d = 10;
     let w = WireFloat::F32;
-    let top2 = spec("top-k", Some(2), None, None).build(d, w).unwrap();
+    let top2 = spec(CodecId::TopK, 2).build(d, w).unwrap();
     assert_eq!(top2.nominal_bits(), 2 * (32 + 4));
     assert_eq!(top2.payload_len(), 2 * 4 + 1);
-    let b2 = spec("b-bit", None, Some(2), None).build(d, w).unwrap();
+    let b2 = spec(CodecId::BBit, 2).build(d, w).unwrap();
     assert_eq!(b2.nominal_bits(), 32 + 2 * 10);
     assert_eq!(b2.payload_len(), 4 + 4); // 10 codes of 3 bits
     let id = CompressorSpec::identity().build(d, WireFloat::F64).unwrap();
@@ -168,22 +163,14 @@ fn payload_sizes_and_nominal_bits() {
 
 #[test]
 fn spec_validation_names_the_key() {
-    let e = spec("top-k", Some(0), None, None).validate(10).unwrap_err();
+    let e = spec(CodecId::TopK, 0).validate(10).unwrap_err();
     assert!(e.starts_with("k:"), "{e}");
-    let e = spec("top-k", Some(11), None, None)
-        .validate(10)
-        .unwrap_err();
+    let e = spec(CodecId::TopK, 11).validate(10).unwrap_err();
     assert!(e.starts_with("k:"), "{e}");
-    let e = spec("b-bit", None, Some(0), None).validate(10).unwrap_err();
+    let e = spec(CodecId::BBit, 0).validate(10).unwrap_err();
     assert!(e.starts_with("bits:"), "{e}");
-    let e = spec("b-bit", None, Some(17), None)
-        .validate(10)
-        .unwrap_err();
+    let e = spec(CodecId::BBit, 17).validate(10).unwrap_err();
     assert!(e.starts_with("bits:"), "{e}");
-    let e = spec("top-k", None, Some(2), None).validate(10).unwrap_err();
-    assert!(e.starts_with("k:") || e.starts_with("bits:"), "{e}");
-    let e = spec("zip", None, None, None).validate(10).unwrap_err();
-    assert!(e.starts_with("kind:"), "{e}");
 }
 
 #[test]
@@ -209,7 +196,7 @@ fn truncated_and_corrupted_payloads_are_rejected() {
             Err(DecodeError::Length { .. })
         ));
         // a NaN where the first float is
-        if sp.kind != "identity" || d > 0 {
+        {
             let mut bad = buf.clone();
             bad[..4].copy_from_slice(&f32::NAN.to_le_bytes());
             assert!(
@@ -219,10 +206,10 @@ fn truncated_and_corrupted_payloads_are_rejected() {
             );
         }
         // all bits set in the code/index section
-        if !matches!(sp.kind.as_str(), "identity" | "sign") {
+        if let Some(v) = sp.value() {
             let mut bad = buf.clone();
-            let start = match sp.kind.as_str() {
-                "top-k" | "rand-k" => sp.k.unwrap() as usize * 4,
+            let start = match sp.codec() {
+                CodecId::TopK | CodecId::RandK => v as usize * 4,
                 _ => 4,
             };
             bad[start..].fill(0xFF);
@@ -344,17 +331,17 @@ proptest! {
         let mut r = rng::stream(seed, 0, Purpose::Compressor);
         let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
 
-        let y = compress(spec("identity", None, None, None).build(d, wire).unwrap().as_mut(), &x, &mut r);
+        let y = compress(spec(CodecId::Identity, 0).build(d, wire).unwrap().as_mut(), &x, &mut r);
         prop_assert!(y.iter().zip(&x).all(|(a, b)| *a == round(*b)));
 
-        let y = compress(spec("top-k", Some(k), None, None).build(d, wire).unwrap().as_mut(), &x, &mut r);
+        let y = compress(spec(CodecId::TopK, k).build(d, wire).unwrap().as_mut(), &x, &mut r);
         let top = naive_top_k(&x, k as usize);
         for i in 0..d {
             let want = if top.binary_search(&i).is_ok() { round(x[i]) } else { 0.0 };
             prop_assert_eq!(y[i], want);
         }
 
-        let y = compress(spec("rand-k", Some(k), None, None).build(d, wire).unwrap().as_mut(), &x, &mut r);
+        let y = compress(spec(CodecId::RandK, k).build(d, wire).unwrap().as_mut(), &x, &mut r);
         prop_assert!(y.iter().zip(&x).all(|(a, b)| *a == 0.0 || *a == round(*b)));
 
         for (c, l, xi) in [
@@ -374,7 +361,7 @@ proptest! {
             }
         }
 
-        let y = compress(spec("sign", None, None, None).build(d, wire).unwrap().as_mut(), &x, &mut r);
+        let y = compress(spec(CodecId::Sign, 0).build(d, wire).unwrap().as_mut(), &x, &mut r);
         let scale = round(x.iter().map(|v| v.abs()).sum::<f64>() / d as f64);
         prop_assert!(y.iter().all(|v| v.abs() == scale));
     }

@@ -13,8 +13,8 @@ mod syntax;
 
 pub use resolve::{DataSource, InitialPoints, Plan, ProblemSpec};
 pub use schema::{
-    Config, ExperimentConfig, GraphConfig, PAPER_CONFIG, Param, ProblemConfig, ReportConfig,
-    RuntimeConfig, WAIT_STRATEGIES,
+    Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, PAPER_CONFIG, Param,
+    ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig, WaitKind,
 };
 
 use crate::graph::GraphError;

@@ -1,7 +1,7 @@
 //! Validation of a config into a [`Plan`]: every value checked, every
 //! input file read.
 
-use super::schema::{Config, ExperimentConfig, GraphConfig, Param, WAIT_STRATEGIES};
+use super::schema::{Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, Param};
 use super::{ConfigError, invalid};
 use crate::algorithm::{AlgorithmKind, ExperimentSpec, Params};
 use crate::compress::CompressorSpec;
@@ -66,8 +66,6 @@ pub struct Plan {
     pub problem: ProblemSpec,
     /// The experiments.
     pub experiments: Vec<ExperimentSpec>,
-    /// `[runtime] wait`.
-    pub wait: String,
 }
 
 fn read(path: &str) -> Result<String, ConfigError> {
@@ -102,43 +100,25 @@ fn non_negative(key: &str, v: f64) -> Result<f64, ConfigError> {
 }
 
 fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
-    let kinds = [
-        "paper",
-        "ring",
-        "path",
-        "star",
-        "complete",
-        "torus",
-        "erdos-renyi",
-        "geometric",
-        "edges",
-    ];
-    let kind = g.kind.as_str();
-    if !kinds.contains(&kind) {
-        return Err(invalid(
-            "graph.kind",
-            format!(
-                "unknown graph {kind:?}; expected one of {}",
-                kinds.join(", ")
-            ),
-        ));
-    }
-    let only = |key: &str, present: bool, kinds: &[&str]| -> Result<(), ConfigError> {
+    use GraphKind as K;
+    let kind = g.kind;
+    let name = kind.name();
+    let only = |key: &str, present: bool, kinds: &[GraphKind]| -> Result<(), ConfigError> {
         if present && !kinds.contains(&kind) {
             Err(invalid(
                 format!("graph.{key}"),
-                format!("not a parameter of graph {kind:?}"),
+                format!("not a parameter of graph {name:?}"),
             ))
         } else {
             Ok(())
         }
     };
-    only("p", g.p.is_some(), &["erdos-renyi"])?;
-    only("radius", g.radius.is_some(), &["geometric"])?;
-    only("rows", g.rows.is_some(), &["torus"])?;
-    only("cols", g.cols.is_some(), &["torus"])?;
-    only("file", g.file.is_some(), &["edges"])?;
-    only("seed", g.seed.is_some(), &["erdos-renyi", "geometric"])?;
+    only("p", g.p.is_some(), &[K::ErdosRenyi])?;
+    only("radius", g.radius.is_some(), &[K::Geometric])?;
+    only("rows", g.rows.is_some(), &[K::Torus])?;
+    only("cols", g.cols.is_some(), &[K::Torus])?;
+    only("file", g.file.is_some(), &[K::Edges])?;
+    only("seed", g.seed.is_some(), &[K::ErdosRenyi, K::Geometric])?;
     let agents = |need: bool| -> Result<usize, ConfigError> {
         match g.agents {
             Some(n) if n < 2 => Err(invalid(
@@ -152,14 +132,14 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
             Some(n) => Ok(n as usize),
             None if need => Err(invalid(
                 "graph.agents",
-                format!("required by graph {kind:?}"),
+                format!("required by graph {name:?}"),
             )),
             None => Ok(0),
         }
     };
     let gseed = g.seed.unwrap_or(seed);
     let graph = match kind {
-        "paper" => {
+        K::Paper => {
             if let Some(n) = g.agents
                 && n != 6
             {
@@ -170,11 +150,11 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
             }
             Graph::paper()
         }
-        "ring" => Graph::ring(agents(true)?)?,
-        "path" => Graph::path(agents(true)?)?,
-        "star" => Graph::star(agents(true)?)?,
-        "complete" => Graph::complete(agents(true)?)?,
-        "torus" => {
+        K::Ring => Graph::ring(agents(true)?)?,
+        K::Path => Graph::path(agents(true)?)?,
+        K::Star => Graph::star(agents(true)?)?,
+        K::Complete => Graph::complete(agents(true)?)?,
+        K::Torus => {
             let rows = g
                 .rows
                 .ok_or_else(|| invalid("graph.rows", "required by graph \"torus\""))?;
@@ -198,7 +178,7 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
             }
             Graph::torus(rows as usize, cols as usize)?
         }
-        "erdos-renyi" => {
+        K::ErdosRenyi => {
             let p =
                 g.p.ok_or_else(|| invalid("graph.p", "required by graph \"erdos-renyi\""))?;
             if !(p > 0.0 && p <= 1.0) {
@@ -206,13 +186,13 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
             }
             Graph::erdos_renyi(agents(true)?, p, gseed)?
         }
-        "geometric" => {
+        K::Geometric => {
             let r = g
                 .radius
                 .ok_or_else(|| invalid("graph.radius", "required by graph \"geometric\""))?;
             Graph::geometric(agents(true)?, positive("graph.radius", r)?, gseed)?
         }
-        "edges" => {
+        K::Edges => {
             let f = g
                 .file
                 .as_deref()
@@ -220,7 +200,6 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
             let text = read(f)?;
             Graph::parse_edge_list(agents(true)?, &text, f)?
         }
-        _ => unreachable!("checked above"),
     };
     Ok(graph)
 }
@@ -254,16 +233,7 @@ fn resolve_experiment(
             ),
         ));
     }
-    let kind = AlgorithmKind::from_name(&e.algorithm).ok_or_else(|| {
-        ctx(invalid(
-            key("algorithm"),
-            format!(
-                "unknown algorithm {:?}; expected one of {}",
-                e.algorithm,
-                AlgorithmKind::NAMES.join(", ")
-            ),
-        ))
-    })?;
+    let kind = e.algorithm;
     let (needs, optional_compressor): (&[&str], bool) = match kind {
         AlgorithmKind::CpSgd => (&["eta", "gamma", "omega", "alpha_x"], false),
         AlgorithmKind::PdSgd => (&["eta", "gamma", "omega"], true),
@@ -320,7 +290,7 @@ fn resolve_experiment(
         Some(c) => {
             c.validate(dim)
                 .map_err(|m| ctx(invalid(key("compressor"), m)))?;
-            c.clone()
+            *c
         }
         None if optional_compressor => CompressorSpec::identity(),
         None => {
@@ -358,16 +328,6 @@ impl Plan {
             return Err(invalid("log_every", "must be at least 1"));
         }
         positive("report.target_residual", c.report.target_residual)?;
-        if !WAIT_STRATEGIES.contains(&c.runtime.wait.as_str()) {
-            return Err(invalid(
-                "runtime.wait",
-                format!(
-                    "unknown wait strategy {:?}; expected one of {}",
-                    c.runtime.wait,
-                    WAIT_STRATEGIES.join(", ")
-                ),
-            ));
-        }
         if c.runtime.round_timeout_ms == Some(0) {
             return Err(invalid("runtime.round_timeout_ms", "must be at least 1"));
         }
@@ -377,19 +337,7 @@ impl Plan {
         let graph = resolve_graph(&c.graph, c.seed)?;
         let n = graph.len();
         let p = &c.problem;
-        let loss = match p.kind.as_str() {
-            "logistic-nonconvex" => Loss::Logistic,
-            "least-squares" => Loss::Squared,
-            "quadratic" => Loss::Quadratic,
-            other => {
-                return Err(invalid(
-                    "problem.kind",
-                    format!(
-                        "unknown problem {other:?}; expected logistic-nonconvex or least-squares"
-                    ),
-                ));
-            }
-        };
+        let loss = p.kind.loss();
         let lambda = non_negative(
             "problem.lambda",
             p.lambda
@@ -428,7 +376,7 @@ impl Plan {
                     "not used by problem \"quadratic\"",
                 ));
             }
-            if p.oracle.as_deref() == Some("minibatch") {
+            if p.oracle == Some(OracleName::Minibatch) {
                 return Err(invalid(
                     "problem.oracle",
                     "problem \"quadratic\" has no samples to batch",
@@ -516,8 +464,8 @@ impl Plan {
                 )
             }
         };
-        let oracle = match p.oracle.as_deref().unwrap_or("gaussian") {
-            "gaussian" => {
+        let oracle = match p.oracle.unwrap_or(OracleName::Gaussian) {
+            OracleName::Gaussian => {
                 if p.batch_size.is_some() {
                     return Err(invalid(
                         "problem.batch_size",
@@ -529,7 +477,7 @@ impl Plan {
                     mean: p.noise_mean,
                 }
             }
-            "minibatch" => {
+            OracleName::Minibatch => {
                 let b = p.batch_size.ok_or_else(|| {
                     invalid("problem.batch_size", "required by oracle = \"minibatch\"")
                 })?;
@@ -544,12 +492,6 @@ impl Plan {
                     variance,
                     mean: p.noise_mean,
                 }
-            }
-            other => {
-                return Err(invalid(
-                    "problem.oracle",
-                    format!("unknown oracle {other:?}; expected gaussian or minibatch"),
-                ));
             }
         };
         let x0 = match &p.x0_file {
@@ -573,7 +515,6 @@ impl Plan {
             }
             experiments.push(spec);
         }
-        let wait = c.runtime.wait.clone();
         Ok(Self {
             problem: ProblemSpec {
                 loss,
@@ -587,7 +528,6 @@ impl Plan {
             },
             graph,
             experiments,
-            wait,
             config,
         })
     }

@@ -1,8 +1,10 @@
 //! The config file's schema: what a config may say, with its defaults.
 
 use super::ConfigError;
-use super::syntax::syntax_error;
+use super::syntax;
+use crate::algorithm::AlgorithmKind;
 use crate::compress::{CompressorSpec, WireFloat};
+use crate::problem::Loss;
 use crate::schedule::Schedule;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -97,8 +99,8 @@ fn one() -> u64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProblemConfig {
-    /// `logistic-nonconvex` or `least-squares`.
-    pub kind: String,
+    /// The objective.
+    pub kind: ProblemKind,
     /// Dimension `d` (default 10 for synthetic data; inferred from data files).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dim: Option<u64>,
@@ -117,9 +119,9 @@ pub struct ProblemConfig {
     /// Mean of the gradient noise (nonzero: biased gradients, Theorem 3).
     #[serde(default)]
     pub noise_mean: f64,
-    /// `gaussian` (default) or `minibatch`.
+    /// The gradient oracle (default: gaussian).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub oracle: Option<String>,
+    pub oracle: Option<OracleName>,
     /// Samples per minibatch.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub batch_size: Option<u64>,
@@ -138,9 +140,8 @@ pub struct ProblemConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GraphConfig {
-    /// `paper`, `ring`, `path`, `star`, `complete`, `torus`, `erdos-renyi`,
-    /// `geometric` or `edges`.
-    pub kind: String,
+    /// The graph family.
+    pub kind: GraphKind,
     /// Number of agents (6 for `paper`; `rows * cols` for `torus`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub agents: Option<u64>,
@@ -189,9 +190,9 @@ impl Default for ReportConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RuntimeConfig {
-    /// `block`, `spin` or `spin-then-block`.
-    #[serde(default = "default_wait")]
-    pub wait: String,
+    /// How an agent waits for its neighbours.
+    #[serde(default)]
+    pub wait: WaitKind,
     /// Spin budget of `spin-then-block`, µs.
     #[serde(default = "default_spin_us")]
     pub spin_us: u64,
@@ -204,9 +205,6 @@ pub struct RuntimeConfig {
     pub startup_timeout_ms: u64,
 }
 
-fn default_wait() -> String {
-    "spin-then-block".into()
-}
 fn default_spin_us() -> u64 {
     200
 }
@@ -217,7 +215,7 @@ fn default_startup_ms() -> u64 {
 impl Default for RuntimeConfig {
     fn default() -> Self {
         Self {
-            wait: default_wait(),
+            wait: WaitKind::default(),
             spin_us: default_spin_us(),
             round_timeout_ms: None,
             startup_timeout_ms: default_startup_ms(),
@@ -225,8 +223,103 @@ impl Default for RuntimeConfig {
     }
 }
 
-/// Wait strategies of `[runtime] wait`.
-pub const WAIT_STRATEGIES: [&str; 3] = ["block", "spin", "spin-then-block"];
+/// `[runtime] wait`: how an agent waits for its neighbours' messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaitKind {
+    /// Block in the transport's wait (iceoryx2: a WaitSet).
+    Block,
+    /// Poll, yielding the core between polls.
+    Spin,
+    /// Poll for an adaptive budget of up to `spin_us`, then block.
+    #[default]
+    SpinThenBlock,
+}
+
+impl WaitKind {
+    /// Its name in a config.
+    pub const fn name(self) -> &'static str {
+        match self {
+            WaitKind::Block => "block",
+            WaitKind::Spin => "spin",
+            WaitKind::SpinThenBlock => "spin-then-block",
+        }
+    }
+}
+
+/// `[problem] kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProblemKind {
+    /// Logistic regression with the nonconvex regularizer (the paper's).
+    LogisticNonconvex,
+    /// Least squares (satisfies P–Ł).
+    LeastSquares,
+    /// `½ ‖x − c_i‖²`: O(d) gradients, for measuring transports.
+    Quadratic,
+}
+
+impl ProblemKind {
+    /// Its per-sample loss.
+    pub const fn loss(self) -> Loss {
+        match self {
+            ProblemKind::LogisticNonconvex => Loss::Logistic,
+            ProblemKind::LeastSquares => Loss::Squared,
+            ProblemKind::Quadratic => Loss::Quadratic,
+        }
+    }
+}
+
+/// `[problem] oracle`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OracleName {
+    /// The exact local gradient plus Gaussian noise.
+    Gaussian,
+    /// A minibatch of `batch_size` samples, plus the noise.
+    Minibatch,
+}
+
+/// `[graph] kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GraphKind {
+    /// The paper's 6-agent graph.
+    Paper,
+    /// A cycle of `agents`.
+    Ring,
+    /// A path of `agents`.
+    Path,
+    /// A star of `agents`, agent 0 the centre.
+    Star,
+    /// Every pair of `agents` joined.
+    Complete,
+    /// A `rows × cols` torus.
+    Torus,
+    /// G(`agents`, `p`).
+    ErdosRenyi,
+    /// `agents` uniform points, joined within `radius`.
+    Geometric,
+    /// An edge list `file`.
+    Edges,
+}
+
+impl GraphKind {
+    /// Its name in a config.
+    pub fn name(self) -> &'static str {
+        match self {
+            GraphKind::Paper => "paper",
+            GraphKind::Ring => "ring",
+            GraphKind::Path => "path",
+            GraphKind::Star => "star",
+            GraphKind::Complete => "complete",
+            GraphKind::Torus => "torus",
+            GraphKind::ErdosRenyi => "erdos-renyi",
+            GraphKind::Geometric => "geometric",
+            GraphKind::Edges => "edges",
+        }
+    }
+}
 
 /// One `[[experiment]]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -234,8 +327,8 @@ pub const WAIT_STRATEGIES: [&str; 3] = ["block", "spin", "spin-then-block"];
 pub struct ExperimentConfig {
     /// Name: letters, digits, `.`, `_`, `-`; unique.
     pub name: String,
-    /// `cp-sgd`, `pd-sgd`, `dsgd` or `choco-sgd`.
-    pub algorithm: String,
+    /// The algorithm.
+    pub algorithm: AlgorithmKind,
     /// Compressor (required by `cp-sgd` and `choco-sgd`; default identity).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub compressor: Option<CompressorSpec>,
@@ -254,9 +347,15 @@ pub struct ExperimentConfig {
 }
 
 impl Config {
-    /// Parses TOML text.
+    /// Parses TOML text; an error names the exact key.
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| syntax_error(text, &e))
+        syntax::parse(text)
+    }
+
+    /// Reads a config from a TOML tree (a sweep's point); an error names
+    /// the exact key.
+    pub fn from_value(tree: toml::Value) -> Result<Self, ConfigError> {
+        syntax::from_value(tree)
     }
 
     /// The embedded paper config.

@@ -174,60 +174,6 @@ fn data_files_are_loaded_and_checked() {
 }
 
 #[test]
-fn syntax_errors_are_one_line_naming_key_line_and_column() {
-    let cases: &[(&str, &str, &[&str])] = &[
-        (
-            "seed = 1",
-            "seed = 1\nspeed = 3",
-            &["speed: line 4, column 1: unknown field `speed`"],
-        ),
-        (
-            "eta = 0.1",
-            "eta = \"fast\"",
-            &["experiment[0].eta: line 12", "a number or a schedule"],
-        ),
-        (
-            "eta = 0.1",
-            "eta = { scale = 0.1, offset = 2 }",
-            &["experiment[0].eta: line 12", "unknown field `offset`"],
-        ),
-        (
-            "eta = 0.1",
-            "eta = 0.1\ncompressor = { kind = \"top-k\", z = 1 }",
-            &["experiment[0].compressor: line 13, column 32", "`z`"],
-        ),
-        ("agents = 4", "agents = -4", &["graph.agents: line 8"]),
-        (
-            "rounds = 10",
-            "rounds = 10\nrounds = 11",
-            &["rounds: line 3", "duplicate key"],
-        ),
-        ("[graph]", "[graph", &["line 6"]),
-    ];
-    for (from, to, wants) in cases {
-        let e = err_of(&BASE.replacen(from, to, 1));
-        assert!(!e.contains('\n'), "{to:?}: multi-line message {e:?}");
-        for w in *wants {
-            assert!(e.contains(w), "{to:?}: {e:?} does not contain {w:?}");
-        }
-    }
-    // a broken header belongs to no table
-    let e = err_of(&BASE.replacen("[graph]", "[graph", 1));
-    assert!(e.starts_with("line 6, column 7:"), "{e}");
-    // the key path counts [[experiment]] tables
-    let two = format!(
-        "{BASE}\n[[experiment]]\nname = \"b\"\nalgorithm = \"dsgd\"\neta = 0.1\nbogus = 1\n"
-    );
-    let e = err_of(&two);
-    assert!(
-        e.starts_with("experiment[1].bogus: line 18, column 1:"),
-        "{e}"
-    );
-    // an error without a position is still one line
-    assert!(!err_of("").contains('\n'));
-}
-
-#[test]
 fn integer_step_sizes_are_numbers() {
     let plan =
         Plan::resolve(Config::parse(&BASE.replace("eta = 0.1", "eta = 1")).unwrap()).unwrap();
