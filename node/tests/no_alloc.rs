@@ -97,16 +97,16 @@ impl TelemetrySink for Recorder {
 const ROUNDS: u64 = 400;
 const WARM: u64 = 200;
 
-fn plan(compressor: &str) -> Plan {
+fn plan(compressor: &str, dim: usize) -> Plan {
     let text = format!(
-        "rounds = {ROUNDS}\nseed = 5\n[problem]\nkind = \"logistic-nonconvex\"\ndim = 200\nsamples_per_agent = 20\nnoise_variance = 0.5\n[graph]\nkind = \"path\"\nagents = 2\n[runtime]\nwait = \"block\"\n[[experiment]]\nname = \"a\"\nalgorithm = \"cp-sgd\"\ncompressor = {compressor}\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n"
+        "rounds = {ROUNDS}\nseed = 5\n[problem]\nkind = \"logistic-nonconvex\"\ndim = {dim}\nsamples_per_agent = 20\nnoise_variance = 0.5\n[graph]\nkind = \"path\"\nagents = 2\n[runtime]\nwait = \"block\"\n[[experiment]]\nname = \"a\"\nalgorithm = \"cp-sgd\"\ncompressor = {compressor}\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n"
     );
     Plan::resolve(Config::parse(&text).unwrap()).unwrap()
 }
 
-fn recorder() -> Recorder {
+fn recorder(dim: usize) -> Recorder {
     Recorder {
-        buf: vec![0; 200 * 8],
+        buf: vec![0; dim * 8],
     }
 }
 
@@ -135,12 +135,22 @@ fn assert_none_of_ours(what: &str) {
 #[test]
 fn iceoryx2_round_loop_does_not_allocate() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    for compressor in [
-        "{ kind = \"top-k\", k = 20 }",
-        "{ kind = \"b-bit\", bits = 2 }",
+    // Top-k above its small-d path (d > 4096 samples a threshold), and
+    // the spin-then-block wait as well as plain blocking
+    let spin = WaitStrategy::SpinThenBlock(Duration::from_micros(200));
+    for (compressor, dim, wait) in [
+        ("{ kind = \"top-k\", k = 20 }", 200, WaitStrategy::Block),
+        ("{ kind = \"b-bit\", bits = 2 }", 200, WaitStrategy::Block),
+        ("{ kind = \"top-k\", k = 50 }", 5000, spin),
+        ("{ kind = \"b-bit\", bits = 2 }", 5000, spin),
     ] {
         let prefix = names::new_prefix(std::process::id());
-        let plan = plan(compressor);
+        let plan = plan(compressor, dim);
+        let payload = plan.experiments[0]
+            .compressor
+            .build(dim, plan.config.wire_float)
+            .unwrap()
+            .payload_len();
         let cfg = iox::config(&prefix).unwrap();
         reset();
         std::thread::scope(|s| {
@@ -149,9 +159,9 @@ fn iceoryx2_round_loop_does_not_allocate() {
                     let (plan, cfg) = (&plan, &cfg);
                     s.spawn(move || {
                         let node = iox::node(cfg, &format!("agent{id}")).unwrap();
-                        let ports = IoxPorts::open(&node, &plan.graph, id, 4096).unwrap();
-                        let mut t = ports.transport(WaitStrategy::Block, false).unwrap();
-                        let mut rec = recorder();
+                        let ports = IoxPorts::open(&node, &plan.graph, id, payload).unwrap();
+                        let mut t = ports.transport(wait, false).unwrap();
+                        let mut rec = recorder(dim);
                         runtime::run(plan, id, &mut t, &mut rec).unwrap();
                     })
                 })
@@ -162,7 +172,7 @@ fn iceoryx2_round_loop_does_not_allocate() {
         });
         cleanup::remove_run(&prefix);
         assert!(cleanup::files_of(&prefix).is_empty());
-        assert_none_of_ours(&format!("iceoryx2, {compressor}"));
+        assert_none_of_ours(&format!("iceoryx2, {compressor}, d = {dim}, {wait:?}"));
     }
 }
 
@@ -172,14 +182,14 @@ fn uds_round_loop_does_not_allocate() {
     reset();
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let prefix = names::new_prefix(std::process::id());
-    let plan = plan("{ kind = \"top-k\", k = 20 }");
+    let plan = plan("{ kind = \"top-k\", k = 20 }", 200);
     std::thread::scope(|s| {
         let handles: Vec<_> = (0..2)
             .map(|id| {
                 let (plan, prefix) = (&plan, &prefix);
                 s.spawn(move || {
                     let mut t = UdsTransport::open(prefix, &plan.graph, id, 4096).unwrap();
-                    let mut rec = recorder();
+                    let mut rec = recorder(200);
                     runtime::run(plan, id, &mut t, &mut rec).unwrap();
                 })
             })

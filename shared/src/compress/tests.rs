@@ -222,6 +222,37 @@ fn truncated_and_corrupted_payloads_are_rejected() {
     }
 }
 
+/// Transports encode straight into loaned, uninitialised shared memory:
+/// sound only if every encoder writes every byte of its payload. Encoding
+/// into a buffer of 0x00 and one of 0xFF must give the same bytes, for
+/// every compressor, both wire floats, and dimensions that leave partial
+/// bytes of packed codes and indices (and Top-k above its small-d path).
+#[test]
+fn every_encoder_writes_every_byte_it_publishes() {
+    for d in [1usize, 3, 10, 33, 4097, 5000] {
+        let x = gaussian(d, d as u64);
+        let mut specs = all_specs(d);
+        specs.push(spec(CodecId::TopK, (d as u64 / 100).max(1)));
+        specs.push(spec(CodecId::BBit, 3));
+        specs.push(spec(CodecId::Qsgd, 7));
+        for sp in specs {
+            for wire in [WireFloat::F32, WireFloat::F64] {
+                let mut bytes = [0x00u8, 0xFF].map(|fill| {
+                    // a fresh compressor and the same random stream for
+                    // both: identical choices (rand-k keeps its permutation)
+                    let mut c = sp.build(d, wire).unwrap();
+                    let mut buf = vec![fill; c.payload_len()];
+                    let mut r = rng::stream(9, 0, Purpose::Compressor);
+                    c.encode(&x, &mut r, &mut buf).unwrap();
+                    buf
+                });
+                let high = bytes[1].split_off(0);
+                assert_eq!(bytes[0], high, "{} d = {d} {wire:?}", sp.label());
+            }
+        }
+    }
+}
+
 #[test]
 fn sparse_decoder_rejects_bad_indices() {
     let c = TopK::new(10, 2, WireFloat::F32);
