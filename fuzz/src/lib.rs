@@ -12,6 +12,7 @@
 use shared::compress::{CodecId, Compressor, CompressorSpec, WireFloat};
 use shared::config::{Config, Plan};
 use shared::problem::{Loss, parse_libsvm, parse_x0_csv};
+use shared::telemetry::{Decoder, Event, Head, MAX_TEXT, RunShape, histogram, max_record_len};
 use shared::wire::{Expected, HEADER_LEN, MessageHeader};
 
 /// Largest dimension the decoder targets try.
@@ -375,6 +376,92 @@ pub fn config(data: &[u8]) {
     }
 }
 
+/// The run the telemetry target decodes for: a path 0 - 1 - 2, d = 3,
+/// two experiments.
+pub fn telemetry_shape() -> RunShape {
+    RunShape {
+        dim: 3,
+        experiments: 2,
+        neighbors: vec![vec![1], vec![0, 2], vec![1]],
+    }
+}
+
+/// One telemetry message in the telemetry target's input: kind, agent,
+/// experiment, status (1 byte each), round, bits (u32 each, little endian),
+/// payload length (u16), payload.
+pub fn telemetry_message(head: &Head, payload: &[u8]) -> Vec<u8> {
+    let mut m = vec![
+        head.kind as u8,
+        head.agent as u8,
+        head.experiment as u8,
+        head.status as u8,
+    ];
+    m.extend_from_slice(&(head.round as u32).to_le_bytes());
+    m.extend_from_slice(&(head.bits as u32).to_le_bytes());
+    m.extend_from_slice(&(payload.len() as u16).to_le_bytes());
+    m.extend_from_slice(payload);
+    m
+}
+
+/// The orchestrator's telemetry decoder, fed a sequence of messages (see
+/// [`telemetry_message`]; the last one's payload may be cut short). No
+/// panic; an accepted statistics record merges into the standard
+/// histogram; what the decoder holds stays within its bound; an accepted
+/// iterate has `d` floats and a timeout names neighbours only.
+pub fn telemetry(data: &[u8]) {
+    let shape = telemetry_shape();
+    let mut dec = Decoder::new(shape.clone());
+    let mut rest = data;
+    while rest.len() >= 14 {
+        let u32_at =
+            |i: usize| u32::from_le_bytes([rest[i], rest[i + 1], rest[i + 2], rest[i + 3]]);
+        let head = Head {
+            kind: rest[0] as u32,
+            agent: rest[1] as u32,
+            experiment: rest[2] as u32,
+            status: rest[3] as u32,
+            round: u32_at(4) as u64,
+            bits: u32_at(8) as u64,
+            wire_bytes: 0,
+        };
+        let len = (u16_at(rest, 12) as usize).min(rest.len() - 14);
+        let payload = &rest[14..14 + len];
+        rest = &rest[14 + len..];
+        match dec.decode(head, payload) {
+            Ok(Some(Event::Done { stats, .. })) => {
+                let mut m = histogram();
+                for h in [&stats.round_time, &stats.exchange]
+                    .into_iter()
+                    .chain(&stats.phases)
+                    .chain(&stats.message)
+                {
+                    m.add(h).expect("an accepted record merges");
+                }
+                assert_eq!(
+                    stats.neighbors.len(),
+                    shape.neighbors[head.agent as usize].len()
+                );
+            }
+            Ok(Some(Event::Iterate { x, .. })) => assert_eq!(x.len(), shape.dim * 8),
+            Ok(Some(Event::Timeout { missing, .. })) => assert!(
+                missing
+                    .iter()
+                    .all(|a| shape.neighbors[head.agent as usize].contains(a)),
+                "a timeout naming a non-neighbour accepted"
+            ),
+            Ok(Some(Event::Failed(t) | Event::Diverged(t))) => assert!(t.len() <= 3 * MAX_TEXT),
+            Ok(_) => {}
+            Err(e) => {
+                let _ = e.to_string();
+            }
+        }
+        assert!(
+            dec.held_bytes() <= 3 * max_record_len(2),
+            "the decoder holds too much"
+        );
+    }
+}
+
 /// The body of a fuzz target.
 pub type Body = fn(&[u8]);
 
@@ -391,6 +478,7 @@ pub const TARGETS: &[(&str, Body)] = &[
     ("libsvm", libsvm),
     ("x0_csv", x0_csv),
     ("config", config),
+    ("telemetry", telemetry),
 ];
 
 #[cfg(test)]
@@ -454,6 +542,48 @@ mod tests {
                 m.extend_from_slice(&payload);
                 put("wire_header", &format!("{target}-{name}"), &m);
             }
+        }
+        // what each agent of the telemetry target's run sends for one
+        // experiment, as one message sequence per agent
+        for agent in 0..3usize {
+            use shared::telemetry::{
+                AgentStats, done_messages, kind, write_iterate, write_missing,
+            };
+            let nb = telemetry_shape().neighbors[agent].clone();
+            let head = |kind| Head {
+                kind,
+                agent: agent as u32,
+                experiment: 1,
+                ..Head::default()
+            };
+            let mut seq = telemetry_message(&head(kind::READY), &[]);
+            let mut x = vec![0u8; 24];
+            write_iterate(&[0.5, -1.0, 2.0], &mut x);
+            let it = Head {
+                round: 0,
+                ..head(kind::ITERATE)
+            };
+            seq.extend(telemetry_message(&it, &x));
+            let mut stats = AgentStats::new(&nb);
+            for v in [1_000u64, 50_000, 9_000_000] {
+                stats.round_time.record(v).unwrap();
+                stats.message[0].record(v / 2).unwrap();
+            }
+            let mut scratch = Vec::new();
+            done_messages(head(kind::DONE), &stats, &mut scratch, |h, p| {
+                seq.extend(telemetry_message(&h, p));
+                Ok::<(), ()>(())
+            })
+            .unwrap();
+            let mut missing = vec![0u8; 4];
+            write_missing(&nb[..1], &mut missing);
+            let t = Head {
+                round: 9,
+                ..head(kind::TIMEOUT)
+            };
+            seq.extend(telemetry_message(&t, &missing));
+            seq.extend(telemetry_message(&head(kind::FINISHED), &[]));
+            put("telemetry", &format!("agent{agent}"), &seq);
         }
         let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/corpus");
         put(

@@ -185,7 +185,27 @@ fn run(
         }
     };
     if let Err(e) = &result {
-        // best effort: the orchestrator also reads our stderr
+        // best effort: the orchestrator also reads our stderr. A timeout
+        // goes as data too, so the orchestrator can tell whom every agent
+        // waited for without reading text.
+        if let NodeError::Timeout {
+            missing,
+            experiment,
+            round,
+            ..
+        } = e
+        {
+            let head = Head {
+                kind: kind::TIMEOUT,
+                agent: id as u32,
+                experiment: *experiment as u32,
+                round: *round,
+                ..Head::default()
+            };
+            let _ = telemetry.send(head, missing.len() * 4, &mut |out| {
+                crate::telemetry::write_missing(missing, out)
+            });
+        }
         let text = e.to_string();
         let head = Head {
             kind: kind::FAILED,

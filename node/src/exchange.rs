@@ -103,7 +103,7 @@ pub fn run<T: Transport>(
                         round: t,
                         source,
                     })?;
-                    stats.message[slot].saturating_record(recv.saturating_sub(sent).max(1));
+                    stats.record_message(slot, sent, recv);
                     stats.bytes_received[slot] += msg_bytes;
                     got[slot] = true;
                     have += 1;

@@ -52,31 +52,6 @@ pub enum NodeError {
     Setup(String),
 }
 
-/// A timeout as reported in [`NodeError::Timeout`]'s text.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TimeoutReport {
-    /// The agents waited for.
-    pub missing: Vec<usize>,
-    /// The round waited for.
-    pub round: u64,
-}
-
-/// Reads a [`NodeError::Timeout`] message back (the orchestrator gets it
-/// as text); `None` for any other message.
-pub fn parse_timeout(text: &str) -> Option<TimeoutReport> {
-    let rest = text.split("waiting for the round-").nth(1)?;
-    let (round, rest) = rest.split_once(' ')?;
-    let list = rest.split("from agent(s) [").nth(1)?.split(']').next()?;
-    let missing = list
-        .split(',')
-        .map(|a| a.trim().parse().ok())
-        .collect::<Option<Vec<usize>>>()?;
-    Some(TimeoutReport {
-        missing,
-        round: round.parse().ok()?,
-    })
-}
-
 fn stopped() -> NodeError {
     NodeError::Stopped(match signals::signal() {
         Some(libc::SIGTERM) => "SIGTERM".into(),
@@ -383,8 +358,7 @@ fn gather<T: Transport>(
                     }) => {
                         decode_ns += done_ns - recv_ns;
                         last_ns = done_ns;
-                        stats.message[slot]
-                            .saturating_record(recv_ns.saturating_sub(sent_ns).max(1));
+                        stats.record_message(slot, sent_ns, recv_ns);
                         stats.bytes_received[slot] += msg_bytes;
                         got[slot] = true;
                         have += 1;
@@ -420,28 +394,5 @@ fn gather<T: Transport>(
             });
         }
         transport.wait(got, (timeout - waited).min(POLL_SLICE))?;
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn timeouts_read_back() {
-        let e = NodeError::Timeout {
-            missing: vec![3, 5],
-            experiment: 1,
-            round: 42,
-            waited: Duration::from_millis(2100),
-        };
-        assert_eq!(
-            parse_timeout(&e.to_string()),
-            Some(TimeoutReport {
-                missing: vec![3, 5],
-                round: 42
-            })
-        );
-        assert_eq!(parse_timeout("protocol error: x"), None);
     }
 }

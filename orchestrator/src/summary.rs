@@ -117,6 +117,10 @@ pub struct ExperimentSummary {
     /// engine).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub agent_peak_rss_kib: Option<u64>,
+    /// Messages received before their sender's timestamp, over every
+    /// agent (process engine): 0 when all agents share one clock.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock_anomalies: Option<u64>,
 }
 
 /// Latency figures of one experiment, µs.

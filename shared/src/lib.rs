@@ -2,7 +2,7 @@
 //!
 //! Problems, compressors and their byte formats, the wire header, the
 //! algorithms as per-agent state machines, graphs, schedules, metrics, the
-//! config schema and the in-process engine. Nothing here spawns a process,
+//! config schema, the telemetry formats and the in-process engine. Nothing here spawns a process,
 //! talks to another process, or writes a file; the only I/O is reading the
 //! input files a config names.
 
@@ -15,4 +15,5 @@ pub mod metrics;
 pub mod problem;
 pub mod rng;
 pub mod schedule;
+pub mod telemetry;
 pub mod wire;

@@ -112,17 +112,13 @@ impl TelemetrySink for IoxTelemetry {
         len: usize,
         fill: &mut dyn FnMut(&mut [u8]),
     ) -> Result<(), TransportError> {
+        // telemetry is no hot path: the safe, zero-initialised loan, so no
+        // fill can ever publish a byte it did not write
         let mut sample = self
             .publisher
-            .loan_slice_uninit(len)
+            .loan_slice(len)
             .map_err(|e| TransportError::new("cannot loan a telemetry sample", e))?;
-        let raw = sample.payload_mut();
-        // SAFETY: shared memory is initialized from the OS's point of view;
-        // every fill writes all `len` bytes and reads none.
-        let bytes = unsafe { &mut *(raw as *mut [std::mem::MaybeUninit<u8>] as *mut [u8]) };
-        fill(bytes);
-        // SAFETY: every byte was written by `fill`.
-        let mut sample = unsafe { sample.assume_init() };
+        fill(sample.payload_mut());
         *sample.user_header_mut() = head.into();
         sample.send().map_err(|e| {
             TransportError::new("cannot send telemetry (is the orchestrator gone?)", e)

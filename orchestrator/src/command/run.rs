@@ -335,6 +335,7 @@ pub fn experiment_summary(
         bytes_published: None,
         bytes_delivered: None,
         agent_peak_rss_kib: None,
+        clock_anomalies: None,
     }
 }
 

@@ -4,10 +4,10 @@
 
 use crate::output::TraceWriter;
 use anyhow::Result;
-use node::stats::AgentStats;
-use node::telemetry::{self, Status};
+use node::transport::names::TELEMETRY_BUFFER;
 use shared::engine::Instance;
 use shared::metrics::{Evaluator, Progress, TraceBuilder};
+use shared::telemetry::{self, AgentStats, Status};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -30,6 +30,10 @@ pub struct Assembly<'a> {
     writer: Option<TraceWriter>,
     pending: BTreeMap<u64, Pending>,
     spare: Vec<Pending>,
+    /// Per agent: the round of its next iterate.
+    next_round: Vec<u64>,
+    log_every: u64,
+    rounds: u64,
     /// Per agent: how the experiment ended and what it measured.
     pub done: Vec<Option<(Status, AgentStats)>>,
     /// The first divergence reported.
@@ -58,6 +62,9 @@ impl<'a> Assembly<'a> {
             writer: Some(TraceWriter::create(&dir)?),
             pending: BTreeMap::new(),
             spare: Vec::new(),
+            next_round: vec![0; n],
+            log_every: inst.plan.config.log_every,
+            rounds: inst.plan.rounds(),
             done: (0..n).map(|_| None).collect(),
             divergence: None,
             index,
@@ -65,8 +72,18 @@ impl<'a> Assembly<'a> {
         })
     }
 
-    /// Adds agent `agent`'s iterate of `round`; writes every row that is
-    /// now complete, in round order.
+    /// Rows an honest run can hold open: an agent runs at most n - 1
+    /// rounds ahead of another (its distance in the graph), and at most a
+    /// telemetry buffer of the other's messages can still be queued.
+    fn max_pending(&self) -> usize {
+        self.n + TELEMETRY_BUFFER + 1
+    }
+
+    /// Adds agent `agent`'s iterate of `round` (`payload` of `d` f64,
+    /// checked by the decoder); writes every row that is now complete, in
+    /// round order. Each agent reports its logged rounds in order, and no
+    /// more rows are held open than an honest run can make, so memory is
+    /// bounded whatever an agent sends.
     pub fn iterate(
         &mut self,
         agent: usize,
@@ -77,6 +94,24 @@ impl<'a> Assembly<'a> {
     ) -> Result<()> {
         let (n, d) = (self.n, self.d);
         anyhow::ensure!(agent < n, "telemetry from unknown agent {agent}");
+        let want = self.next_round[agent];
+        anyhow::ensure!(
+            round == want && round <= self.rounds,
+            "an iterate of round {round}, expected round {want}"
+        );
+        if !self.pending.contains_key(&round) && self.pending.len() >= self.max_pending() {
+            let (oldest, p) = self.pending.first_key_value().expect("not empty");
+            let late = (0..n).find(|&a| !p.seen[a]).unwrap_or(0);
+            anyhow::bail!(
+                "an iterate of round {round} while agent {late} has not reported round {oldest}: more than {} rounds apart",
+                self.max_pending()
+            );
+        }
+        self.next_round[agent] = if round == self.rounds {
+            u64::MAX
+        } else {
+            (round + self.log_every).min(self.rounds)
+        };
         let spare = &mut self.spare;
         let p = self.pending.entry(round).or_insert_with(|| {
             let mut p = spare.pop().unwrap_or_else(|| Pending {
@@ -93,8 +128,7 @@ impl<'a> Assembly<'a> {
             p
         });
         anyhow::ensure!(!p.seen[agent], "agent {agent} reported round {round} twice");
-        telemetry::read_iterate(payload, &mut p.xs[agent * d..(agent + 1) * d])
-            .map_err(anyhow::Error::msg)?;
+        telemetry::read_iterate(payload, &mut p.xs[agent * d..(agent + 1) * d]);
         p.seen[agent] = true;
         p.count += 1;
         p.bits += bits;

@@ -12,13 +12,12 @@ use anyhow::{Context as _, Result, anyhow};
 use assemble::Assembly;
 use hdrhistogram::Histogram;
 use latency::{Percentiles, write_hlog};
-use node::stats::{AgentStats, PHASES, histogram};
-use node::telemetry::{Head, Status, kind};
 use node::transport::cleanup;
 use node::transport::iox;
 use node::transport::names;
 use node::transport::telemetry_iox::IoxCollector;
 use shared::engine::Instance;
+use shared::telemetry::{AgentStats, Decoder, Event, Head, PHASES, RunShape, Status, histogram};
 use spawn::{Agents, describe};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -61,79 +60,63 @@ pub fn run(
 
 struct State<'a> {
     asm: Vec<Assembly<'a>>,
+    decoder: Decoder,
     ready: usize,
     finished: Vec<bool>,
     started: Option<Instant>,
-    failed: Vec<(usize, String)>,
+    /// Per agent: the error it stopped with (the first it sent).
+    failed: Vec<Option<String>>,
+    /// Per agent: the round and the agents it gave up waiting for.
+    timeouts: Vec<Option<(u64, Vec<usize>)>>,
     error: Option<anyhow::Error>,
-    parts: Vec<Vec<u8>>,
 }
 
+/// Applies one telemetry message; an error names the agent that sent it.
 fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
     let agent = head.agent as usize;
     let e = head.experiment as usize;
-    match head.kind {
-        kind::READY => {
+    let event = st
+        .decoder
+        .decode(head, payload)
+        .with_context(|| format!("agent {agent} sent bad telemetry"))?;
+    let Some(event) = event else {
+        return Ok(());
+    };
+    let bad = |m: anyhow::Error| m.context(format!("agent {agent} sent bad telemetry"));
+    match event {
+        Event::Ready => {
             st.ready += 1;
             st.started.get_or_insert_with(Instant::now);
         }
-        kind::ITERATE => {
-            let a = st
-                .asm
-                .get_mut(e)
-                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
-            a.iterate(agent, head.round, head.bits, head.wire_bytes, payload)?;
+        Event::Iterate {
+            round,
+            bits,
+            wire_bytes,
+            x,
+        } => st.asm[e]
+            .iterate(agent, round, bits, wire_bytes, x)
+            .map_err(bad)?,
+        Event::Diverged(text) => {
+            st.asm[e].divergence.get_or_insert(text);
         }
-        kind::DIVERGED => {
-            let a = st
-                .asm
-                .get_mut(e)
-                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
-            a.divergence
-                .get_or_insert_with(|| String::from_utf8_lossy(payload).into_owned());
-        }
-        kind::STATS_PART => {
-            let buf = st
-                .parts
-                .get_mut(agent)
-                .with_context(|| format!("unknown agent {agent}"))?;
+        Event::Done { status, stats } => {
+            let a = &mut st.asm[e];
             anyhow::ensure!(
-                head.round as usize == buf.len() && head.bits <= 1 << 30,
-                "agent {agent}: statistics part at offset {} after {} bytes",
-                head.round,
-                buf.len()
+                a.done[agent].is_none(),
+                "agent {agent} sent bad telemetry: experiment {e} ended twice"
             );
-            buf.extend_from_slice(payload);
-        }
-        kind::DONE => {
-            let a = st
-                .asm
-                .get_mut(e)
-                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
-            let status = Status::from_u32(head.status)
-                .with_context(|| format!("bad status {}", head.status))?;
-            let record = std::mem::take(
-                st.parts
-                    .get_mut(agent)
-                    .with_context(|| format!("unknown agent {agent}"))?,
-            );
-            let stats = AgentStats::decode(&record).map_err(|m| anyhow!("agent {agent}: {m}"))?;
-            *a.done
-                .get_mut(agent)
-                .with_context(|| format!("unknown agent {agent}"))? = Some((status, stats));
+            a.done[agent] = Some((status, *stats));
             if a.complete() {
                 a.finish_trace()?;
             }
         }
-        kind::FINISHED => {
-            if let Some(f) = st.finished.get_mut(agent) {
-                *f = true;
-            }
+        Event::Finished => st.finished[agent] = true,
+        Event::Failed(text) => {
+            st.failed[agent].get_or_insert(text);
         }
-        kind::FAILED => st
-            .failed
-            .push((agent, String::from_utf8_lossy(payload).into_owned())),
-        k => anyhow::bail!("telemetry of unknown kind {k} from agent {agent}"),
+        Event::Timeout { round, missing } => {
+            st.timeouts[agent].get_or_insert((round, missing));
+        }
     }
     Ok(())
 }
@@ -148,16 +131,22 @@ fn supervise(
     bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
+    let plan = &inst.plan;
     let mut st = State {
-        asm: (0..inst.plan.experiments.len())
+        asm: (0..plan.experiments.len())
             .map(|i| Assembly::new(inst, i, out, bars.clone()))
             .collect::<Result<_>>()?,
+        decoder: Decoder::new(RunShape {
+            dim: plan.problem.dim,
+            experiments: plan.experiments.len(),
+            neighbors: (0..n).map(|i| plan.graph.neighbors(i).to_vec()).collect(),
+        }),
         ready: 0,
         finished: vec![false; n],
         started: None,
-        failed: Vec::new(),
+        failed: vec![None; n],
+        timeouts: vec![None; n],
         error: None,
-        parts: vec![Vec::new(); n],
     };
     let mut agents = Agents::spawn(
         node_bin,
@@ -267,14 +256,8 @@ fn diagnose(
 ) -> anyhow::Error {
     let mut exits = vec![(first, status)];
     let start = Instant::now();
-    let timeouts_of = |st: &State<'_>| {
-        st.failed
-            .iter()
-            .filter_map(|(a, m)| node::runtime::parse_timeout(m).map(|w| (*a, w)))
-            .collect::<Vec<_>>()
-    };
     drain(st);
-    if !timeouts_of(st).is_empty() {
+    if st.timeouts.iter().any(Option::is_some) {
         // others are likely about to time out too
         while start.elapsed() < Duration::from_millis(600) {
             drain(st);
@@ -282,20 +265,11 @@ fn diagnose(
             std::thread::sleep(Duration::from_millis(5));
         }
     }
-    let timeouts = timeouts_of(st);
-    let waiters: Vec<usize> = timeouts.iter().map(|(a, _)| *a).collect();
-    let mut suspects: Vec<usize> = timeouts
-        .iter()
-        .flat_map(|(_, w)| w.missing.iter().copied())
-        .filter(|a| !waiters.contains(a))
-        .collect();
-    suspects.sort_unstable();
-    suspects.dedup();
+    let (suspects, waiters, round) = culprits(&st.timeouts);
     let reason = |i: usize| {
-        st.failed
-            .iter()
-            .find(|(a, _)| *a == i)
-            .map(|(_, m)| format!(": {m}"))
+        st.failed[i]
+            .as_ref()
+            .map(|m| format!(": {m}"))
             .unwrap_or_default()
     };
     let tail = |agents: &Agents, i: usize| {
@@ -308,16 +282,10 @@ fn diagnose(
     };
     if !suspects.is_empty() {
         let names: Vec<String> = suspects.iter().map(|a| a.to_string()).collect();
-        let mut w = waiters.clone();
-        w.sort_unstable();
-        let round = timeouts
-            .iter()
-            .find(|(_, t)| t.missing.iter().any(|m| suspects.contains(m)))
-            .map_or(0, |(_, t)| t.round);
         return anyhow!(
             "agent {} stopped responding (stopped, hung or overloaded): agent(s) {:?} timed out waiting for its round-{round} message{}",
             names.join(", "),
-            w,
+            waiters,
             tail(agents, suspects[0])
         );
     }
@@ -328,6 +296,29 @@ fn diagnose(
         reason(first),
         tail(agents, first)
     )
+}
+
+/// From every agent's structured timeout (the round and the agents it
+/// waited for): the agents waited for that did not time out themselves
+/// (the culprits), the agents that timed out, and the round waited for.
+fn culprits(timeouts: &[Option<(u64, Vec<usize>)>]) -> (Vec<usize>, Vec<usize>, u64) {
+    let waiters: Vec<usize> = (0..timeouts.len())
+        .filter(|&a| timeouts[a].is_some())
+        .collect();
+    let mut suspects: Vec<usize> = timeouts
+        .iter()
+        .flatten()
+        .flat_map(|(_, missing)| missing.iter().copied())
+        .filter(|a| !waiters.contains(a))
+        .collect();
+    suspects.sort_unstable();
+    suspects.dedup();
+    let round = timeouts
+        .iter()
+        .flatten()
+        .find(|(_, missing)| missing.iter().any(|m| suspects.contains(m)))
+        .map_or(0, |(r, _)| *r);
+    (suspects, waiters, round)
 }
 
 fn finalize(
@@ -377,6 +368,7 @@ fn finalize(
         summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);
         summary.bytes_published = Some(stats.iter().map(|(_, s)| s.bytes_published).sum());
         summary.agent_peak_rss_kib = stats.iter().map(|(_, s)| s.peak_rss_kib).max();
+        summary.clock_anomalies = Some(stats.iter().map(|(_, s)| s.clock_anomalies).sum());
         summary.bytes_delivered = Some(
             stats
                 .iter()
@@ -388,14 +380,18 @@ fn finalize(
 }
 
 fn write_latency(dir: &Path, stats: &[(usize, &AgentStats)]) -> Result<Latency> {
-    let merge = |pick: &dyn Fn(&AgentStats) -> Vec<&Histogram<u64>>| {
+    // the decoder only accepts histograms of the standard bounds, so a
+    // merge cannot fail; if it ever did, the run fails naming the agent
+    let merge = |pick: &dyn Fn(&AgentStats) -> Vec<&Histogram<u64>>| -> Result<Histogram<u64>> {
         let mut m = histogram();
-        for (_, s) in stats {
+        for (i, s) in stats {
             for h in pick(s) {
-                m.add(h).expect("same bounds");
+                m.add(h).map_err(|e| {
+                    anyhow!("agent {i} sent a histogram that does not merge: {e:?}")
+                })?;
             }
         }
-        m
+        Ok(m)
     };
     let dur = |s: &AgentStats| Duration::from_nanos(s.wall_ns);
     let per_agent = |pick: &dyn Fn(&AgentStats) -> &Histogram<u64>| -> Vec<(String, &Histogram<u64>, Duration)> {
@@ -429,15 +425,36 @@ fn write_latency(dir: &Path, stats: &[(usize, &AgentStats)]) -> Result<Latency> 
         }
     }
     write_hlog(&dir.join("phases.hlog"), "phase times per agent", &phases)?;
-    let phase = |p: usize| Percentiles::of(&merge(&|s| vec![&s.phases[p]]));
+    let phase = |p: usize| merge(&|s| vec![&s.phases[p]]).map(|h| Percentiles::of(&h));
     Ok(Latency {
-        round_time: Percentiles::of(&merge(&|s| vec![&s.round_time])),
-        exchange: Percentiles::of(&merge(&|s| vec![&s.exchange])),
-        message: Percentiles::of(&merge(&|s| s.message.iter().collect())),
-        gradient: phase(0),
-        encode: phase(1),
-        wait: phase(2),
-        decode: phase(3),
-        step: phase(4),
+        round_time: Percentiles::of(&merge(&|s| vec![&s.round_time])?),
+        exchange: Percentiles::of(&merge(&|s| vec![&s.exchange])?),
+        message: Percentiles::of(&merge(&|s| s.message.iter().collect())?),
+        gradient: phase(0)?,
+        encode: phase(1)?,
+        wait: phase(2)?,
+        decode: phase(3)?,
+        step: phase(4)?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_culprit_is_named_from_structured_timeouts() {
+        // agent 3 hung: its neighbours 2 and 4 time out waiting for it;
+        // agent 1 times out waiting for agent 2, which itself timed out
+        let mut t: Vec<Option<(u64, Vec<usize>)>> = vec![None; 6];
+        t[2] = Some((30, vec![3]));
+        t[4] = Some((30, vec![3, 5]));
+        t[1] = Some((31, vec![2]));
+        let (suspects, waiters, round) = culprits(&t);
+        assert_eq!(suspects, [3, 5]);
+        assert_eq!(waiters, [1, 2, 4]);
+        assert_eq!(round, 30);
+        // no timeouts: no culprit
+        assert_eq!(culprits(&[None, None]).0, Vec::<usize>::new());
+    }
 }

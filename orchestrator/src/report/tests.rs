@@ -57,6 +57,7 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         bytes_published: None,
         bytes_delivered: None,
         agent_peak_rss_kib: None,
+        clock_anomalies: None,
     }
 }
 
