@@ -11,10 +11,10 @@ use crate::fault::{Fault, Faulty};
 use crate::runtime::{self, NodeError};
 use crate::signals;
 use crate::telemetry::{Head, TelemetrySink, kind};
-use crate::transport::Transport;
 use crate::transport::iox::{self, IoxPorts, WaitStrategy};
 use crate::transport::telemetry_iox::IoxTelemetry;
 use crate::transport::uds::UdsTransport;
+use crate::transport::{Transport, TransportKind};
 use clap::Parser;
 use shared::config::{Config, Plan, WaitKind};
 use std::io::Read as _;
@@ -43,15 +43,6 @@ struct Args {
     /// no gradient and no codec, instead of running the experiments.
     #[arg(long)]
     bench_payload: Option<usize>,
-}
-
-/// Data-plane transports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum TransportKind {
-    /// Zero-copy shared memory.
-    Iceoryx2,
-    /// Unix-domain stream sockets (the baseline).
-    Uds,
 }
 
 static STDIN_CLOSED: AtomicBool = AtomicBool::new(false);

@@ -7,46 +7,7 @@
 //! residual target, and the final `R_k`. Rows are found by the paper's
 //! names; a tuned variant (`CP-SGD-T-C1-…`) is judged as well, labelled.
 
-use crate::summary::ExperimentSummary;
-use serde::{Deserialize, Serialize};
-
-/// How a claim fares.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Verdict {
-    /// Both figures agree with the claim.
-    Holds,
-    /// One figure agrees, the other does not.
-    Mixed,
-    /// Neither figure agrees.
-    DoesNotHold,
-}
-
-impl Verdict {
-    /// Plain words.
-    pub fn words(self) -> &'static str {
-        match self {
-            Verdict::Holds => "holds",
-            Verdict::Mixed => "holds only in part",
-            Verdict::DoesNotHold => "does not hold",
-        }
-    }
-}
-
-/// One claim and what this run says of it.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Claim {
-    /// The claim, in the paper's terms.
-    pub claim: String,
-    /// The row the claim is about.
-    pub subject: String,
-    /// Whether `subject` is a row of the paper's table as printed.
-    pub as_printed: bool,
-    /// The verdict.
-    pub verdict: Verdict,
-    /// The figures behind it.
-    pub evidence: String,
-}
+use crate::summary::{Claim, ExperimentSummary, Status, Verdict};
 
 fn reach(e: &ExperimentSummary) -> String {
     match e.rounds_to_target {
@@ -87,7 +48,10 @@ fn verdict(parts: &[bool]) -> Verdict {
 
 /// Checks every claim whose rows are in `exps`.
 pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
-    let find = |name: &str| exps.iter().find(|e| e.name == name && e.status == "ok");
+    let find = |name: &str| {
+        exps.iter()
+            .find(|e| e.name == name && e.status == Status::Ok)
+    };
     let mut out = Vec::new();
     let Some(choco) = find("Choco-SGD-C1") else {
         return out;
@@ -121,7 +85,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
     }
     for tv in exps
         .iter()
-        .filter(|e| e.status == "ok" && e.name.starts_with("CP-SGD-T-C1"))
+        .filter(|e| e.status == Status::Ok && e.name.starts_with("CP-SGD-T-C1"))
     {
         let as_printed = tv.name == "CP-SGD-T-C1";
         let faster = earlier(tv.rounds_to_target, choco.rounds_to_target).unwrap_or(false);
@@ -143,7 +107,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
         });
         let others: Vec<&ExperimentSummary> = exps
             .iter()
-            .filter(|e| e.status == "ok" && !e.name.starts_with("CP-SGD-T-C1"))
+            .filter(|e| e.status == Status::Ok && !e.name.starts_with("CP-SGD-T-C1"))
             .collect();
         let fewer: Vec<bool> = others
             .iter()

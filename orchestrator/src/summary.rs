@@ -1,6 +1,127 @@
-//! `summary.json`: what a run did and measured. Documented in README.md.
+//! `summary.json`: what a run did and measured, documented in README.md.
+//! This module owns the format: its types (with the claims' and the
+//! latency percentiles'), building an experiment's entry, and reading a
+//! file back. Everything that writes or reads a summary goes through it.
 
+use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
+use shared::engine::Instance;
+use shared::metrics::Progress;
+use shared::wire::HEADER_LEN;
+
+/// Parses `summary.json`.
+pub fn parse(text: &str) -> anyhow::Result<Summary> {
+    serde_json::from_str(text).map_err(|e| anyhow::anyhow!("not a cpsgd summary: {e}"))
+}
+
+/// `serde_json` writes a NaN or infinite float as `null` (a failed
+/// experiment without a trace has NaN residuals); such a field reads back
+/// as NaN.
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(*v)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+
+    /// The same for every element of a list.
+    pub mod vec {
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+            v.serialize(s)
+        }
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+            let v = Vec::<Option<f64>>::deserialize(d)?;
+            Ok(v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+        }
+    }
+}
+
+/// Which engine ran the agents.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Engine {
+    /// One `cpsgd-node` process per agent.
+    Processes,
+    /// Every agent in one process.
+    InProcess,
+}
+
+impl Engine {
+    /// Its name in summaries and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Engine::Processes => "processes",
+            Engine::InProcess => "in-process",
+        }
+    }
+}
+
+impl std::fmt::Display for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How an experiment ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Status {
+    /// Every round ran.
+    Ok,
+    /// An iterate became NaN or infinite.
+    Diverged,
+    /// It could not run to the end (an agent failed, a file not written).
+    Failed,
+    /// The run was stopped (a signal, or the run ended first).
+    Stopped,
+}
+
+impl Status {
+    /// Its name in `summary.json` and `sweep.csv`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Diverged => "diverged",
+            Status::Failed => "failed",
+            Status::Stopped => "stopped",
+        }
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The transport a run used: its name, or `none` in-process.
+mod transport_name {
+    use node::transport::TransportKind;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Option<TransportKind>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(t) => t.serialize(s),
+            None => s.serialize_str("none"),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<TransportKind>, D::Error> {
+        let name = String::deserialize(d)?;
+        if name == "none" {
+            return Ok(None);
+        }
+        TransportKind::deserialize(serde::de::value::StrDeserializer::<D::Error>::new(&name))
+            .map(Some)
+    }
+}
 
 /// The whole file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -13,9 +134,10 @@ pub struct Summary {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
     /// `in-process` or `processes`.
-    pub engine: String,
+    pub engine: Engine,
     /// `iceoryx2`, `uds`, or `none` in-process.
-    pub transport: String,
+    #[serde(with = "transport_name")]
+    pub transport: Option<node::transport::TransportKind>,
     /// Where the config came from.
     pub config_source: String,
     /// Agents.
@@ -29,20 +151,25 @@ pub struct Summary {
     /// The graph.
     pub graph: GraphSummary,
     /// `x*`.
+    #[serde(with = "nan_as_null::vec")]
     pub x_star: Vec<f64>,
     /// `f(x*)`.
+    #[serde(with = "nan_as_null")]
     pub f_star: f64,
     /// `‖∇f(x*)‖`.
+    #[serde(with = "nan_as_null")]
     pub optimum_grad_norm: f64,
     /// Residual target of the `*_to_target` fields.
+    #[serde(with = "nan_as_null")]
     pub target_residual: f64,
     /// Total wall time, s.
+    #[serde(with = "nan_as_null")]
     pub wall_seconds: f64,
     /// One entry per experiment, in config order.
     pub experiments: Vec<ExperimentSummary>,
     /// The paper's claims checked against this run (paper rows only).
     #[serde(default)]
-    pub claims: Vec<crate::claims::Claim>,
+    pub claims: Vec<Claim>,
 }
 
 /// Graph figures.
@@ -55,8 +182,10 @@ pub struct GraphSummary {
     /// Largest degree.
     pub max_degree: usize,
     /// λ₂ of the unit-weight Laplacian.
+    #[serde(with = "nan_as_null")]
     pub laplacian_lambda2: f64,
     /// Spectral gap of the Metropolis matrix.
+    #[serde(with = "nan_as_null")]
     pub mixing_spectral_gap: f64,
 }
 
@@ -69,8 +198,8 @@ pub struct ExperimentSummary {
     pub algorithm: String,
     /// Compressor label.
     pub compressor: String,
-    /// `ok`, `diverged`, `failed` or `stopped`.
-    pub status: String,
+    /// How it ended.
+    pub status: Status,
     /// The error, when not ok.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -79,8 +208,10 @@ pub struct ExperimentSummary {
     /// Last round in the trace.
     pub rounds_completed: u64,
     /// `r_k` of the last round.
+    #[serde(with = "nan_as_null")]
     pub final_residual: f64,
     /// `R_k` of the last round.
+    #[serde(with = "nan_as_null")]
     pub min_residual: f64,
     /// Cumulative nominal bits.
     pub bits: u64,
@@ -99,6 +230,7 @@ pub struct ExperimentSummary {
     /// Wire bytes sent by then.
     pub wire_bytes_to_target: Option<u64>,
     /// Wall time, s.
+    #[serde(with = "nan_as_null")]
     pub wall_seconds: f64,
     /// Completed rounds per second of wall time (process engine).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -127,19 +259,132 @@ pub struct ExperimentSummary {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Latency {
     /// One whole round.
-    pub round_time: crate::process::latency::Percentiles,
+    pub round_time: Percentiles,
     /// Publishing the own message to holding the last neighbour's.
-    pub exchange: crate::process::latency::Percentiles,
+    pub exchange: Percentiles,
     /// Receive time minus the sender's timestamp, every directed edge.
-    pub message: crate::process::latency::Percentiles,
+    pub message: Percentiles,
     /// Phase: stochastic gradient.
-    pub gradient: crate::process::latency::Percentiles,
+    pub gradient: Percentiles,
     /// Phase: compress and encode into shared memory.
-    pub encode: crate::process::latency::Percentiles,
+    pub encode: Percentiles,
     /// Phase: waiting for neighbours.
-    pub wait: crate::process::latency::Percentiles,
+    pub wait: Percentiles,
     /// Phase: decoding neighbours' payloads.
-    pub decode: crate::process::latency::Percentiles,
+    pub decode: Percentiles,
     /// Phase: the update.
-    pub step: crate::process::latency::Percentiles,
+    pub step: Percentiles,
+}
+
+/// Percentiles of one histogram, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    /// Samples.
+    pub count: u64,
+    /// Median.
+    pub p50_us: f64,
+    /// 90th percentile.
+    pub p90_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+impl Percentiles {
+    /// From a histogram of nanoseconds.
+    pub fn of(h: &Histogram<u64>) -> Self {
+        let us = |q: f64| h.value_at_quantile(q) as f64 / 1000.0;
+        Self {
+            count: h.len(),
+            p50_us: us(0.5),
+            p90_us: us(0.9),
+            p99_us: us(0.99),
+            p999_us: us(0.999),
+            max_us: h.max() as f64 / 1000.0,
+        }
+    }
+}
+
+/// How a claim of the paper fares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// Both figures agree with the claim.
+    Holds,
+    /// One figure agrees, the other does not.
+    Mixed,
+    /// Neither figure agrees.
+    DoesNotHold,
+}
+
+impl Verdict {
+    /// Plain words.
+    pub fn words(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::Mixed => "holds only in part",
+            Verdict::DoesNotHold => "does not hold",
+        }
+    }
+}
+
+/// One claim and what this run says of it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Claim {
+    /// The claim, in the paper's terms.
+    pub claim: String,
+    /// The row the claim is about.
+    pub subject: String,
+    /// Whether `subject` is a row of the paper's table as printed.
+    pub as_printed: bool,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// The figures behind it.
+    pub evidence: String,
+}
+
+/// The summary entry of experiment `index` from what its trace showed.
+pub fn experiment_summary(
+    inst: &Instance,
+    index: usize,
+    progress: &Progress,
+    status: Status,
+    error: Option<String>,
+    wall_seconds: f64,
+) -> ExperimentSummary {
+    let spec = &inst.plan.experiments[index];
+    let codec = spec
+        .compressor
+        .build(inst.plan.problem.dim, inst.plan.config.wire_float)
+        .expect("validated by the plan");
+    let last = progress.last;
+    ExperimentSummary {
+        name: spec.name.clone(),
+        algorithm: spec.kind.name().into(),
+        compressor: spec.compressor.label(),
+        status,
+        error,
+        rounds: inst.plan.rounds(),
+        rounds_completed: last.map_or(0, |r| r.round),
+        final_residual: last.map_or(f64::NAN, |r| r.residual),
+        min_residual: last.map_or(f64::NAN, |r| r.min_residual),
+        bits: last.map_or(0, |r| r.bits),
+        wire_bytes: last.map_or(0, |r| r.wire_bytes),
+        payload_bytes: codec.payload_len(),
+        message_bytes: codec.payload_len() + HEADER_LEN,
+        message_bits: codec.nominal_bits(),
+        rounds_to_target: progress.hit.map(|h| h.round),
+        bits_to_target: progress.hit.map(|h| h.bits),
+        wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
+        wall_seconds,
+        rounds_per_second: None,
+        latency: None,
+        bytes_published: None,
+        bytes_delivered: None,
+        agent_peak_rss_kib: None,
+        clock_anomalies: None,
+    }
 }

@@ -11,6 +11,29 @@ use shared::wire::MessageHeader;
 use std::time::Duration;
 use thiserror::Error;
 
+/// The data-plane transports: the one list the command line, the agent
+/// and the summaries read.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum TransportKind {
+    /// Zero-copy iceoryx2 shared memory.
+    Iceoryx2,
+    /// Unix-domain stream sockets, the baseline.
+    Uds,
+}
+
+impl TransportKind {
+    /// Its name on the command line and in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportKind::Iceoryx2 => "iceoryx2",
+            TransportKind::Uds => "uds",
+        }
+    }
+}
+
 /// A failure of the transport itself.
 #[derive(Debug, Error)]
 #[error("{0}")]

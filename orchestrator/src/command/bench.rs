@@ -4,42 +4,14 @@
 //! 1 MiB payloads, exchange only (no gradient, no codec), all in one run on
 //! the same machine. Writes JSON; `--compare` checks it against a baseline.
 
+use crate::cli::{BenchArgs, TransportKind};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::output;
 use crate::process;
 use serde::{Deserialize, Serialize};
-use shared::config::{Config, Plan};
+use shared::config::{Config, Plan, WaitKind};
 use shared::engine::Instance;
 use std::path::{Path, PathBuf};
-
-/// Arguments of `cpsgd bench`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct BenchArgs {
-    /// Where to write the results (default: runs/bench-<UTC time>/bench.json).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// A baseline to compare against; exit 1 when a figure regressed.
-    #[arg(long)]
-    pub compare: Option<PathBuf>,
-    /// Allowed regression of an in-run ratio (UDS median over iceoryx2
-    /// median): fail when it shrinks below baseline / threshold.
-    #[arg(long, default_value_t = 3.0)]
-    pub threshold: f64,
-    /// Allowed regression of an absolute median round time: fail when it
-    /// grows above baseline × this.
-    #[arg(long, default_value_t = 3.0)]
-    pub abs_threshold: f64,
-    /// A tenth of the rounds: a quick look, noisier.
-    #[arg(long)]
-    pub quick: bool,
-    /// Runs per case; the one with the lowest median counts (where
-    /// processes land on cores is luck on a small machine).
-    #[arg(long, default_value_t = 3)]
-    pub repeat: u32,
-    /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
-    #[arg(long)]
-    pub node_bin: Option<PathBuf>,
-}
 
 /// One measured case.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -48,10 +20,10 @@ pub struct Case {
     pub topology: String,
     /// Payload bytes per message (the header's 40 bytes come on top).
     pub payload_bytes: usize,
-    /// `iceoryx2` or `uds`.
-    pub transport: String,
+    /// The transport.
+    pub transport: TransportKind,
     /// Wait strategy (iceoryx2).
-    pub wait: String,
+    pub wait: WaitKind,
     /// Rounds run.
     pub rounds: u64,
     /// Rounds per second.
@@ -68,7 +40,10 @@ impl Case {
     fn key(&self) -> String {
         format!(
             "{}/{}B/{}/{}",
-            self.topology, self.payload_bytes, self.transport, self.wait
+            self.topology,
+            self.payload_bytes,
+            self.transport.name(),
+            self.wait.name()
         )
     }
 }
@@ -98,14 +73,15 @@ pub struct Report {
     pub ratios: Vec<Ratio>,
 }
 
-fn config(topology: &str, rounds: u64, wait: &str) -> String {
+fn config(topology: &str, rounds: u64, wait: WaitKind) -> String {
     let graph = if topology == "paper" {
         "kind = \"paper\"".to_string()
     } else {
         "kind = \"path\"\nagents = 2".to_string()
     };
     format!(
-        "rounds = {rounds}\nseed = 1\nlog_every = {rounds}\n[problem]\nkind = \"quadratic\"\ndim = 1\n[graph]\n{graph}\n[runtime]\nwait = \"{wait}\"\nround_timeout_ms = 30000\n[[experiment]]\nname = \"exchange\"\nalgorithm = \"dsgd\"\neta = 0.1\n"
+        "rounds = {rounds}\nseed = 1\nlog_every = {rounds}\n[problem]\nkind = \"quadratic\"\ndim = 1\n[graph]\n{graph}\n[runtime]\nwait = \"{}\"\nround_timeout_ms = 30000\n[[experiment]]\nname = \"exchange\"\nalgorithm = \"dsgd\"\neta = 0.1\n",
+        wait.name()
     )
 }
 
@@ -114,8 +90,8 @@ fn measure(
     bin: &Path,
     topology: &str,
     payload: usize,
-    transport: &str,
-    wait: &str,
+    transport: TransportKind,
+    wait: WaitKind,
     rounds: u64,
 ) -> anyhow::Result<Case> {
     let text = config(topology, rounds, wait);
@@ -124,12 +100,12 @@ fn measure(
     std::fs::create_dir_all(dir)?;
     output::write_atomic(&dir.join("config.toml"), text.as_bytes())?;
     let opts = process::spawn::Options {
-        transport: transport.into(),
+        transport,
         bench_payload: Some(payload),
     };
     let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
     if let Some(f) = o.failure {
-        return Err(f.context(format!("{topology}/{payload}B/{transport}")));
+        return Err(f.context(format!("{topology}/{payload}B/{}", transport.name())));
     }
     let e = o
         .experiments
@@ -142,8 +118,8 @@ fn measure(
     Ok(Case {
         topology: topology.into(),
         payload_bytes: payload,
-        transport: transport.into(),
-        wait: wait.into(),
+        transport,
+        wait,
         rounds,
         rounds_per_second: e.rounds_per_second.unwrap_or(0.0),
         round_time_p50_us: l.round_time.p50_us,
@@ -179,11 +155,15 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     for topology in ["pingpong", "paper"] {
         for (payload, rounds) in [(64usize, 20_000u64), (4096, 10_000), (1 << 20, 600)] {
             for (transport, wait) in [
-                ("iceoryx2", "spin-then-block"),
-                ("iceoryx2", "block"),
-                ("uds", "block"),
+                (TransportKind::Iceoryx2, WaitKind::SpinThenBlock),
+                (TransportKind::Iceoryx2, WaitKind::Block),
+                (TransportKind::Uds, WaitKind::Block),
             ] {
-                let dir = root.join(format!("{topology}-{payload}-{transport}-{wait}"));
+                let dir = root.join(format!(
+                    "{topology}-{payload}-{}-{}",
+                    transport.name(),
+                    wait.name()
+                ));
                 let c = measure(
                     &dir,
                     &bin,
@@ -198,8 +178,8 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                     "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs",
                     c.topology,
                     c.payload_bytes,
-                    c.transport,
-                    c.wait,
+                    c.transport.name(),
+                    c.wait.name(),
                     c.rounds_per_second,
                     c.round_time_p50_us,
                     c.round_time_p99_us
@@ -258,10 +238,10 @@ impl Drop for RemoveOnDrop {
 
 fn ratios(cases: &[Case]) -> Vec<Ratio> {
     let mut out = Vec::new();
-    for c in cases.iter().filter(|c| c.transport == "uds") {
+    for c in cases.iter().filter(|c| c.transport == TransportKind::Uds) {
         if let Some(i) = cases.iter().find(|i| {
-            i.transport == "iceoryx2"
-                && i.wait == "spin-then-block"
+            i.transport == TransportKind::Iceoryx2
+                && i.wait == WaitKind::SpinThenBlock
                 && i.topology == c.topology
                 && i.payload_bytes == c.payload_bytes
         }) {
@@ -316,12 +296,12 @@ pub fn compare(now: &Report, base: &Report, threshold: f64, abs_threshold: f64) 
 mod tests {
     use super::*;
 
-    fn case(t: &str, wait: &str, p50: f64) -> Case {
+    fn case(transport: TransportKind, wait: WaitKind, p50: f64) -> Case {
         Case {
             topology: "paper".into(),
             payload_bytes: 64,
-            transport: t.into(),
-            wait: wait.into(),
+            transport,
+            wait,
             rounds: 10,
             rounds_per_second: 1.0,
             round_time_p50_us: p50,
@@ -332,8 +312,8 @@ mod tests {
 
     fn report(iox: f64, uds: f64) -> Report {
         let cases = vec![
-            case("iceoryx2", "spin-then-block", iox),
-            case("uds", "block", uds),
+            case(TransportKind::Iceoryx2, WaitKind::SpinThenBlock, iox),
+            case(TransportKind::Uds, WaitKind::Block, uds),
         ];
         Report {
             cpsgd_version: "x".into(),

@@ -1,16 +1,17 @@
 //! `cpsgd run`: plan, run every experiment, write the run folder.
 
 use super::{Loaded, load_config, resolve};
-use crate::claims::{self, Verdict};
-use crate::cli::{Engine, RunArgs, TransportArg};
+use crate::claims;
+use crate::cli::{Engine, RunArgs, TransportKind};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::output::{self, TraceWriter};
 use crate::progress::Bars;
-use crate::summary::{ExperimentSummary, GraphSummary, Summary};
+use crate::summary::{
+    Claim, ExperimentSummary, GraphSummary, Status, Summary, Verdict, experiment_summary,
+};
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
-use shared::wire::HEADER_LEN;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -53,7 +54,7 @@ pub struct Job {
     /// The agent binary: the process engine; `None`: in-process.
     pub node_bin: Option<PathBuf>,
     /// Transport of the process engine.
-    pub transport: TransportArg,
+    pub transport: TransportKind,
     /// Print no results table, notes or report path.
     pub quiet: bool,
     /// Draw the progress bars (when stderr is a terminal).
@@ -87,8 +88,8 @@ pub fn execute(job: Job) -> CmdResult {
     let (experiments, engine, transport, partial, failure) = match &job.node_bin {
         None => (
             run_in_process(&inst, &out, &bars),
-            "in-process",
-            "none",
+            Engine::InProcess,
+            None,
             None,
             None,
         ),
@@ -100,7 +101,7 @@ pub fn execute(job: Job) -> CmdResult {
                 }
             }
             let opts = crate::process::spawn::Options {
-                transport: job.transport.name().into(),
+                transport: job.transport,
                 bench_payload: None,
             };
             let o = crate::process::run(&inst, &out, bin, &opts, &bars).map_err(Failure::Run)?;
@@ -112,8 +113,8 @@ pub fn execute(job: Job) -> CmdResult {
             }
             (
                 o.experiments,
-                "processes",
-                job.transport.name(),
+                Engine::Processes,
+                Some(job.transport),
                 o.partial,
                 o.failure,
             )
@@ -133,7 +134,11 @@ pub fn execute(job: Job) -> CmdResult {
     if partial.is_some() {
         summary.partial = true;
         summary.reason = partial;
-    } else if let Some(e) = summary.experiments.iter().find(|e| e.status == "stopped") {
+    } else if let Some(e) = summary
+        .experiments
+        .iter()
+        .find(|e| e.status == Status::Stopped)
+    {
         summary.partial = true;
         summary.reason = e.error.clone();
     }
@@ -175,8 +180,11 @@ pub fn execute(job: Job) -> CmdResult {
     let failed: Vec<String> = summary
         .experiments
         .iter()
-        .filter(|e| e.status != "ok")
-        .map(|e| format!("{}: {}", e.name, e.error.as_deref().unwrap_or(&e.status)))
+        .filter(|e| e.status != Status::Ok)
+        .map(|e| {
+            let why = e.error.clone().unwrap_or_else(|| e.status.to_string());
+            format!("{}: {why}", e.name)
+        })
         .collect();
     if failed.is_empty() {
         report_error.map_or(Ok(()), |e| Err(Failure::Run(e)))
@@ -269,11 +277,11 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
         }
     };
     let (status, error) = match (result, write_error) {
-        (_, Some(e)) | (Err(e), _) => ("failed", Some(format!("{e:#}"))),
-        (Ok(Ok(_)), None) => ("ok", None),
-        (Ok(Err(EngineError::Diverged(e))), None) => ("diverged", Some(e.to_string())),
+        (_, Some(e)) | (Err(e), _) => (Status::Failed, Some(format!("{e:#}"))),
+        (Ok(Ok(_)), None) => (Status::Ok, None),
+        (Ok(Err(EngineError::Diverged(e))), None) => (Status::Diverged, Some(e.to_string())),
         (Ok(Err(EngineError::Stopped { round })), None) => (
-            "stopped",
+            Status::Stopped,
             Some(format!(
                 "interrupted by {} after round {round}",
                 match node::signals::signal() {
@@ -282,10 +290,10 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
                 }
             )),
         ),
-        (Ok(Err(e)), None) => ("failed", Some(e.to_string())),
+        (Ok(Err(e)), None) => (Status::Failed, Some(e.to_string())),
     };
-    bars.finish(index, status);
-    tracing::info!(experiment = %inst.plan.experiments[index].name, status, "experiment ended");
+    bars.finish(index, status.name());
+    tracing::info!(experiment = %inst.plan.experiments[index].name, status = status.name(), "experiment ended");
     experiment_summary(
         inst,
         index,
@@ -296,67 +304,24 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
     )
 }
 
-/// The summary entry of experiment `index` from what its trace showed.
-pub fn experiment_summary(
-    inst: &Instance,
-    index: usize,
-    progress: &Progress,
-    status: &str,
-    error: Option<String>,
-    wall_seconds: f64,
-) -> ExperimentSummary {
-    let spec = &inst.plan.experiments[index];
-    let codec = spec
-        .compressor
-        .build(inst.plan.problem.dim, inst.plan.config.wire_float)
-        .expect("validated by the plan");
-    let last = progress.last;
-    ExperimentSummary {
-        name: spec.name.clone(),
-        algorithm: spec.kind.name().into(),
-        compressor: spec.compressor.label(),
-        status: status.into(),
-        error,
-        rounds: inst.plan.rounds(),
-        rounds_completed: last.map_or(0, |r| r.round),
-        final_residual: last.map_or(f64::NAN, |r| r.residual),
-        min_residual: last.map_or(f64::NAN, |r| r.min_residual),
-        bits: last.map_or(0, |r| r.bits),
-        wire_bytes: last.map_or(0, |r| r.wire_bytes),
-        payload_bytes: codec.payload_len(),
-        message_bytes: codec.payload_len() + HEADER_LEN,
-        message_bits: codec.nominal_bits(),
-        rounds_to_target: progress.hit.map(|h| h.round),
-        bits_to_target: progress.hit.map(|h| h.bits),
-        wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
-        wall_seconds,
-        rounds_per_second: None,
-        latency: None,
-        bytes_published: None,
-        bytes_delivered: None,
-        agent_peak_rss_kib: None,
-        clock_anomalies: None,
-    }
-}
-
 fn build_summary(
     inst: &Instance,
     source: &str,
-    engine: &str,
-    transport: &str,
+    engine: Engine,
+    transport: Option<TransportKind>,
     experiments: Vec<ExperimentSummary>,
-    claims: Vec<claims::Claim>,
+    claims: Vec<Claim>,
     started: Instant,
 ) -> Summary {
     let plan = &inst.plan;
     let s = plan.graph.spectrum();
-    let partial = experiments.iter().any(|e| e.status == "stopped");
+    let partial = experiments.iter().any(|e| e.status == Status::Stopped);
     Summary {
         cpsgd_version: env!("CARGO_PKG_VERSION").into(),
         partial,
         reason: None,
-        engine: engine.into(),
-        transport: transport.into(),
+        engine,
+        transport,
         config_source: source.to_string(),
         agents: plan.agents(),
         dim: plan.problem.dim,

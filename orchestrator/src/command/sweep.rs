@@ -9,9 +9,10 @@
 //! The sweep writes `sweep.csv`, `frontier.svg` and `index.html`.
 
 use super::run::{Job, execute};
-use crate::cli::{Engine, TransportArg};
+use crate::cli::{Engine, SweepArgs, TransportKind};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::report::sweep::{KeyView, PointState, PointView, SweepView};
+use crate::summary::Status;
 use serde::Deserialize;
 use shared::config::{Config, Plan};
 use std::collections::BTreeMap;
@@ -27,29 +28,6 @@ use toml::Value;
 const MAX_POINTS: usize = 10_000;
 /// Longest point id; longer ones are cut and end in a hash.
 const MAX_ID: usize = 96;
-
-/// `cpsgd sweep`.
-#[derive(Debug, clap::Args)]
-pub struct SweepArgs {
-    /// The sweep file: a base config and a [grid] of keys over values.
-    pub sweep: PathBuf,
-    /// Output folder (default: runs/sweep-<sweep file stem>); running the
-    /// same sweep into the same folder again resumes it.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Grid points run at once.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
-    pub jobs: u16,
-    /// Engine of every run.
-    #[arg(long, value_enum, default_value_t = Engine::Processes)]
-    pub engine: Engine,
-    /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
-    #[arg(long)]
-    pub node_bin: Option<PathBuf>,
-    /// Print nothing but errors.
-    #[arg(long, short)]
-    pub quiet: bool,
-}
 
 /// The sweep file.
 #[derive(Debug, Deserialize)]
@@ -453,7 +431,8 @@ fn choice(p: usize, lens: &[usize]) -> Vec<usize> {
 struct Point {
     id: String,
     choice: Vec<usize>,
-    config: Config,
+    /// Resolved once, when the sweep is prepared; this is what runs.
+    plan: Plan,
     /// `config.toml` its run folder must hold.
     toml: String,
     experiments: Vec<(String, String, String)>,
@@ -497,13 +476,12 @@ fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-/// The config of a built tree, paths made absolute against the sweep
-/// file's folder, checked by [`Plan::resolve`].
-fn to_config(tree: &Value, sweep_dir: &Path) -> Result<Config, String> {
+/// The plan of a built tree, paths made absolute against the sweep
+/// file's folder, resolved once: it is what the point runs.
+fn to_plan(tree: &Value, sweep_dir: &Path) -> Result<Plan, String> {
     let mut c = Config::from_value(tree.clone()).map_err(|e| one_line(&e.to_string()))?;
     c.absolutize_paths(sweep_dir);
-    Plan::resolve(c.clone()).map_err(|e| one_line(&e.to_string()))?;
-    Ok(c)
+    Plan::resolve(c).map_err(|e| one_line(&e.to_string()))
 }
 
 /// The base tree with the first `upto` keys set to their values at
@@ -543,20 +521,20 @@ fn build(
     Ok(root)
 }
 
-/// The config of one point, or the index of the key at fault (`None`:
-/// the base config) and the error.
-fn point_config(
+/// The plan of one point, or the index of the key at fault (`None`: the
+/// base config) and the error.
+fn point_plan(
     base: &Value,
     keys: &[GridKey],
     choice: &[usize],
     keep: Option<&[String]>,
     sweep_dir: &Path,
-) -> Result<Config, (Option<usize>, String)> {
+) -> Result<Plan, (Option<usize>, String)> {
     let tree = build(base, keys, choice, keep, keys.len()).map_err(|(i, m)| (Some(i), m))?;
-    to_config(&tree, sweep_dir).map_err(|m| {
+    to_plan(&tree, sweep_dir).map_err(|m| {
         // blame the key whose value first makes the config invalid
         let first_bad = (0..=keys.len()).find(|&j| {
-            build(base, keys, choice, keep, j).map_or(true, |t| to_config(&t, sweep_dir).is_err())
+            build(base, keys, choice, keep, j).map_or(true, |t| to_plan(&t, sweep_dir).is_err())
         });
         (first_bad.and_then(|j| j.checked_sub(1)), m)
     })
@@ -658,15 +636,14 @@ fn prepare(path: &Path) -> CmdResult<Sweep> {
             .collect();
         let id = point_id(p, width, &parts);
         let outcome = if first_error.is_none() {
-            point_config(&base, &keys, &c, keep.as_deref(), &dir)
+            point_plan(&base, &keys, &c, keep.as_deref(), &dir)
         } else {
             build(&base, &keys, &c, keep.as_deref(), keys.len())
                 .map_err(|(i, m)| (Some(i), m))
-                .and_then(|t| to_config(&t, &dir).map_err(|m| (None, m)))
+                .and_then(|t| to_plan(&t, &dir).map_err(|m| (None, m)))
         };
         match outcome {
-            Ok(config) => {
-                let plan = Plan::resolve(config.clone()).expect("validated above");
+            Ok(plan) => {
                 let experiments = plan
                     .experiments
                     .iter()
@@ -681,8 +658,8 @@ fn prepare(path: &Path) -> CmdResult<Sweep> {
                 points.push(Point {
                     id,
                     choice: c,
-                    toml: config.to_toml(),
-                    config,
+                    toml: plan.config.to_toml(),
+                    plan,
                     experiments,
                 });
             }
@@ -731,7 +708,7 @@ fn prepare(path: &Path) -> CmdResult<Sweep> {
 /// True when `dir` holds a finished run of `point` by `engine`: its
 /// `config.toml` is the point's, and its `summary.json` is complete, every
 /// experiment ok or diverged (a re-run would diverge again).
-fn finished(dir: &Path, point: &Point, engine: &str) -> bool {
+fn finished(dir: &Path, point: &Point, engine: Engine) -> bool {
     let same_config =
         std::fs::read_to_string(dir.join("config.toml")).is_ok_and(|t| t == point.toml);
     if !same_config {
@@ -740,7 +717,7 @@ fn finished(dir: &Path, point: &Point, engine: &str) -> bool {
     let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
         return false;
     };
-    let Ok(s) = crate::report::parse_summary(&text) else {
+    let Ok(s) = crate::summary::parse(&text) else {
         return false;
     };
     !s.partial
@@ -750,7 +727,7 @@ fn finished(dir: &Path, point: &Point, engine: &str) -> bool {
             .iter()
             .zip(&point.experiments)
             .all(|(e, (name, _, _))| {
-                e.name == *name && (e.status == "ok" || e.status == "diverged")
+                e.name == *name && matches!(e.status, Status::Ok | Status::Diverged)
             })
 }
 
@@ -824,7 +801,7 @@ fn csv(sweep: &Sweep, views: &[PointView]) -> String {
                         csv_field(&e.name),
                         csv_field(&e.algorithm),
                         csv_field(&e.compressor),
-                        csv_field(&e.status),
+                        csv_field(e.status.name()),
                         csv_float(e.final_residual),
                         csv_float(e.min_residual),
                         opt(e.rounds_to_target),
@@ -871,14 +848,13 @@ fn run_point(
         std::fs::remove_dir_all(dir)
             .map_err(|e| format!("cannot remove the unfinished run {}: {e}", dir.display()))?;
     }
-    let plan = Plan::resolve(point.config.clone()).map_err(|e| format!("config: {e}"))?;
     execute(Job {
-        plan,
+        plan: point.plan.clone(),
         name: point.id.clone(),
         source: format!("{}, grid point {}", sweep.source, point.id),
         out: Some(dir.to_path_buf()),
         node_bin: node_bin.map(Path::to_path_buf),
-        transport: TransportArg::Iceoryx2,
+        transport: TransportKind::Iceoryx2,
         quiet: true,
         bars,
         clean_dead_runs: false,
@@ -895,10 +871,7 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
         ),
         Engine::InProcess => None,
     };
-    let engine = match args.engine {
-        Engine::Processes => "processes",
-        Engine::InProcess => "in-process",
-    };
+    let engine = args.engine;
     let out = args.out.clone().unwrap_or_else(|| {
         let stem = args
             .sweep
@@ -1023,7 +996,7 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
             let dir = runs.join(&p.id);
             let summary = std::fs::read_to_string(dir.join("summary.json"))
                 .ok()
-                .and_then(|t| crate::report::parse_summary(&t).ok());
+                .and_then(|t| crate::summary::parse(&t).ok());
             PointView {
                 id: p.id.clone(),
                 choice: p.choice.clone(),
@@ -1039,7 +1012,7 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
     let view = SweepView {
         source: sweep.source.clone(),
         base: sweep.base.clone(),
-        engine: engine.to_string(),
+        engine: engine.name().to_string(),
         keys: sweep
             .keys
             .iter()
@@ -1392,7 +1365,7 @@ eta = 0.3
             "experiment[CP-SGD-F-C1].eta",
             vec![Value::Float(0.02)],
         )];
-        let c = point_config(&base, &ok, &[0], None, &dir).unwrap();
+        let c = point_plan(&base, &ok, &[0], None, &dir).unwrap().config;
         assert_eq!(
             c.experiments[2].eta,
             Some(shared::config::Param::Number(0.02))
@@ -1401,18 +1374,20 @@ eta = 0.3
             grid_key("seed", vec![Value::Integer(2)]),
             grid_key("experiment.0.etaa", vec![Value::Float(0.05)]),
         ];
-        let (i, m) = point_config(&base, &typo, &[0, 0], None, &dir).unwrap_err();
+        let (i, m) = point_plan(&base, &typo, &[0, 0], None, &dir).unwrap_err();
         assert_eq!(i, Some(1));
         assert!(m.contains("etaa"), "{m}");
         let zero = [grid_key(
             "experiment.1.compressor",
             vec![tree("kind = \"top-k\"\nk = 0\n")],
         )];
-        let (i, m) = point_config(&base, &zero, &[0], None, &dir).unwrap_err();
+        let (i, m) = point_plan(&base, &zero, &[0], None, &dir).unwrap_err();
         assert_eq!(i, Some(0));
         assert!(m.contains("k: must be in 1..=10"), "{m}");
         let keep = ["CP-SGD-F-C1".to_string()];
-        let c = point_config(&base, &ok, &[0], Some(&keep), &dir).unwrap();
+        let c = point_plan(&base, &ok, &[0], Some(&keep), &dir)
+            .unwrap()
+            .config;
         assert_eq!(c.experiments.len(), 1);
     }
 }

@@ -1,45 +1,12 @@
-//! Latency figures: HdrHistogram interval logs (`.hlog`) and percentiles.
+//! Latency figures: HdrHistogram interval logs (`.hlog`).
 
 use anyhow::{Context as _, Result};
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
-use serde::{Deserialize, Serialize};
 use std::io::Write as _;
 use std::path::Path;
 use std::time::Duration;
-
-/// Percentiles of one histogram, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Percentiles {
-    /// Samples.
-    pub count: u64,
-    /// Median.
-    pub p50_us: f64,
-    /// 90th percentile.
-    pub p90_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-    /// 99.9th percentile.
-    pub p999_us: f64,
-    /// Largest.
-    pub max_us: f64,
-}
-
-impl Percentiles {
-    /// From a histogram of nanoseconds.
-    pub fn of(h: &Histogram<u64>) -> Self {
-        let us = |q: f64| h.value_at_quantile(q) as f64 / 1000.0;
-        Self {
-            count: h.len(),
-            p50_us: us(0.5),
-            p90_us: us(0.9),
-            p99_us: us(0.99),
-            p999_us: us(0.999),
-            max_us: h.max() as f64 / 1000.0,
-        }
-    }
-}
 
 /// Writes histograms of nanoseconds as one HdrHistogram V2 interval log,
 /// one interval per entry, tagged.

@@ -6,12 +6,11 @@ mod assemble;
 pub mod latency;
 pub mod spawn;
 
-use crate::command::run::experiment_summary;
-use crate::summary::{ExperimentSummary, Latency};
+use crate::summary::{self, ExperimentSummary, Latency, Percentiles, experiment_summary};
 use anyhow::{Context as _, Result, anyhow};
 use assemble::Assembly;
 use hdrhistogram::Histogram;
-use latency::{Percentiles, write_hlog};
+use latency::write_hlog;
 use node::transport::cleanup;
 use node::transport::iox;
 use node::transport::names;
@@ -332,18 +331,21 @@ fn finalize(
     let statuses: Vec<Status> = a.done.iter().flatten().map(|(s, _)| *s).collect();
     let (status, error) = if !complete {
         (
-            "stopped",
+            summary::Status::Stopped,
             Some("the run ended before this experiment finished".to_string()),
         )
     } else if statuses.contains(&Status::Diverged) || a.divergence.is_some() {
         (
-            "diverged",
+            summary::Status::Diverged,
             a.divergence.clone().or(Some("an agent diverged".into())),
         )
     } else if statuses.contains(&Status::Aborted) {
-        ("failed", Some("aborted without a divergence report".into()))
+        (
+            summary::Status::Failed,
+            Some("aborted without a divergence report".into()),
+        )
     } else {
-        ("ok", None)
+        (summary::Status::Ok, None)
     };
     let wall = a
         .done
@@ -353,7 +355,7 @@ fn finalize(
         .max()
         .unwrap_or(0) as f64
         / 1e9;
-    a.bars.finish(index, status);
+    a.bars.finish(index, status.name());
     let mut summary = experiment_summary(inst, index, &a.progress, status, error, wall);
     let stats: Vec<(usize, &AgentStats)> = a
         .done

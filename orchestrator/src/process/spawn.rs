@@ -36,8 +36,8 @@ pub fn node_binary(explicit: Option<&Path>) -> Result<PathBuf> {
 /// How to start the agents.
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// `iceoryx2` or `uds`.
-    pub transport: String,
+    /// How agents exchange messages.
+    pub transport: node::transport::TransportKind,
     /// Exchange-only benchmark rounds of this many payload bytes.
     pub bench_payload: Option<usize>,
 }
@@ -95,7 +95,7 @@ impl Agents {
                 .arg("--prefix")
                 .arg(prefix)
                 .arg("--transport")
-                .arg(&opts.transport)
+                .arg(opts.transport.name())
                 .stdin(Stdio::piped())
                 .stdout(Stdio::null())
                 .stderr(err)

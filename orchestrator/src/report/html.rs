@@ -3,8 +3,8 @@
 //! the figures and the resolved config.
 
 use super::load::Run;
-use crate::claims::Verdict;
 use crate::summary::ExperimentSummary;
+use crate::summary::{Status, Verdict};
 use std::fmt::Write as _;
 
 /// One figure of the page.
@@ -136,8 +136,8 @@ fn header(out: &mut String, run: &Run) {
         escape(&s.config_source),
         escape(&s.cpsgd_version)
     );
-    fact(out, "engine", &s.engine);
-    fact(out, "transport", &s.transport);
+    fact(out, "engine", s.engine.name());
+    fact(out, "transport", s.transport.map_or("none", |t| t.name()));
     fact(out, "agents", &s.agents.to_string());
     fact(out, "dimension d", &s.dim.to_string());
     fact(out, "rounds per experiment", &thousands(s.rounds));
@@ -179,8 +179,11 @@ fn header(out: &mut String, run: &Run) {
             escape(s.reason.as_deref().unwrap_or("No reason was recorded."))
         );
     }
-    let failed: Vec<&ExperimentSummary> =
-        s.experiments.iter().filter(|e| e.status != "ok").collect();
+    let failed: Vec<&ExperimentSummary> = s
+        .experiments
+        .iter()
+        .filter(|e| e.status != Status::Ok)
+        .collect();
     if !failed.is_empty() {
         let names: Vec<String> = failed
             .iter()
@@ -262,7 +265,7 @@ fn results(out: &mut String, run: &Run) {
     }
     out.push_str("</tr></thead><tbody>");
     for e in &s.experiments {
-        let status_class = if e.status == "ok" {
+        let status_class = if e.status == Status::Ok {
             "status-ok"
         } else {
             "status-bad"
@@ -282,7 +285,7 @@ fn results(out: &mut String, run: &Run) {
             escape(&e.name),
             escape(&e.algorithm),
             escape(&e.compressor),
-            escape(&e.status),
+            escape(e.status.name()),
             sci(e.final_residual),
             sci(e.min_residual),
             e.rounds_to_target.map_or_else(never, thousands),

@@ -4,10 +4,9 @@
 //! a failed experiment still has its row on the page.
 
 use super::hlog;
-use crate::summary::{ExperimentSummary, Summary};
+use crate::summary::{Engine, ExperimentSummary, Summary};
 use anyhow::{Context as _, Result, bail};
 use hdrhistogram::Histogram;
-use serde_json::Value;
 use shared::metrics::{TRACE_HEADER, TraceRow};
 use std::path::Path;
 
@@ -47,7 +46,7 @@ pub struct LatencyHistograms {
 impl Run {
     /// True when the run folder is from the process engine.
     pub fn has_process_engine(&self) -> bool {
-        self.summary.engine == "processes"
+        self.summary.engine == Engine::Processes
     }
 }
 
@@ -63,109 +62,18 @@ pub fn load(dir: &Path) -> Result<Run> {
     }
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
-    let summary = parse_summary(&text).with_context(|| format!("{}", path.display()))?;
+    let summary = crate::summary::parse(&text).with_context(|| format!("{}", path.display()))?;
     let config = std::fs::read_to_string(dir.join("config.toml")).ok();
     let experiments = summary
         .experiments
         .iter()
-        .map(|e| load_experiment(dir, e, summary.engine == "processes"))
+        .map(|e| load_experiment(dir, e, summary.engine == Engine::Processes))
         .collect();
     Ok(Run {
         summary,
         config,
         experiments,
     })
-}
-
-/// Parses `summary.json`. `serde_json` writes a NaN or infinite float as
-/// `null` (a failed experiment without a trace has NaN residuals), so the
-/// plain float fields accept `null` here and read it back as NaN.
-pub fn parse_summary(text: &str) -> Result<Summary> {
-    let mut v: Value = serde_json::from_str(text).context("not valid JSON")?;
-    let mut nulls: Vec<Vec<String>> = Vec::new();
-    let patch = |nulls: &mut Vec<Vec<String>>, obj: &mut Value, keys: &[&str], at: &[String]| {
-        if let Some(map) = obj.as_object_mut() {
-            for k in keys {
-                if map.get(*k).is_some_and(Value::is_null) {
-                    map.insert((*k).to_string(), Value::from(0.0));
-                    let mut p = at.to_vec();
-                    p.push((*k).to_string());
-                    nulls.push(p);
-                }
-            }
-        }
-    };
-    patch(
-        &mut nulls,
-        &mut v,
-        &[
-            "f_star",
-            "optimum_grad_norm",
-            "target_residual",
-            "wall_seconds",
-        ],
-        &[],
-    );
-    if let Some(g) = v.get_mut("graph") {
-        patch(
-            &mut nulls,
-            g,
-            &["laplacian_lambda2", "mixing_spectral_gap"],
-            &["graph".into()],
-        );
-    }
-    if let Some(xs) = v.get_mut("x_star").and_then(Value::as_array_mut) {
-        for (i, x) in xs.iter_mut().enumerate() {
-            if x.is_null() {
-                *x = Value::from(0.0);
-                nulls.push(vec!["x_star".into(), i.to_string()]);
-            }
-        }
-    }
-    if let Some(es) = v.get_mut("experiments").and_then(Value::as_array_mut) {
-        for (i, e) in es.iter_mut().enumerate() {
-            patch(
-                &mut nulls,
-                e,
-                &["final_residual", "min_residual", "wall_seconds"],
-                &["experiments".into(), i.to_string()],
-            );
-        }
-    }
-    let mut s: Summary = serde_json::from_value(v).context("not a cpsgd summary")?;
-    for p in nulls {
-        let p: Vec<&str> = p.iter().map(String::as_str).collect();
-        match p.as_slice() {
-            ["f_star"] => s.f_star = f64::NAN,
-            ["optimum_grad_norm"] => s.optimum_grad_norm = f64::NAN,
-            ["target_residual"] => s.target_residual = f64::NAN,
-            ["wall_seconds"] => s.wall_seconds = f64::NAN,
-            ["graph", "laplacian_lambda2"] => s.graph.laplacian_lambda2 = f64::NAN,
-            ["graph", "mixing_spectral_gap"] => s.graph.mixing_spectral_gap = f64::NAN,
-            ["x_star", i] => set_nan(s.x_star.get_mut(index(i))),
-            ["experiments", i, field] => {
-                if let Some(e) = s.experiments.get_mut(index(i)) {
-                    match *field {
-                        "final_residual" => e.final_residual = f64::NAN,
-                        "min_residual" => e.min_residual = f64::NAN,
-                        _ => e.wall_seconds = f64::NAN,
-                    }
-                }
-            }
-            _ => {}
-        }
-    }
-    Ok(s)
-}
-
-fn index(s: &str) -> usize {
-    s.parse().unwrap_or(usize::MAX)
-}
-
-fn set_nan(x: Option<&mut f64>) {
-    if let Some(x) = x {
-        *x = f64::NAN;
-    }
 }
 
 fn load_experiment(dir: &Path, e: &ExperimentSummary, processes: bool) -> Experiment {

@@ -12,7 +12,7 @@ mod percentile_axis;
 mod plots;
 pub mod sweep;
 
-pub use load::{Run, load, parse_summary};
+pub use load::{Run, load};
 
 use crate::output::write_atomic;
 use anyhow::Result;

@@ -62,7 +62,7 @@ fn why_missing(e: &Experiment, what: &str) -> String {
     } else {
         what.to_string()
     };
-    if s.status != "ok" {
+    if s.status != crate::summary::Status::Ok {
         why = format!("{why}; status {}", s.status);
         if let Some(err) = &s.error {
             why = format!("{why}: {err}");

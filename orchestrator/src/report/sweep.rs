@@ -6,7 +6,7 @@
 use super::chart::{self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel};
 use super::html::{CSS, escape, fact, inline_svg, sci, thousands};
 use crate::output::write_atomic;
-use crate::summary::{ExperimentSummary, Summary};
+use crate::summary::{ExperimentSummary, Status, Summary};
 use anyhow::Result;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -104,8 +104,14 @@ impl PointView {
         let bad: Vec<String> = s
             .experiments
             .iter()
-            .filter(|e| e.status != "ok")
-            .map(|e| format!("{}: {}", e.name, e.error.as_deref().unwrap_or(&e.status)))
+            .filter(|e| e.status != Status::Ok)
+            .map(|e| {
+                format!(
+                    "{}: {}",
+                    e.name,
+                    e.error.clone().unwrap_or_else(|| e.status.to_string())
+                )
+            })
             .collect();
         if s.partial {
             return Some(s.reason.clone().unwrap_or_else(|| "partial run".into()));
@@ -204,7 +210,7 @@ pub fn groups(view: &SweepView) -> Vec<Group> {
             let Some(e) = view.points[pi].experiment(name) else {
                 continue;
             };
-            if e.status != "ok" {
+            if e.status != Status::Ok {
                 continue;
             }
             g.ok += 1;
@@ -618,7 +624,7 @@ fn points(out: &mut String, view: &SweepView) {
             let never = || "never".to_string();
             match p.experiment(name) {
                 Some(e) => {
-                    let class = if e.status == "ok" {
+                    let class = if e.status == Status::Ok {
                         "status-ok"
                     } else {
                         "status-bad"
@@ -629,7 +635,7 @@ fn points(out: &mut String, view: &SweepView) {
                          <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
                         escape(name),
                         escape(&e.compressor),
-                        escape(&e.status),
+                        escape(e.status.name()),
                         sci(e.min_residual),
                         e.rounds_to_target.map_or_else(never, thousands),
                         e.bits_to_target.map_or_else(never, thousands),
@@ -752,8 +758,8 @@ mod tests {
             cpsgd_version: "0".into(),
             partial: false,
             reason: None,
-            engine: "in-process".into(),
-            transport: "none".into(),
+            engine: crate::summary::Engine::InProcess,
+            transport: None,
             config_source: "x".into(),
             agents: 4,
             dim: 6,

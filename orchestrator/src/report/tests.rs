@@ -2,8 +2,9 @@
 //! names every experiment, and is the same bytes when drawn again.
 
 use super::*;
-use crate::claims::{Claim, Verdict};
-use crate::process::latency::{Percentiles, write_hlog};
+use crate::process::latency::write_hlog;
+use crate::summary::Percentiles;
+use crate::summary::{Claim, Verdict};
 use crate::summary::{ExperimentSummary, GraphSummary, Latency, Summary};
 use hdrhistogram::Histogram;
 use shared::metrics::{TRACE_HEADER, TraceRow};
@@ -37,7 +38,7 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         name: name.into(),
         algorithm: "cp-sgd".into(),
         compressor: "top-2".into(),
-        status: status.into(),
+        status: serde_json::from_value(serde_json::json!(status)).unwrap(),
         error: (status != "ok").then(|| format!("{name} went <wrong> & stopped")),
         rounds: 20,
         rounds_completed: 20,
@@ -66,13 +67,8 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         cpsgd_version: "0.1.0".into(),
         partial: true,
         reason: Some("stopped by <SIGINT>".into()),
-        engine: engine.into(),
-        transport: if engine == "processes" {
-            "iceoryx2"
-        } else {
-            "none"
-        }
-        .into(),
+        engine: serde_json::from_value(serde_json::json!(engine)).unwrap(),
+        transport: (engine == "processes").then_some(node::transport::TransportKind::Iceoryx2),
         config_source: "test & \"config\"".into(),
         agents: 4,
         dim: 6,
@@ -314,7 +310,7 @@ fn nan_figures_written_as_null_read_back_as_nan() {
     let s = summary("in-process", vec![e]);
     let json = serde_json::to_string(&s).unwrap();
     assert!(json.contains("\"final_residual\":null"));
-    let back = load::parse_summary(&json).unwrap();
+    let back = crate::summary::parse(&json).unwrap();
     assert!(back.experiments[0].final_residual.is_nan());
     assert!(back.experiments[0].min_residual.is_nan());
     assert!(back.x_star[1].is_nan());
