@@ -71,7 +71,9 @@ pub struct AgentStats {
 /// its largest V2 encoding (a 40-byte header and a 9-byte varint per
 /// count) plus the fixed fields.
 pub fn max_record_len(deg: usize) -> usize {
-    let per_histogram = 8 + 40 + 9 * histogram().distinct_values();
+    static COUNTS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    let counts = *COUNTS.get_or_init(|| histogram().distinct_values());
+    let per_histogram = 8 + 40 + 9 * counts;
     MAGIC.len() + 8 + 16 * deg + 8 * COUNTERS + (FIXED_HISTOGRAMS + deg) * per_histogram
 }
 
