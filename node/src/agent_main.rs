@@ -11,12 +11,12 @@ use crate::fault::{Fault, Faulty};
 use crate::runtime::{self, NodeError};
 use crate::signals;
 use crate::telemetry::{Head, TelemetrySink, kind};
-use crate::transport::Transport;
 use crate::transport::iox::{self, IoxPorts, WaitStrategy};
 use crate::transport::telemetry_iox::IoxTelemetry;
 use crate::transport::uds::UdsTransport;
+use crate::transport::{Transport, TransportKind};
 use clap::Parser;
-use shared::config::{Config, Plan};
+use shared::config::{Config, Plan, WaitKind};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -43,15 +43,7 @@ struct Args {
     bench_payload: Option<usize>,
 }
 
-/// Data-plane transports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum TransportKind {
-    /// Zero-copy shared memory.
-    Iceoryx2,
-    /// Unix-domain stream sockets (the baseline).
-    Uds,
-}
-
+/// Runs one agent; the process's exit code.
 pub fn main() -> ExitCode {
     let args = Args::parse();
     signals::install();
@@ -141,12 +133,12 @@ fn run(
         .max()
         .unwrap_or(1)
         .max(bench.unwrap_or(0));
-    let wait = match plan.wait.as_str() {
-        "spin" => WaitStrategy::Spin,
-        "spin-then-block" => {
+    let wait = match plan.config.runtime.wait {
+        WaitKind::Block => WaitStrategy::Block,
+        WaitKind::Spin => WaitStrategy::Spin,
+        WaitKind::SpinThenBlock => {
             WaitStrategy::SpinThenBlock(Duration::from_micros(plan.config.runtime.spin_us))
         }
-        _ => WaitStrategy::Block,
     };
     let fault = Fault::from_env(id).map_err(NodeError::Setup)?;
     let mut telemetry =
@@ -164,7 +156,27 @@ fn run(
         }
     };
     if let Err(e) = &result {
-        // best effort: the orchestrator also reads our stderr
+        // best effort: the orchestrator also reads our stderr. A timeout
+        // goes as data too, so the orchestrator can tell whom every agent
+        // waited for without reading text.
+        if let NodeError::Timeout {
+            missing,
+            experiment,
+            round,
+            ..
+        } = e
+        {
+            let head = Head {
+                kind: kind::TIMEOUT,
+                agent: id as u32,
+                experiment: *experiment as u32,
+                round: *round,
+                ..Head::default()
+            };
+            let _ = telemetry.send(head, missing.len() * 4, &mut |out| {
+                crate::telemetry::write_missing(missing, out)
+            });
+        }
         let text = e.to_string();
         let head = Head {
             kind: kind::FAILED,
