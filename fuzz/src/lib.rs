@@ -325,7 +325,10 @@ pub fn x0_csv(data: &[u8]) {
 /// Whether a config names an input file (the config target never touches
 /// the file system).
 pub fn names_a_file(c: &Config) -> bool {
-    c.problem.data_files.is_some() || c.problem.x0_file.is_some() || c.graph.file.is_some()
+    c.problem.data_files.is_some()
+        || c.problem.x0_file.is_some()
+        || c.problem.x_star_file.is_some()
+        || c.graph.file.is_some()
 }
 
 /// A config: parse, then validate. An accepted config must be usable:

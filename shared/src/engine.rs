@@ -5,7 +5,7 @@
 use crate::algorithm::{Agent, AgentSetup, StepError};
 use crate::config::Plan;
 use crate::metrics::{Evaluator, TraceBuilder, TraceRow};
-use crate::problem::{Optimum, OptimumError, Problem, newton_cg};
+use crate::problem::{Optimum, OptimumError, Problem, default_starts, given, search, start_points};
 use crate::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
 use std::ops::ControlFlow;
 use thiserror::Error;
@@ -24,19 +24,26 @@ pub struct Instance {
 }
 
 impl Instance {
-    /// Loads the data and computes the optimum, starting Newton-CG from the
-    /// mean initial point.
+    /// Loads the data and finds the optimum: the lowest stationary point
+    /// of descents from the mean initial point and, on a problem that may
+    /// be nonconvex, from more starts (`problem.optimum`); or takes the
+    /// `x*` of `problem.x_star_file` and measures it.
     pub fn new(plan: Plan) -> Result<Self, OptimumError> {
         let problem = plan.global_problem();
         let x0: Vec<Vec<f64>> = (0..plan.agents()).map(|i| plan.initial_point(i)).collect();
-        let d = plan.problem.dim;
-        let mut start = vec![0.0; d];
-        for x in &x0 {
-            for (s, v) in start.iter_mut().zip(x) {
-                *s += v / x0.len() as f64;
+        let spec = &plan.problem.optimum;
+        let seed = plan.config.seed;
+        let optimum = match &spec.given {
+            Some(g) => given(&problem, g.x_star.clone(), &g.path, spec.tolerance, seed),
+            None => {
+                let count = spec
+                    .starts
+                    .unwrap_or_else(|| default_starts(problem.is_convex(), x0.len()));
+                let scale = 1.0 / plan.problem.alpha.sqrt();
+                let starts = start_points(&x0, count, seed, scale);
+                search(&problem, &starts, spec.tolerance, seed)?
             }
-        }
-        let optimum = newton_cg(&problem, &start, plan.problem.optimum_tolerance)?;
+        };
         Ok(Self {
             plan,
             problem,
@@ -186,4 +193,39 @@ pub fn run_experiment(
         last,
         min_residual: last.min_residual,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::problem::{MAX_ITERATIONS, newton_cg};
+
+    #[test]
+    fn the_paper_optimum_is_the_single_descent_from_the_mean_to_the_bit() {
+        let inst = Instance::new(Plan::resolve(Config::paper()).unwrap()).unwrap();
+        // x* and f* as the one descent from the mean of x0 found them
+        // before the search had more starts
+        let want: [u64; 10] = [
+            0xbf62735e410dac1a,
+            0xbf9ce9501c3a4c1b,
+            0xbfb260db128f20ec,
+            0xbfb54ace956727b5,
+            0x3f958d9528b10be6,
+            0x3f87dadfb7fd447c,
+            0x3fc12a65e073e43c,
+            0x3fa93f281fbf166d,
+            0x3f8cbdd5c9d9b0eb,
+            0xbfafeed0cec8d0c7,
+        ];
+        let bits: Vec<u64> = inst.optimum.x_star.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(bits, want);
+        assert_eq!(inst.optimum.f_star.to_bits(), 0x3fe60a22eca2bc70);
+        let mean = start_points(&inst.x0, 1, 1, 1.0).remove(0).x;
+        let one = newton_cg(&inst.problem, &mean, 1e-10, MAX_ITERATIONS);
+        assert_eq!(one.x, inst.optimum.x_star);
+        let e = &inst.optimum.evidence;
+        assert_eq!((e.starts, e.converged, e.points.len()), (12, 12, 1));
+        assert!(e.positive_definite());
+    }
 }

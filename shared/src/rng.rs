@@ -29,6 +29,12 @@ pub enum Purpose {
     Compressor = 5,
     /// Random graph construction (agent index unused).
     Graph = 6,
+    /// A random start of the optimum search (the agent index is the
+    /// start's number).
+    OptimumStart = 7,
+    /// The start vector of a Hessian eigenvalue estimate (the agent index
+    /// is the start's number).
+    Curvature = 8,
 }
 
 fn splitmix64(mut z: u64) -> u64 {

@@ -3,6 +3,7 @@
 mod bad_input;
 mod cli;
 mod failures;
+mod optimum;
 mod processes;
 mod report;
 mod support;

@@ -18,6 +18,38 @@ pub fn check(path: &Path) -> CmdResult {
         plan.problem.dim,
         plan.rounds()
     );
+    let o = &plan.problem.optimum;
+    match &o.given {
+        Some(g) => println!("  x*: given by {}", g.path),
+        None => {
+            let p = &plan.problem;
+            let convex = shared::problem::is_convex(p.loss, p.lambda, p.alpha);
+            let starts = o
+                .starts
+                .unwrap_or_else(|| shared::problem::default_starts(convex, plan.agents()));
+            if starts == 1 {
+                println!(
+                    "  x*: one descent from the mean of x0, to ‖∇f‖ ≤ {:.0e}{}",
+                    o.tolerance,
+                    if convex {
+                        " (the objective is convex)"
+                    } else {
+                        ""
+                    }
+                );
+            } else {
+                println!(
+                    "  x*: the lowest point of descents from {starts} starts, to ‖∇f‖ ≤ {:.0e}{}",
+                    o.tolerance,
+                    if convex {
+                        ""
+                    } else {
+                        " (the objective may be nonconvex)"
+                    }
+                );
+            }
+        }
+    }
     for e in &plan.experiments {
         let c = e
             .compressor

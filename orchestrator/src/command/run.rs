@@ -6,7 +6,7 @@ use crate::cli::{Engine, RunArgs, TransportArg};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::output::{self, TraceWriter};
 use crate::progress::Bars;
-use crate::summary::{ExperimentSummary, GraphSummary, Summary};
+use crate::summary::{ExperimentSummary, GraphSummary, OptimumSummary, Remark, Summary};
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
@@ -67,6 +67,15 @@ pub struct Job {
 pub fn execute(job: Job) -> CmdResult {
     let started = Instant::now();
     let inst = Instance::new(job.plan).run_ctx("cannot compute the optimum x*")?;
+    // before the run, so a long run does not hide that its x* is doubtful
+    let optimum = OptimumSummary::new(&inst.optimum);
+    for r in optimum.remarks(inst.optimum.f_star, inst.optimum.grad_norm) {
+        match r {
+            Remark::Warning(w) => eprintln!("warning: {w}"),
+            Remark::Note(n) if !job.quiet => eprintln!("note: {n}"),
+            Remark::Note(_) => {}
+        }
+    }
     let out = job
         .out
         .unwrap_or_else(|| output::default_out_dir(&job.name));
@@ -371,6 +380,7 @@ fn build_summary(
         x_star: inst.optimum.x_star.clone(),
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
+        optimum: Some(OptimumSummary::new(&inst.optimum)),
         target_residual: plan.config.report.target_residual,
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,

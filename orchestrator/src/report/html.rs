@@ -4,7 +4,7 @@
 
 use super::load::Run;
 use crate::claims::Verdict;
-use crate::summary::ExperimentSummary;
+use crate::summary::{ExperimentSummary, OptimumSummary, Remark};
 use std::fmt::Write as _;
 
 /// One figure of the page.
@@ -58,6 +58,7 @@ dl.facts dd { margin: 0; font-variant-numeric: tabular-nums; overflow-wrap: anyw
 .banner { margin: 14px 0 0; padding: 10px 14px; border-left: 5px solid #c9302c;
   background: #fbeaea; }
 .banner.ok { border-color: #2e8540; background: #eaf5ec; }
+.banner.note { border-color: #d39e00; background: #fdf6e3; }
 table { border-collapse: collapse; width: 100%; font-size: 14px; }
 th, td { padding: 6px 8px; border-bottom: 1px solid #e3e6ea; text-align: left; vertical-align: top; }
 th { background: #f0f2f5; font-weight: 600; }
@@ -127,6 +128,35 @@ pub(super) fn fact(out: &mut String, name: &str, value: &str) {
     );
 }
 
+/// Where `x*` came from and what the Hessian says there.
+fn optimum_facts(out: &mut String, o: &OptimumSummary) {
+    let found = match &o.file {
+        Some(f) if o.source == "file" => format!("given: {f}"),
+        _ => {
+            let points = match o.stationary_points {
+                1 => "1 stationary point".to_string(),
+                k => format!("lowest of {k} stationary points"),
+            };
+            let starts = match o.starts {
+                1 => "1 start".to_string(),
+                k => format!("{k} starts"),
+            };
+            format!("{points} ({starts})")
+        }
+    };
+    fact(out, "x*", &found);
+    let kind = match o.kind.as_str() {
+        "local-minimum" => "positive definite",
+        "flat" => "singular",
+        _ => "saddle or maximum",
+    };
+    fact(
+        out,
+        "Hessian at x*",
+        &format!("{kind}, λ_min = {}", sci(o.min_hessian_eigenvalue)),
+    );
+}
+
 fn header(out: &mut String, run: &Run) {
     let s = &run.summary;
     let _ = write!(
@@ -162,6 +192,9 @@ fn header(out: &mut String, run: &Run) {
     );
     fact(out, "f* = f(x*)", &fixed(s.f_star, 6));
     fact(out, "‖∇f(x*)‖", &sci(s.optimum_grad_norm));
+    if let Some(o) = &s.optimum {
+        optimum_facts(out, o);
+    }
     fact(
         out,
         "residual target",
@@ -170,6 +203,24 @@ fn header(out: &mut String, run: &Run) {
     fact(out, "wall time", &format!("{} s", fixed(s.wall_seconds, 2)));
     fact(out, "partial", if s.partial { "yes" } else { "no" });
     out.push_str("</dl>");
+    for r in s
+        .optimum
+        .iter()
+        .flat_map(|o| o.remarks(s.f_star, s.optimum_grad_norm))
+    {
+        let (class, text) = match &r {
+            Remark::Warning(t) => ("banner", t),
+            Remark::Note(t) => ("banner note", t),
+        };
+        // a sentence on the page; `x*` keeps its case
+        let mut text = text.clone();
+        if !text.starts_with("x*")
+            && let Some(first) = text.get(..1)
+        {
+            text = first.to_uppercase() + &text[1..];
+        }
+        let _ = write!(out, "<p class=\"{class}\">{}.</p>", escape(&text));
+    }
     if s.partial {
         let _ = write!(
             out,

@@ -769,6 +769,7 @@ mod tests {
             x_star: vec![0.0; 6],
             f_star: 0.5,
             optimum_grad_norm: 1e-12,
+            optimum: None,
             target_residual: 1.0,
             wall_seconds: 0.2,
             experiments,

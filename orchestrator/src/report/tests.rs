@@ -87,6 +87,7 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         x_star: vec![0.1, f64::NAN],
         f_star: 0.6,
         optimum_grad_norm: 1e-12,
+        optimum: None,
         target_residual: 1.0,
         wall_seconds: 0.5,
         experiments,

@@ -18,6 +18,9 @@ use std::path::Path;
 use std::sync::Arc;
 use thiserror::Error;
 
+mod optimum;
+pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, MAX_STARTS, OptimumConfig, OptimumSpec};
+
 /// The paper's experiment: its graph, problem and the five rows of its
 /// parameter table. `configs/paper.toml` is this file.
 pub const PAPER_CONFIG: &str = include_str!("../../../configs/paper.toml");
@@ -182,9 +185,12 @@ pub struct ProblemConfig {
     /// CSV of initial points, one row per agent (default uniform on [0,1]^d).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub x0_file: Option<String>,
-    /// `‖∇f(x*)‖` the optimum search must reach (default 1e-10).
+    /// CSV of `x*` (one row of d numbers): given, not searched for.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub optimum_tolerance: Option<f64>,
+    pub x_star_file: Option<String>,
+    /// The optimum search: `{ tolerance, starts }`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimum: Option<OptimumConfig>,
 }
 
 /// `[graph]`.
@@ -336,6 +342,9 @@ impl Config {
         if let Some(f) = &mut self.problem.x0_file {
             fix(f);
         }
+        if let Some(f) = &mut self.problem.x_star_file {
+            fix(f);
+        }
         if let Some(f) = &mut self.graph.file {
             fix(f);
         }
@@ -482,8 +491,8 @@ pub struct ProblemSpec {
     pub x0: InitialPoints,
     /// Oracle.
     pub oracle: OracleKind,
-    /// Tolerance of the optimum search.
-    pub optimum_tolerance: f64,
+    /// How `x*` is found, or the `x*` given.
+    pub optimum: OptimumSpec,
 }
 
 /// A validated config, ready to run.
@@ -834,10 +843,6 @@ impl Plan {
                 format!("must be finite, got {}", p.noise_mean),
             ));
         }
-        let tolerance = positive(
-            "problem.optimum_tolerance",
-            p.optimum_tolerance.unwrap_or(1e-10),
-        )?;
         if let Some(d) = p.dim
             && !(1..=100_000_000).contains(&d)
         {
@@ -987,6 +992,7 @@ impl Plan {
             Some(f) => InitialPoints::File(parse_x0_csv(&read(f)?, f, n, dim)?),
             None => InitialPoints::UnitCube,
         };
+        let optimum = optimum::resolve(p.optimum.as_ref(), p.x_star_file.as_deref(), dim)?;
         if c.experiments.is_empty() {
             return Err(invalid("experiment", "the config has no [[experiment]]"));
         }
@@ -1014,7 +1020,7 @@ impl Plan {
                 data,
                 x0,
                 oracle,
-                optimum_tolerance: tolerance,
+                optimum,
             },
             graph,
             experiments,

@@ -187,6 +187,33 @@ pub fn parse_libsvm(
     })
 }
 
+/// The comma-separated numbers of CSV line `no` (1-based), each finite.
+fn csv_numbers(line: &str, file: &str, no: usize, capacity: usize) -> Result<Vec<f64>, DataError> {
+    // a row has at most one number per two bytes: no huge reservation
+    // for a short line under a large problem.dim
+    let mut row = Vec::with_capacity(capacity.min(line.len() / 2 + 1));
+    for cell in line.split(',') {
+        let c = cell.trim();
+        let v: f64 = c
+            .parse()
+            .map_err(|_| line_err(file, no, format!("{c:?} is not a number")))?;
+        if !v.is_finite() {
+            return Err(line_err(file, no, format!("{c:?} is not finite")));
+        }
+        row.push(v);
+    }
+    Ok(row)
+}
+
+/// The non-blank lines of a CSV that do not start with `#`, with their
+/// 1-based numbers.
+fn csv_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines()
+        .enumerate()
+        .map(|(no, raw)| (no + 1, raw.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+}
+
 /// Parses an x0 CSV: one row per agent, `dim` comma-separated numbers per
 /// row; blank lines and lines starting with `#` are skipped.
 pub fn parse_x0_csv(
@@ -196,28 +223,12 @@ pub fn parse_x0_csv(
     dim: usize,
 ) -> Result<Vec<Vec<f64>>, DataError> {
     let mut rows = Vec::new();
-    for (no, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        // a row has at most one number per two bytes: no huge reservation
-        // for a short line under a large problem.dim
-        let mut row = Vec::with_capacity(dim.min(line.len() / 2 + 1));
-        for cell in line.split(',') {
-            let c = cell.trim();
-            let v: f64 = c
-                .parse()
-                .map_err(|_| line_err(file, no + 1, format!("{c:?} is not a number")))?;
-            if !v.is_finite() {
-                return Err(line_err(file, no + 1, format!("{c:?} is not finite")));
-            }
-            row.push(v);
-        }
+    for (no, line) in csv_lines(text) {
+        let row = csv_numbers(line, file, no, dim)?;
         if row.len() != dim {
             return Err(line_err(
                 file,
-                no + 1,
+                no,
                 format!("{} columns, problem.dim is {dim}", row.len()),
             ));
         }
@@ -230,6 +241,47 @@ pub fn parse_x0_csv(
         });
     }
     Ok(rows)
+}
+
+/// Parses a given optimum `x*`: one row of `dim` comma-separated numbers,
+/// or a column of `dim` lines of one number each (what `numpy.savetxt`
+/// writes for a vector); blank lines and lines starting with `#` are
+/// skipped.
+pub fn parse_x_star_csv(text: &str, file: &str, dim: usize) -> Result<Vec<f64>, DataError> {
+    let mut rows: Vec<(usize, Vec<f64>)> = Vec::new();
+    for (no, line) in csv_lines(text) {
+        rows.push((no, csv_numbers(line, file, no, dim)?));
+    }
+    let shape = |reason: String| DataError::Shape {
+        file: file.to_string(),
+        reason,
+    };
+    match rows.as_slice() {
+        [] => Err(shape(format!("no numbers; x* is one row of {dim} numbers"))),
+        [(no, row)] if row.len() != dim => Err(line_err(
+            file,
+            *no,
+            format!(
+                "{} numbers, problem.dim is {dim} (x* is one row of d numbers)",
+                row.len()
+            ),
+        )),
+        [(_, row)] => Ok(row.clone()),
+        many if many.iter().all(|(_, r)| r.len() == 1) => {
+            if many.len() == dim {
+                Ok(many.iter().map(|(_, r)| r[0]).collect())
+            } else {
+                Err(shape(format!(
+                    "a column of {} numbers, problem.dim is {dim} (x* is one row of d numbers)",
+                    many.len()
+                )))
+            }
+        }
+        many => Err(shape(format!(
+            "{} rows; x* is one row of {dim} numbers",
+            many.len()
+        ))),
+    }
 }
 
 #[cfg(test)]
@@ -304,5 +356,36 @@ mod tests {
         assert_eq!(e.to_string(), "x.csv:2: 1 columns, problem.dim is 2");
         let e = parse_x0_csv("1,2\n", "x.csv", 2, 2).unwrap_err();
         assert!(e.to_string().contains("1 rows"), "{e}");
+    }
+
+    #[test]
+    fn x_star_is_one_row_or_one_column_of_dim_numbers() {
+        let want = vec![1.5, -2.0, 3e-3];
+        for text in ["1.5,-2,3e-3\n", "# x*\n1.5, -2, 3e-3", "1.5\n-2\n\n3e-3\n"] {
+            assert_eq!(
+                parse_x_star_csv(text, "x.csv", 3).unwrap(),
+                want,
+                "{text:?}"
+            );
+        }
+        let e = parse_x_star_csv("1,2\n", "x.csv", 3).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "x.csv:1: 2 numbers, problem.dim is 3 (x* is one row of d numbers)"
+        );
+        let e = parse_x_star_csv("1\n2\n3\n4\n", "x.csv", 3).unwrap_err();
+        assert!(
+            e.to_string().starts_with("x.csv: a column of 4 numbers"),
+            "{e}"
+        );
+        let e = parse_x_star_csv("1,2,3\n4,5,6\n", "x.csv", 3).unwrap_err();
+        assert_eq!(e.to_string(), "x.csv: 2 rows; x* is one row of 3 numbers");
+        let e = parse_x_star_csv("1,nan,3\n", "x.csv", 3).unwrap_err();
+        assert_eq!(e.to_string(), "x.csv:1: \"nan\" is not finite");
+        let e = parse_x_star_csv("\n# nothing\n", "x.csv", 3).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "x.csv: no numbers; x* is one row of 3 numbers"
+        );
     }
 }

@@ -1,12 +1,23 @@
 //! The optimization problems: local objectives `f_i`, their data, the
 //! stochastic gradient oracle, and the central optimum `x*`.
 
+#[cfg(test)]
+mod breast_cancer_like;
+mod curvature;
 mod data;
+mod hessian;
+mod newton_cg;
 mod optimum;
 mod oracle;
 
-pub use data::{DataError, parse_libsvm, parse_x0_csv};
-pub use optimum::{Optimum, OptimumError, newton_cg};
+pub use curvature::{Curvature, PointKind, hessian_extremes};
+pub use data::{DataError, parse_libsvm, parse_x_star_csv, parse_x0_csv};
+pub use hessian::HessianAt;
+pub use newton_cg::{Descent, MAX_ITERATIONS, Stop, newton_cg};
+pub use optimum::{
+    Evidence, Optimum, OptimumError, Source, Start, StartKind, StationaryPoint, default_starts,
+    given, search, start_points,
+};
 pub use oracle::{Oracle, OracleKind};
 
 /// The per-sample loss.
@@ -45,6 +56,13 @@ fn logistic_weight(t: f64) -> f64 {
     } else {
         1.0 / (1.0 + e)
     }
+}
+
+/// Whether a local objective of this loss and regularizer is convex
+/// whatever its data: no regularizer, or the quadratic, whose unit
+/// curvature outweighs the regularizer's most negative one, `−λα/2`.
+pub fn is_convex(loss: Loss, lambda: f64, alpha: f64) -> bool {
+    lambda == 0.0 || (loss == Loss::Quadratic && lambda * alpha <= 2.0)
 }
 
 /// One agent's objective
@@ -233,6 +251,11 @@ impl LocalProblem {
         self.add_regularizer_gradient(x, grad);
     }
 
+    /// Whether `f_i` is convex whatever its data ([`is_convex`]).
+    pub fn is_convex(&self) -> bool {
+        is_convex(self.loss, self.lambda, self.alpha)
+    }
+
     /// Hessian-vector product `∇²f_i(x) p` into `out`.
     pub fn hessian_vector(&self, x: &[f64], p: &[f64], out: &mut [f64]) {
         out.fill(0.0);
@@ -268,6 +291,11 @@ impl Problem {
     /// Dimension `d`.
     pub fn dim(&self) -> usize {
         self.locals[0].dim
+    }
+
+    /// Whether `f` is convex whatever the data ([`LocalProblem::is_convex`]).
+    pub fn is_convex(&self) -> bool {
+        self.locals.iter().all(|p| p.is_convex())
     }
 
     /// `f(x)`.

@@ -1,15 +1,200 @@
-//! The central optimum `x*` of `f`, by truncated Newton (Newton-CG).
+//! The central optimum `x*` of `f`, and the evidence for it.
 //!
-//! Matrix-free: it needs only gradients and Hessian-vector products, so it
-//! serves `d = 10` and `d = 10^6` alike. Negative curvature (the
-//! regularizer is nonconvex) falls back to the steepest-descent direction.
+//! Every residual a run reports is measured against `x*`, so on a problem
+//! that may be nonconvex one descent is not enough: it finds the minimum
+//! of the basin it starts in. The search runs a descent (Newton-CG with a
+//! line search on `f`, [`super::newton_cg`]) from several starts, leaves
+//! any saddle it lands on along the Hessian's negative direction, groups
+//! the stationary points reached, and keeps the lowest. The Hessian's
+//! smallest eigenvalue at each point ([`super::curvature`]) says whether
+//! it is a minimum.
 
 use super::Problem;
+use super::curvature::{Curvature, PointKind, hessian_extremes};
+use super::newton_cg::{Descent, MAX_ITERATIONS, Stop, newton_cg};
+use crate::rng::{self, Purpose};
+use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
+use std::fmt;
 use thiserror::Error;
 
-/// The computed optimum.
+/// Two stationary points closer than this, relative to `1 + ‖x‖`, are
+/// one: descents from different starts stop anywhere within the
+/// tolerance ball, which an ill-conditioned minimum stretches to about
+/// `tolerance / λ_min`.
+const SAME_POINT_RELATIVE: f64 = 1e-4;
+
+/// Saddles one descent may leave before it gives up.
+const MAX_ESCAPES: usize = 8;
+
+/// Random starts in the default search.
+pub const DEFAULT_RANDOM_STARTS: usize = 4;
+
+/// Largest default number of starts (many agents would otherwise mean as
+/// many descents).
+pub const MAX_DEFAULT_STARTS: usize = 24;
+
+/// Where a descent started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartKind {
+    /// The mean of the agents' initial points.
+    MeanInitial,
+    /// The origin.
+    Zero,
+    /// The `k`-th keyed random point.
+    Random(usize),
+    /// Agent `i`'s initial point.
+    Initial(usize),
+}
+
+impl fmt::Display for StartKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StartKind::MeanInitial => f.write_str("mean of x0"),
+            StartKind::Zero => f.write_str("zero"),
+            StartKind::Random(k) => write!(f, "random point {k}"),
+            StartKind::Initial(i) => write!(f, "x0 of agent {i}"),
+        }
+    }
+}
+
+/// One start of the search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// What it is.
+    pub kind: StartKind,
+    /// The point.
+    pub x: Vec<f64>,
+}
+
+/// How many starts the search runs by default: one on a convex problem;
+/// otherwise the mean of x0, zero, a few random points and every agent's
+/// x0, at most [`MAX_DEFAULT_STARTS`].
+pub fn default_starts(convex: bool, agents: usize) -> usize {
+    if convex {
+        1
+    } else {
+        (2 + DEFAULT_RANDOM_STARTS + agents).min(MAX_DEFAULT_STARTS)
+    }
+}
+
+/// The first `count` starts, in this order: the mean of `x0` (the only
+/// start of a single-start search), zero, [`DEFAULT_RANDOM_STARTS`] random
+/// points, each agent's `x0`, then more random points. Random point `k` is
+/// `N(0, s_k² I)` from its own keyed stream, with `s_k` cycling through
+/// `scale · (1, 3, 10)`: the basins of a nonconvex regularizer sit at the
+/// scale `1/√α` of its bend and beyond.
+pub fn start_points(x0: &[Vec<f64>], count: usize, seed: u64, scale: f64) -> Vec<Start> {
+    let d = x0.first().map_or(0, Vec::len);
+    let n = x0.len();
+    let random = |k: usize| {
+        let s = scale * [1.0, 3.0, 10.0][k % 3];
+        let mut r = rng::stream(seed, k as u64, Purpose::OptimumStart);
+        Start {
+            kind: StartKind::Random(k),
+            x: (0..d)
+                .map(|_| {
+                    let z: f64 = StandardNormal.sample(&mut r);
+                    s * z
+                })
+                .collect(),
+        }
+    };
+    let mut starts = Vec::with_capacity(count);
+    let mut mean = vec![0.0; d];
+    for x in x0 {
+        for (s, v) in mean.iter_mut().zip(x) {
+            *s += v / n as f64;
+        }
+    }
+    starts.push(Start {
+        kind: StartKind::MeanInitial,
+        x: mean,
+    });
+    starts.push(Start {
+        kind: StartKind::Zero,
+        x: vec![0.0; d],
+    });
+    starts.extend((0..DEFAULT_RANDOM_STARTS).map(random));
+    starts.extend(x0.iter().enumerate().map(|(i, x)| Start {
+        kind: StartKind::Initial(i),
+        x: x.clone(),
+    }));
+    let mut k = DEFAULT_RANDOM_STARTS;
+    while starts.len() < count {
+        starts.push(random(k));
+        k += 1;
+    }
+    starts.truncate(count);
+    starts
+}
+
+/// Where `x*` came from.
 #[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Source {
+    /// The multi-start search.
+    Search,
+    /// Given by the user (`problem.x_star_file`).
+    File(String),
+}
+
+/// One distinct stationary point the search reached.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StationaryPoint {
+    /// `f` there.
+    pub f: f64,
+    /// `‖∇f‖` there.
+    pub grad_norm: f64,
+    /// Minimum, flat or saddle, from the Hessian.
+    pub kind: PointKind,
+    /// Smallest Hessian eigenvalue there (Lanczos estimate).
+    pub min_hessian_eigenvalue: f64,
+    /// `‖x − x*‖`.
+    pub distance_to_x_star: f64,
+    /// Starts whose descent ended here.
+    pub starts: usize,
+    /// The first of them.
+    pub first_start: String,
+}
+
+/// What the search did and found: the `optimum` of `summary.json`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evidence {
+    /// Search or file.
+    pub source: Source,
+    /// `‖∇f‖` a descent had to reach.
+    pub tolerance: f64,
+    /// Descents run.
+    pub starts: usize,
+    /// Descents that reached the tolerance.
+    pub converged: usize,
+    /// The distinct stationary points, lowest `f` first: `x*` is the first.
+    /// Empty when `x*` was given.
+    pub points: Vec<StationaryPoint>,
+    /// The Hessian at `x*`.
+    pub curvature: Curvature,
+    /// The lowest `f` of a descent that did not converge, when one did not.
+    pub lowest_unconverged_f: Option<f64>,
+}
+
+impl Evidence {
+    /// Distinct stationary points that are minima (or flat).
+    pub fn minima(&self) -> usize {
+        self.points
+            .iter()
+            .filter(|p| p.kind != PointKind::SaddleOrMaximum)
+            .count()
+    }
+
+    /// Whether the Hessian at `x*` is positive definite.
+    pub fn positive_definite(&self) -> bool {
+        self.curvature.kind() == PointKind::Minimum
+    }
+}
+
+/// The optimum and how it was found.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Optimum {
     /// `x*`.
     pub x_star: Vec<f64>,
@@ -17,117 +202,444 @@ pub struct Optimum {
     pub f_star: f64,
     /// `‖∇f(x*)‖`.
     pub grad_norm: f64,
-    /// Newton iterations used.
+    /// Newton iterations of the descent that found `x*`.
     pub iterations: usize,
+    /// The evidence.
+    pub evidence: Evidence,
 }
 
-/// Newton-CG did not reach the tolerance.
+/// No descent reached the tolerance.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[error(
-    "the optimum search stopped at ‖∇f‖ = {grad_norm:e} after {iterations} iterations (tolerance {tolerance:e})"
+    "the optimum search stopped at ‖∇f‖ = {grad_norm:e} after {iterations} iterations (tolerance {tolerance:e}{}); a looser problem.optimum.tolerance may do",
+    if *starts > 1 { format!(", best of {starts} starts") } else { String::new() }
 )]
 pub struct OptimumError {
-    /// Gradient norm reached.
+    /// Smallest gradient norm any descent reached.
     pub grad_norm: f64,
-    /// Iterations used.
+    /// Iterations of that descent.
     pub iterations: usize,
     /// Tolerance asked for.
     pub tolerance: f64,
+    /// Descents run.
+    pub starts: usize,
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
 }
 
-/// Minimizes `f` from `start` until `‖∇f‖ ≤ tolerance`.
-pub fn newton_cg(
+fn norm(a: &[f64]) -> f64 {
+    a.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// A point along `direction` from `x` with `f` clearly below `fx`, when
+/// there is one: the way out of a saddle with curvature `lambda < 0`.
+fn escape(
     problem: &Problem,
-    start: &[f64],
-    tolerance: f64,
-) -> Result<Optimum, OptimumError> {
-    let d = problem.dim();
-    let max_iter = 100;
-    let mut x = start.to_vec();
-    let (mut g, mut scratch) = (vec![0.0; d], vec![0.0; d]);
-    let (mut p, mut r, mut q, mut hq) = (vec![0.0; d], vec![0.0; d], vec![0.0; d], vec![0.0; d]);
-    let mut trial = vec![0.0; d];
-    let mut fx = problem.value_and_gradient(&x, &mut g, &mut scratch);
-    let mut best_gn = f64::INFINITY;
-    for iter in 0..max_iter {
-        let gn = dot(&g, &g).sqrt();
-        best_gn = best_gn.min(gn);
-        if gn <= tolerance {
-            return Ok(Optimum {
-                x_star: x,
-                f_star: fx,
-                grad_norm: gn,
-                iterations: iter,
-            });
-        }
-        // CG on H p = −g, stopped early far from the optimum (Eisenstat–Walker).
-        let cg_tol = gn * gn.sqrt().min(0.5);
-        p.fill(0.0);
-        for (ri, gi) in r.iter_mut().zip(&g) {
-            *ri = -gi;
-        }
-        q.copy_from_slice(&r);
-        let mut rr = dot(&r, &r);
-        for cg_iter in 0..(2 * d).max(20) {
-            problem.hessian_vector(&x, &q, &mut hq, &mut scratch);
-            let curv = dot(&q, &hq);
-            if curv <= 1e-14 * dot(&q, &q) {
-                if cg_iter == 0 {
-                    for (pi, gi) in p.iter_mut().zip(&g) {
-                        *pi = -gi;
-                    }
-                }
-                break;
+    x: &[f64],
+    fx: f64,
+    direction: &[f64],
+    lambda: f64,
+) -> Option<Vec<f64>> {
+    let mut t = norm(x).max(1.0);
+    let mut trial = vec![0.0; x.len()];
+    for _ in 0..50 {
+        for sign in [1.0, -1.0] {
+            for ((y, a), v) in trial.iter_mut().zip(x).zip(direction) {
+                *y = a + sign * t * v;
             }
-            let a = rr / curv;
-            for i in 0..d {
-                p[i] += a * q[i];
-                r[i] -= a * hq[i];
-            }
-            let rr_new = dot(&r, &r);
-            if rr_new.sqrt() <= cg_tol {
-                break;
-            }
-            let beta = rr_new / rr;
-            rr = rr_new;
-            for i in 0..d {
-                q[i] = r[i] + beta * q[i];
+            // a quarter of the decrease the quadratic model promises
+            if problem.value(&trial) < fx - 0.125 * lambda.abs() * t * t {
+                return Some(trial);
             }
         }
-        // Backtracking; near the optimum `f` changes below its rounding, so a
-        // step that keeps `f` within rounding of its value is accepted.
-        let slope = dot(&g, &p);
-        let mut t = 1.0;
-        let slack = 1e-14 * fx.abs().max(1.0);
-        for _ in 0..60 {
-            for i in 0..d {
-                trial[i] = x[i] + t * p[i];
-            }
-            let ft = problem.value(&trial);
-            if ft <= fx + 1e-4 * t * slope + slack {
-                break;
-            }
-            t *= 0.5;
-        }
-        x.copy_from_slice(&trial);
-        fx = problem.value_and_gradient(&x, &mut g, &mut scratch);
+        t *= 0.5;
     }
-    let gn = dot(&g, &g).sqrt();
-    if gn <= tolerance {
-        return Ok(Optimum {
-            x_star: x,
-            f_star: fx,
-            grad_norm: gn,
-            iterations: max_iter,
+    None
+}
+
+/// `f(i)` for `i` in `0..count`, on up to as many threads as there are
+/// cores. Each result depends on `i` alone, so the order of the results,
+/// and every bit of them, is the same on any machine.
+fn parallel_map<T: Send>(count: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(count);
+    if threads <= 1 {
+        return (0..count).map(f).collect();
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut done: Vec<(usize, T)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if i >= count {
+                            return mine;
+                        }
+                        mine.push((i, f(i)));
+                    }
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("a descent does not panic"))
+            .collect()
+    });
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, t)| t).collect()
+}
+
+/// A distinct stationary point: the descent that reached it first, the
+/// Hessian there, and how many descents reached it.
+struct Group {
+    descent: Descent,
+    /// The start whose descent (maybe after leaving saddles) ended here.
+    start: usize,
+    iterations: usize,
+    curvature: Curvature,
+    members: usize,
+}
+
+/// Runs a descent from every start and keeps the lowest stationary point.
+/// Descents that end at one point (within [`SAME_POINT_RELATIVE`]) count
+/// as one; the Hessian is checked once per point, and a descent that ended
+/// at a saddle goes on from a point below it along the negative direction.
+/// Ties go to the earliest start, so a single-start search and a
+/// multi-start one that finds nothing lower give the same `x*` to the last
+/// bit.
+pub fn search(
+    problem: &Problem,
+    starts: &[Start],
+    tolerance: f64,
+    seed: u64,
+) -> Result<Optimum, OptimumError> {
+    let descents = parallel_map(starts.len(), |i| {
+        newton_cg(problem, &starts[i].x, tolerance, MAX_ITERATIONS)
+    });
+    let mut groups: Vec<Group> = Vec::new();
+    let mut lowest_unconverged_f: Option<f64> = None;
+    let mut closest: Option<(f64, usize)> = None;
+    let mut unconverged = 0;
+    // (start, descent, iterations so far, saddles left so far), in start order
+    let mut queue: std::collections::VecDeque<(usize, Descent, usize, usize)> = descents
+        .into_iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let it = d.iterations;
+            (i, d, it, 0)
+        })
+        .collect();
+    while let Some((start, descent, iterations, escapes)) = queue.pop_front() {
+        if descent.stop != Stop::Converged {
+            unconverged += 1;
+            if descent.f.is_finite() {
+                let f = descent.f;
+                lowest_unconverged_f = Some(lowest_unconverged_f.map_or(f, |l| l.min(f)));
+            }
+            if closest.is_none_or(|(g, _)| descent.best_grad_norm < g) {
+                closest = Some((descent.best_grad_norm, iterations));
+            }
+            continue;
+        }
+        let x = &descent.x;
+        let same = groups.iter_mut().find(|g| {
+            let y = &g.descent.x;
+            distance(x, y) <= SAME_POINT_RELATIVE * (1.0 + norm(x).max(norm(y)))
+        });
+        if let Some(g) = same {
+            g.members += 1;
+            continue;
+        }
+        let mut r = rng::stream(
+            seed,
+            (start + escapes * starts.len()) as u64,
+            Purpose::Curvature,
+        );
+        let curvature = hessian_extremes(problem, x, &mut r);
+        if curvature.kind() == PointKind::SaddleOrMaximum && escapes < MAX_ESCAPES {
+            let below = escape(
+                problem,
+                x,
+                descent.f,
+                &curvature.direction,
+                curvature.min_eigenvalue,
+            );
+            if let Some(from) = below {
+                let next = newton_cg(problem, &from, tolerance, MAX_ITERATIONS);
+                let it = iterations + next.iterations;
+                queue.push_back((start, next, it, escapes + 1));
+            }
+        }
+        groups.push(Group {
+            descent,
+            start,
+            iterations,
+            curvature,
+            members: 1,
         });
     }
-    Err(OptimumError {
-        grad_norm: gn.min(best_gn),
-        iterations: max_iter,
-        tolerance,
+    // the lowest f; on a tie the earliest group, i.e. the earliest start
+    let Some(best) = (0..groups.len()).reduce(|a, b| {
+        if groups[b].descent.f < groups[a].descent.f {
+            b
+        } else {
+            a
+        }
+    }) else {
+        let (grad_norm, iterations) = closest.expect("at least one start");
+        return Err(OptimumError {
+            grad_norm,
+            iterations,
+            tolerance,
+            starts: starts.len(),
+        });
+    };
+    let x_star = groups[best].descent.x.clone();
+    let mut points: Vec<StationaryPoint> = groups
+        .iter()
+        .map(|g| StationaryPoint {
+            f: g.descent.f,
+            grad_norm: g.descent.grad_norm,
+            kind: g.curvature.kind(),
+            min_hessian_eigenvalue: g.curvature.min_eigenvalue,
+            distance_to_x_star: distance(&g.descent.x, &x_star),
+            starts: g.members,
+            first_start: starts[g.start].kind.to_string(),
+        })
+        .collect();
+    // x* first, also when another point's f is equal
+    points.sort_by(|a, b| {
+        (a.distance_to_x_star > 0.0)
+            .cmp(&(b.distance_to_x_star > 0.0))
+            .then(a.f.total_cmp(&b.f))
+    });
+    let converged = starts.len() - unconverged;
+    let g = groups.swap_remove(best);
+    Ok(Optimum {
+        f_star: g.descent.f,
+        grad_norm: g.descent.grad_norm,
+        iterations: g.iterations,
+        evidence: Evidence {
+            source: Source::Search,
+            tolerance,
+            starts: starts.len(),
+            converged,
+            points,
+            curvature: g.curvature,
+            lowest_unconverged_f,
+        },
+        x_star,
     })
+}
+
+/// A user's `x*` (from `path`), with its gradient and Hessian measured.
+pub fn given(
+    problem: &Problem,
+    x_star: Vec<f64>,
+    path: &str,
+    tolerance: f64,
+    seed: u64,
+) -> Optimum {
+    let d = problem.dim();
+    let (mut g, mut scratch) = (vec![0.0; d], vec![0.0; d]);
+    let f_star = problem.value_and_gradient(&x_star, &mut g, &mut scratch);
+    let grad_norm = norm(&g);
+    let curvature = hessian_extremes(
+        problem,
+        &x_star,
+        &mut rng::stream(seed, 0, Purpose::Curvature),
+    );
+    Optimum {
+        f_star,
+        grad_norm,
+        iterations: 0,
+        evidence: Evidence {
+            source: Source::File(path.to_string()),
+            tolerance,
+            starts: 0,
+            converged: 0,
+            points: Vec::new(),
+            curvature,
+            lowest_unconverged_f: None,
+        },
+        x_star,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::{LocalProblem, Loss};
+    use std::sync::Arc;
+
+    /// `f(x) = ½ (x₁ − 3)² + ½ (x₂ − ½)² + 6 Σ x²/(1+x²)` (up to a
+    /// constant), as three agents' least squares with centres around
+    /// `(3, ½)`. In `x₁` it has a deep minimum near 0.26 (the regularizer's
+    /// well), a maximum near 1.80 and a shallow minimum near 2.31 (the
+    /// data's); in `x₂` one minimum near 0.04.
+    fn two_minima() -> Problem {
+        let local = |c1: f64, c2: f64| {
+            Arc::new(LocalProblem {
+                loss: Loss::Squared,
+                lambda: 6.0,
+                alpha: 1.0,
+                dim: 2,
+                // rows (√2, 0) and (0, √2): ½ · ½ · 2 (x − c)² per coordinate
+                features: vec![2f64.sqrt(), 0.0, 0.0, 2f64.sqrt()],
+                targets: vec![2f64.sqrt() * c1, 2f64.sqrt() * c2],
+            })
+        };
+        Problem {
+            locals: vec![local(2.5, 0.0), local(3.0, 0.5), local(3.5, 1.0)],
+        }
+    }
+
+    /// The root of `∂f/∂x_s` in `[lo, hi]` (a sign change), by bisection.
+    fn root(p: &Problem, x: &[f64], s: usize, mut lo: f64, mut hi: f64) -> f64 {
+        let d = |v: f64| {
+            let mut y = x.to_vec();
+            y[s] = v;
+            let (mut g, mut scratch) = (vec![0.0; 2], vec![0.0; 2]);
+            p.value_and_gradient(&y, &mut g, &mut scratch);
+            g[s]
+        };
+        let up = d(hi) > 0.0;
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if (d(mid) > 0.0) == up {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    #[test]
+    fn the_deeper_of_two_minima_is_chosen_from_any_x0() {
+        let p = two_minima();
+        let x2 = root(&p, &[0.0, 0.0], 1, -1.0, 1.0);
+        let deep = [root(&p, &[0.0, x2], 0, 0.0, 1.0), x2];
+        let shallow = [root(&p, &[0.0, x2], 0, 2.0, 3.0), x2];
+        assert!(p.value(&deep) < p.value(&shallow) - 1.0);
+        let placements: [[f64; 2]; 4] = [[2.3, 0.0], [0.3, 0.0], [9.0, -4.0], [2.6, 1.5]];
+        for at in placements {
+            // every agent starts at `at`, and at `at` plus a little
+            let x0: Vec<Vec<f64>> = (0..3)
+                .map(|i| vec![at[0] + 0.05 * i as f64, at[1]])
+                .collect();
+            let starts = start_points(&x0, default_starts(p.is_convex(), 3), 1, 1.0);
+            assert_eq!(starts.len(), 9);
+            let o = search(&p, &starts, 1e-10, 1).unwrap();
+            assert!(
+                distance(&o.x_star, &deep) < 1e-8,
+                "from {at:?}: {:?}",
+                o.x_star
+            );
+            assert!(o.f_star <= p.value(&deep) + 1e-12);
+            let e = &o.evidence;
+            assert_eq!(e.minima(), 2, "from {at:?}: {:?}", e.points);
+            assert_eq!(e.points[0].f, o.f_star);
+            assert!(e.points[1].f > o.f_star + 1.0);
+            assert!(e.positive_definite());
+            assert_eq!(e.converged, 9);
+            assert_eq!(e.points.iter().map(|q| q.starts).sum::<usize>(), 9);
+        }
+        // one start from the shallow basin stays there: there are two minima
+        let x0 = vec![vec![2.3, 0.0]; 3];
+        let o = search(&p, &start_points(&x0, 1, 1, 1.0), 1e-10, 1).unwrap();
+        assert!(distance(&o.x_star, &shallow) < 1e-8, "{:?}", o.x_star);
+        assert_eq!(o.evidence.points.len(), 1);
+    }
+
+    #[test]
+    fn a_descent_that_starts_on_a_saddle_leaves_it() {
+        let p = two_minima();
+        let x2 = root(&p, &[0.0, 0.0], 1, -1.0, 1.0);
+        let saddle = vec![root(&p, &[0.0, x2], 0, 1.5, 2.0), x2];
+        let start = Start {
+            kind: StartKind::Zero,
+            x: saddle.clone(),
+        };
+        // the gradient there is below the tolerance: Newton-CG stops at once
+        assert_eq!(newton_cg(&p, &saddle, 1e-10, MAX_ITERATIONS).iterations, 0);
+        let o = search(&p, &[start], 1e-10, 1).unwrap();
+        let e = &o.evidence;
+        assert_eq!(e.points.len(), 2, "{:?}", e.points);
+        let at_saddle = e
+            .points
+            .iter()
+            .find(|q| q.kind == PointKind::SaddleOrMaximum);
+        let at_saddle = at_saddle.expect("the saddle is reported");
+        assert!(at_saddle.f > o.f_star && at_saddle.min_hessian_eigenvalue < 0.0);
+        assert_eq!(e.curvature.kind(), PointKind::Minimum);
+        assert!(o.grad_norm <= 1e-10);
+        assert!((o.x_star[0] - saddle[0]).abs() > 0.3, "{:?}", o.x_star);
+    }
+
+    #[test]
+    fn the_start_order_is_mean_zero_random_agents_then_more_random() {
+        let x0 = vec![vec![1.0, 2.0], vec![3.0, 4.0]];
+        let s = start_points(&x0, 10, 5, 2.0);
+        let kinds: Vec<StartKind> = s.iter().map(|s| s.kind).collect();
+        use StartKind::*;
+        assert_eq!(
+            kinds,
+            [
+                MeanInitial,
+                Zero,
+                Random(0),
+                Random(1),
+                Random(2),
+                Random(3),
+                Initial(0),
+                Initial(1),
+                Random(4),
+                Random(5)
+            ]
+        );
+        assert_eq!(s[0].x, vec![2.0, 3.0]);
+        assert_eq!(s[1].x, vec![0.0, 0.0]);
+        assert_eq!(s[7].x, vec![3.0, 4.0]);
+        // keyed: the same seed gives the same points, another seed others
+        assert_eq!(start_points(&x0, 10, 5, 2.0), s);
+        assert_ne!(start_points(&x0, 10, 6, 2.0)[2], s[2]);
+        assert_eq!(start_points(&x0, 1, 5, 2.0).len(), 1);
+        assert_eq!(default_starts(true, 6), 1);
+        assert_eq!(default_starts(false, 6), 12);
+        assert_eq!(default_starts(false, 64), MAX_DEFAULT_STARTS);
+    }
+
+    #[test]
+    fn no_converged_descent_is_an_error_naming_the_tolerance() {
+        let p = two_minima();
+        let e = search(&p, &start_points(&[vec![2.3, 0.0]], 3, 1, 1.0), 1e-300, 1).unwrap_err();
+        assert_eq!(e.starts, 3);
+        let m = e.to_string();
+        assert!(
+            m.contains("problem.optimum.tolerance") && m.contains("best of 3 starts"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn a_given_optimum_is_measured() {
+        let p = two_minima();
+        let o = given(&p, vec![2.0, 0.0], "x.csv", 1e-10, 1);
+        assert_eq!(o.evidence.source, Source::File("x.csv".into()));
+        let (mut g, mut s) = (vec![0.0; 2], vec![0.0; 2]);
+        assert_eq!(o.f_star, p.value_and_gradient(&[2.0, 0.0], &mut g, &mut s));
+        assert_eq!(o.grad_norm, norm(&g));
+        // x₁ = 2 lies between the maximum and the shallow minimum: f'' < 0
+        assert_eq!(o.evidence.curvature.kind(), PointKind::SaddleOrMaximum);
+    }
 }
