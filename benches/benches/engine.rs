@@ -1,5 +1,6 @@
 //! The in-process engine on the paper config: one experiment of 2000
-//! rounds per iteration, and the whole config (six experiments).
+//! rounds per iteration, and the whole config (six experiments); and the
+//! start-up before the first round, the data and the search for x*.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use shared::config::{Config, Plan};
@@ -38,5 +39,21 @@ fn engine(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, engine);
+/// `Instance::new`: the synthetic data and the optimum search, with the
+/// default starts and with one descent.
+fn startup(c: &mut Criterion) {
+    let plan = Plan::resolve(Config::paper()).expect("paper config");
+    let mut single = plan.clone();
+    single.problem.optimum.starts = Some(1);
+    let mut g = c.benchmark_group("startup/paper");
+    g.sample_size(20);
+    for (name, plan) in [("default-starts", plan), ("one-start", single)] {
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(Instance::new(plan.clone()).expect("optimum").optimum.f_star))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, engine, startup);
 criterion_main!(benches);

@@ -302,7 +302,7 @@ impl OptimumSummary {
                 self.min_hessian_eigenvalue
             ))),
             "flat" => out.push(Remark::Note(format!(
-                "the Hessian at x* is singular (smallest eigenvalue {:.1e}, largest {:.3e}): x* is not an isolated minimum, and R_k depends on which point of the flat set x* is",
+                "the Hessian at x* is singular (smallest eigenvalue {:.1e}, largest {:.3e}): along a flat direction x* is no isolated minimum, and may be no minimum at all",
                 self.min_hessian_eigenvalue, self.max_hessian_eigenvalue
             ))),
             _ => {}

@@ -124,7 +124,8 @@ fn start_long(s: &Scratch, engine: &str) -> (KillOnDrop, std::path::PathBuf) {
     let cfg = s.write("long.toml", &long());
     let out = s.path().join(format!("out-{engine}"));
     let agents = if engine == "processes" { 6 } else { 0 };
-    let child = crate::support::start_run(&cfg, &out, &["--engine", engine], "cp", 3, agents);
+    // the header and three rows: the SIGTERM test keeps at least three
+    let child = crate::support::start_run(&cfg, &out, &["--engine", engine], "cp", 4, agents);
     (child, out)
 }
 

@@ -105,6 +105,7 @@ fn check_run_folder(out: &Path, names: &[&str], processes: bool) {
         "x_star",
         "f_star",
         "optimum_grad_norm",
+        "optimum",
         "target_residual",
         "wall_seconds",
         "claims",
@@ -120,6 +121,38 @@ fn check_run_folder(out: &Path, names: &[&str], processes: bool) {
         "mixing_spectral_gap",
     ] {
         assert!(summary["graph"].get(key).is_some(), "graph lacks {key}");
+    }
+    for key in [
+        "source",
+        "tolerance",
+        "stationary",
+        "starts",
+        "converged",
+        "stationary_points",
+        "minima",
+        "f_best",
+        "f_worst",
+        "min_hessian_eigenvalue",
+        "max_hessian_eigenvalue",
+        "eigenvalue_residual",
+        "lanczos_steps",
+        "hessian_positive_definite",
+        "kind",
+        "points",
+    ] {
+        assert!(summary["optimum"].get(key).is_some(), "optimum lacks {key}");
+    }
+    for key in [
+        "f",
+        "grad_norm",
+        "kind",
+        "min_hessian_eigenvalue",
+        "distance_to_x_star",
+        "starts",
+        "first_start",
+    ] {
+        let p = &summary["optimum"]["points"][0];
+        assert!(p.get(key).is_some(), "optimum.points lacks {key}");
     }
     let exps = summary["experiments"].as_array().unwrap();
     assert_eq!(exps.len(), names.len());

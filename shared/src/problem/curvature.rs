@@ -12,7 +12,6 @@ use super::hessian::HessianAt;
 use crate::rng::Rng;
 use nalgebra::DMatrix;
 use rand_distr::{Distribution, StandardNormal};
-use serde::Serialize;
 
 /// Largest Krylov space.
 const MAX_STEPS: usize = 50;
@@ -25,8 +24,7 @@ const BASIS_BUDGET: usize = 1 << 23;
 const ZERO_RELATIVE: f64 = 1e-9;
 
 /// What the Hessian says about a stationary point.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PointKind {
     /// Positive definite: a strict local minimum.
     Minimum,
@@ -49,7 +47,7 @@ impl PointKind {
 }
 
 /// The Lanczos estimate at one point.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Curvature {
     /// Estimate of the smallest eigenvalue (never below the true one by
     /// more than `residual`).
@@ -61,7 +59,6 @@ pub struct Curvature {
     /// Hessian-vector products used.
     pub steps: usize,
     /// The unit Ritz vector of `min_eigenvalue`.
-    #[serde(skip)]
     pub direction: Vec<f64>,
 }
 

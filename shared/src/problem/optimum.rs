@@ -14,7 +14,6 @@ use super::curvature::{Curvature, PointKind, hessian_extremes};
 use super::newton_cg::{Descent, MAX_ITERATIONS, Stop, newton_cg};
 use crate::rng::{self, Purpose};
 use rand_distr::{Distribution, StandardNormal};
-use serde::Serialize;
 use std::fmt;
 use thiserror::Error;
 
@@ -130,8 +129,7 @@ pub fn start_points(x0: &[Vec<f64>], count: usize, seed: u64, scale: f64) -> Vec
 }
 
 /// Where `x*` came from.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Source {
     /// The multi-start search.
     Search,
@@ -140,7 +138,7 @@ pub enum Source {
 }
 
 /// One distinct stationary point the search reached.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StationaryPoint {
     /// `f` there.
     pub f: f64,
