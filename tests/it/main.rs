@@ -5,6 +5,7 @@ mod cli;
 mod failures;
 mod first_use;
 mod observe;
+mod optimum;
 mod processes;
 mod report;
 mod support;

@@ -89,7 +89,10 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
         let start = Instant::now();
         loop {
             let ended = child.0.as_mut().unwrap().try_wait().unwrap().is_some();
-            if reads {
+            // the observer that stops reading takes its first message
+            // while the run is live (samples refer to the publisher's
+            // memory, gone once the run has ended), then reads no more
+            if reads || seen == 0 {
                 while let Some(m) = sub.receive().unwrap() {
                     let h: shared::wire::MessageHeader = (*m.user_header()).into();
                     assert_eq!(h.sender, 0);
@@ -98,6 +101,9 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
                     }
                     last_round = Some(h.round);
                     seen += 1;
+                    if !reads {
+                        break;
+                    }
                 }
             }
             if ended {
@@ -108,12 +114,6 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
         }
         let o = crate::support::finish(child, Duration::from_secs(120));
         assert!(o.status.success(), "observer reads={reads}: {}", stderr(&o));
-        if !reads {
-            // it was attached while messages flowed: its queue is full
-            while sub.receive().unwrap().is_some() {
-                seen += 1;
-            }
-        }
         assert!(seen >= 1, "observer reads={reads} never saw a message");
         let a = std::fs::read(reference.join("cp/trace.csv")).unwrap();
         let b = std::fs::read(out.join("cp/trace.csv")).unwrap();

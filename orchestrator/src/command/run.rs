@@ -8,7 +8,8 @@ use crate::outdir::{self, OutRequest};
 use crate::output::{self, TraceWriter};
 use crate::progress::Bars;
 use crate::summary::{
-    Claim, ExperimentSummary, GraphSummary, Status, Summary, Verdict, experiment_summary,
+    Claim, ExperimentSummary, GraphSummary, OptimumSummary, Remark, Status, Summary, Verdict,
+    experiment_summary,
 };
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
@@ -86,6 +87,15 @@ pub fn execute(job: Job) -> CmdResult {
             }));
         }
     };
+    // before the run, so a long run does not hide that its x* is doubtful
+    let optimum = OptimumSummary::new(&inst.optimum);
+    for r in optimum.remarks(inst.optimum.f_star, inst.optimum.grad_norm) {
+        match r {
+            Remark::Warning(w) => eprintln!("warning: {w}"),
+            Remark::Note(n) if !job.quiet => eprintln!("note: {n}"),
+            Remark::Note(_) => {}
+        }
+    }
     output::write_atomic(
         &out.join("config.toml"),
         inst.plan.config.to_toml().as_bytes(),
@@ -358,6 +368,7 @@ fn build_summary(
         x_star: inst.optimum.x_star.clone(),
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
+        optimum: Some(OptimumSummary::new(&inst.optimum)),
         target_residual: plan.config.report.target_residual,
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,
