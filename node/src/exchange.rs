@@ -1,10 +1,12 @@
 //! Exchange-only rounds for transport benchmarks (`cpsgd bench`): the same
 //! transport, header and round protocol as the round loop, with no
-//! gradient and no codec. The sender writes every payload byte (as an
-//! encoder would); receivers check the header and sample the payload.
+//! gradient and no codec, gathered by the round loop's own [`gather`]. The
+//! sender writes every payload byte (as an encoder would); receivers check
+//! the header and sample the payload.
 
 use crate::clock::now_ns;
-use crate::runtime::NodeError;
+use crate::gather::{Gathered, Round, gather, round_timeout};
+use crate::runtime::{NodeError, stopped};
 use crate::signals;
 use crate::stats::AgentStats;
 use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
@@ -12,7 +14,7 @@ use crate::transport::Transport;
 use shared::compress::{CodecId, WireFloat};
 use shared::config::Plan;
 use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The byte round `t` writes.
 fn pattern(t: u64, sender: usize) -> u8 {
@@ -36,16 +38,22 @@ pub fn run<T: Transport>(
         ..Head::default()
     };
     sink.send(head(kind::READY), 0, &mut |_| {})?;
-    crate::control::wait_for_go(startup).map_err(NodeError::Stopped)?;
+    crate::control::wait_for_go(startup).map_err(|e| {
+        if signals::requested() {
+            stopped()
+        } else {
+            NodeError::Setup(e)
+        }
+    })?;
     let nb = plan.graph.neighbors(id).to_vec();
     let mut stats = AgentStats::new(&nb);
     let mut got = vec![false; nb.len()];
     let msg_bytes = (HEADER_LEN + payload) as u64;
-    let timeout = Duration::from_millis(plan.config.runtime.round_timeout_ms.unwrap_or(10_000));
+    let mut slowest = Duration::ZERO;
     let start_ns = now_ns();
     for t in 0..plan.rounds() {
         if signals::requested() {
-            return Err(NodeError::Stopped("a stop request".into()));
+            return Err(stopped());
         }
         let t0 = now_ns();
         let h = MessageHeader::new(
@@ -65,67 +73,48 @@ pub fn run<T: Transport>(
             })?
             .expect("filling cannot fail");
         let t1 = now_ns();
+        let round = Round {
+            agent: id,
+            neighbors: &nb,
+            experiment: 0,
+            round: t,
+            msg_bytes,
+            aborted: &[],
+            timeout: round_timeout(plan, slowest),
+        };
         got.fill(false);
-        let mut have = 0;
-        let mut last = t1;
-        let started = Instant::now();
-        while have < nb.len() {
-            for slot in 0..nb.len() {
-                if got[slot] {
-                    continue;
-                }
-                let sender = nb[slot];
-                let want = Expected {
-                    sender: sender as u32,
+        let want = |sender: usize| Expected {
+            sender: sender as u32,
+            experiment: 0,
+            round: t,
+            codec: CodecId::Identity,
+            payload_len: payload,
+            wire: WireFloat::F32,
+        };
+        let check = |slot: usize, p: &[u8]| {
+            let b = pattern(t, nb[slot]);
+            let ok = p.iter().step_by(4096).all(|&x| x == b) && p.last().is_none_or(|&x| x == b);
+            if ok {
+                Ok(())
+            } else {
+                Err(ProtocolError::PayloadLen {
+                    expected: payload,
+                    got: p.len(),
+                })
+            }
+        };
+        let last = match gather(transport, &round, &mut got, &mut stats, want, check)? {
+            Gathered::Complete { last_ns, .. } => last_ns,
+            // the bench sends no abort notice: one is a broken protocol
+            Gathered::Aborted { sender } => {
+                return Err(NodeError::Protocol {
+                    sender,
                     experiment: 0,
                     round: t,
-                    codec: CodecId::Identity,
-                    payload_len: payload,
-                    wire: WireFloat::F32,
-                };
-                let seen = transport.receive(slot, |h, p| {
-                    let recv = now_ns();
-                    h.check(&want, p.len())?;
-                    let b = pattern(t, sender);
-                    let ok =
-                        p.iter().step_by(4096).all(|&x| x == b) && p.last().is_none_or(|&x| x == b);
-                    if !ok {
-                        return Err(ProtocolError::PayloadLen {
-                            expected: payload,
-                            got: p.len(),
-                        });
-                    }
-                    Ok((recv, h.send_time_ns))
-                })?;
-                if let Some(r) = seen {
-                    let (recv, sent) = r.map_err(|source| NodeError::Protocol {
-                        sender,
-                        experiment: 0,
-                        round: t,
-                        source,
-                    })?;
-                    stats.record_message(slot, sent, recv);
-                    stats.bytes_received[slot] += msg_bytes;
-                    got[slot] = true;
-                    have += 1;
-                    last = recv;
-                }
+                    source: ProtocolError::UnexpectedAbort,
+                });
             }
-            if have < nb.len() {
-                if started.elapsed() > timeout {
-                    return Err(NodeError::Timeout {
-                        missing: (0..nb.len()).filter(|&s| !got[s]).map(|s| nb[s]).collect(),
-                        experiment: 0,
-                        round: t,
-                        waited: started.elapsed(),
-                    });
-                }
-                if signals::requested() {
-                    return Err(NodeError::Stopped("a stop request".into()));
-                }
-                transport.wait(&got, Duration::from_millis(100))?;
-            }
-        }
+        };
         let t2 = now_ns();
         let rec = |h: &mut hdrhistogram::Histogram<u64>, v: u64| h.saturating_record(v.max(1));
         rec(&mut stats.round_time, t2 - t0);
@@ -135,6 +124,7 @@ pub fn run<T: Transport>(
         stats.messages_published += 1;
         stats.bytes_published += msg_bytes;
         stats.rounds = t + 1;
+        slowest = slowest.max(Duration::from_nanos(t2 - t0));
     }
     stats.wall_ns = now_ns() - start_ns;
     stats.peak_rss_kib = crate::stats::peak_rss_kib();

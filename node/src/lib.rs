@@ -5,6 +5,7 @@ pub mod clock;
 pub mod control;
 pub mod exchange;
 pub mod fault;
+pub mod gather;
 pub mod runtime;
 pub mod signals;
 pub mod stats;

@@ -8,6 +8,7 @@
 //! overwritten. Every wait has a deadline.
 
 use crate::clock::now_ns;
+use crate::gather::{Gathered, Round, gather, round_timeout};
 use crate::signals;
 use crate::stats::AgentStats;
 use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
@@ -15,7 +16,7 @@ use crate::transport::{Transport, TransportError};
 use shared::algorithm::{Agent, AgentSetup, StepError};
 use shared::config::Plan;
 use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use thiserror::Error;
 
 /// Why an agent process stopped early.
@@ -52,7 +53,8 @@ pub enum NodeError {
     Setup(String),
 }
 
-fn stopped() -> NodeError {
+/// The error of a stop request, naming what asked.
+pub(crate) fn stopped() -> NodeError {
     NodeError::Stopped(match signals::signal() {
         Some(libc::SIGTERM) => "SIGTERM".into(),
         Some(libc::SIGINT) => "SIGINT".into(),
@@ -60,14 +62,6 @@ fn stopped() -> NodeError {
         None => "the orchestrator went away".into(),
     })
 }
-
-enum Gathered {
-    Complete { last_ns: u64, decode_ns: u64 },
-    Aborted,
-}
-
-/// The longest a wait polls before re-checking for a stop request.
-const POLL_SLICE: Duration = Duration::from_millis(100);
 
 /// Runs every experiment of `plan` as agent `id`.
 pub fn run<T: Transport>(
@@ -166,21 +160,27 @@ pub fn run<T: Transport>(
             wire_bytes += msg_bytes;
             stats.messages_published += 1;
             stats.bytes_published += msg_bytes;
-            let timeout = plan
-                .config
-                .runtime
-                .round_timeout_ms
-                .map(Duration::from_millis)
-                .unwrap_or(Duration::from_secs(5) + slowest * 4);
-
+            let round = Round {
+                agent: id,
+                neighbors: &nb,
+                experiment: e,
+                round: t,
+                msg_bytes,
+                aborted: &aborted,
+                timeout: round_timeout(plan, slowest),
+            };
             got.fill(false);
             let g = gather(
-                transport, &mut agent, &nb, &mut got, &mut stats, &aborted, e, t, msg_bytes, &want,
-                timeout,
+                transport,
+                &round,
+                &mut got,
+                &mut stats,
+                |sender| want(sender, t),
+                |slot, payload| agent.absorb(slot, payload).map_err(ProtocolError::Decode),
             )?;
             let (last_ns, decode_ns) = match g {
                 Gathered::Complete { last_ns, decode_ns } => (last_ns, decode_ns),
-                Gathered::Aborted => {
+                Gathered::Aborted { .. } => {
                     send_abort(transport, id, e, t, codec)?;
                     status = Status::Aborted;
                     break;
@@ -250,157 +250,4 @@ fn send_abort<T: Transport>(
         .send(h, 0, |_| Ok::<(), ()>(()))?
         .expect("an empty payload cannot fail");
     Ok(())
-}
-
-/// What one received message turned out to be.
-enum Seen {
-    /// The expected message; decoded and absorbed.
-    Absorbed {
-        recv_ns: u64,
-        done_ns: u64,
-        sent_ns: u64,
-    },
-    /// Left over from an experiment already abandoned; dropped.
-    Stale,
-    /// The sender abandons the current experiment.
-    Abort,
-    /// Breaks the protocol; not used.
-    Bad(ProtocolError),
-}
-
-#[allow(clippy::too_many_arguments)]
-fn classify(
-    h: MessageHeader,
-    payload: &[u8],
-    sender: usize,
-    slot: usize,
-    agent: &mut Agent,
-    aborted: &[bool],
-    e: usize,
-    want: &Expected,
-) -> Seen {
-    if h.is_abort() {
-        return match (h.experiment as usize).cmp(&e) {
-            std::cmp::Ordering::Equal => Seen::Abort,
-            // a late notice of an experiment already left behind
-            std::cmp::Ordering::Less => Seen::Stale,
-            std::cmp::Ordering::Greater => Seen::Bad(ProtocolError::Experiment {
-                expected: e as u32,
-                got: h.experiment,
-            }),
-        };
-    }
-    let exp = h.experiment as usize;
-    if exp < e && aborted.get(exp) == Some(&true) && h.sender == sender as u32 {
-        // left in the queue by an aborted experiment
-        return Seen::Stale;
-    }
-    if let Err(err) = h.check(want, payload.len()) {
-        return Seen::Bad(err);
-    }
-    let recv_ns = now_ns();
-    if let Err(d) = agent.absorb(slot, payload) {
-        return Seen::Bad(ProtocolError::Decode(d));
-    }
-    Seen::Absorbed {
-        recv_ns,
-        done_ns: now_ns(),
-        sent_ns: h.send_time_ns,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn gather<T: Transport>(
-    transport: &mut T,
-    agent: &mut Agent,
-    nb: &[usize],
-    got: &mut [bool],
-    stats: &mut AgentStats,
-    aborted: &[bool],
-    e: usize,
-    t: u64,
-    msg_bytes: u64,
-    want: &dyn Fn(usize, u64) -> Expected,
-    timeout: Duration,
-) -> Result<Gathered, NodeError> {
-    let deg = nb.len();
-    let mut have = 0;
-    let mut decode_ns = 0;
-    let mut last_ns = now_ns();
-    let start = Instant::now();
-    let mut warned = false;
-    loop {
-        for slot in 0..deg {
-            if got[slot] {
-                continue;
-            }
-            let sender = nb[slot];
-            let protocol = |source| NodeError::Protocol {
-                sender,
-                experiment: e,
-                round: t,
-                source,
-            };
-            loop {
-                let seen = transport.receive(slot, |h, payload| {
-                    classify(
-                        h,
-                        payload,
-                        sender,
-                        slot,
-                        agent,
-                        aborted,
-                        e,
-                        &want(sender, t),
-                    )
-                })?;
-                match seen {
-                    None => break,
-                    Some(Seen::Stale) => continue,
-                    Some(Seen::Abort) => return Ok(Gathered::Aborted),
-                    Some(Seen::Bad(source)) => return Err(protocol(source)),
-                    Some(Seen::Absorbed {
-                        recv_ns,
-                        done_ns,
-                        sent_ns,
-                    }) => {
-                        decode_ns += done_ns - recv_ns;
-                        last_ns = done_ns;
-                        stats.record_message(slot, sent_ns, recv_ns);
-                        stats.bytes_received[slot] += msg_bytes;
-                        got[slot] = true;
-                        have += 1;
-                        break;
-                    }
-                }
-            }
-        }
-        if have == deg {
-            return Ok(Gathered::Complete { last_ns, decode_ns });
-        }
-        if signals::requested() {
-            return Err(stopped());
-        }
-        let waited = start.elapsed();
-        if waited >= Duration::from_secs(1) && !warned {
-            warned = true;
-            eprintln!(
-                "agent {}: still waiting after {waited:.1?} for the round-{t} message of experiment {e} from agent(s) {:?} (deadline {timeout:.1?})",
-                agent.id(),
-                (0..deg)
-                    .filter(|&s| !got[s])
-                    .map(|s| nb[s])
-                    .collect::<Vec<_>>()
-            );
-        }
-        if waited >= timeout {
-            return Err(NodeError::Timeout {
-                missing: (0..deg).filter(|&s| !got[s]).map(|s| nb[s]).collect(),
-                experiment: e,
-                round: t,
-                waited,
-            });
-        }
-        transport.wait(got, (timeout - waited).min(POLL_SLICE))?;
-    }
 }

@@ -77,6 +77,9 @@ pub enum ProtocolError {
     /// Float width flag differs from the config's.
     #[error("float flags {got:#x}, expected {expected:#x}")]
     Flags { expected: u32, got: u32 },
+    /// An abort notice where the protocol has none (exchange-only rounds).
+    #[error("an abort notice where none is sent")]
+    UnexpectedAbort,
     /// The payload failed to decode.
     #[error("payload rejected: {0}")]
     Decode(#[from] DecodeError),

@@ -1,0 +1,205 @@
+//! Gathering one round's messages: the one wait loop of the round loop
+//! and of the exchange-only bench rounds.
+//!
+//! Each neighbour's queue is drained in slot order; a message is checked
+//! against what the round expects, then handed, straight from the
+//! transport's buffer, to the caller's `take` (absorb it into the agent,
+//! or check the bench pattern). Left-overs of abandoned experiments are
+//! dropped, an abort notice ends the round, anything else that breaks the
+//! protocol fails it. Between drains the transport waits, in slices short
+//! enough to see a stop request; every wait has a deadline.
+
+use crate::clock::now_ns;
+use crate::runtime::{NodeError, stopped};
+use crate::signals;
+use crate::stats::AgentStats;
+use crate::transport::Transport;
+use shared::config::Plan;
+use shared::wire::{Expected, MessageHeader, ProtocolError};
+use std::cmp::Ordering;
+use std::time::{Duration, Instant};
+
+/// The longest a wait polls before re-checking for a stop request.
+pub const POLL_SLICE: Duration = Duration::from_millis(100);
+
+/// How long a round may wait for its messages: the configured
+/// `round_timeout_ms`, else 5 s plus four times the slowest round so far.
+pub fn round_timeout(plan: &Plan, slowest: Duration) -> Duration {
+    plan.config
+        .runtime
+        .round_timeout_ms
+        .map(Duration::from_millis)
+        .unwrap_or(Duration::from_secs(5) + slowest * 4)
+}
+
+/// One round's wait: whose messages, for what, and for how long.
+#[derive(Debug)]
+pub struct Round<'a> {
+    /// This agent (named in the "still waiting" warning).
+    pub agent: usize,
+    /// Its neighbours, in slot order.
+    pub neighbors: &'a [usize],
+    /// The current experiment.
+    pub experiment: usize,
+    /// The current round.
+    pub round: u64,
+    /// Wire bytes of one expected message (counted per neighbour).
+    pub msg_bytes: u64,
+    /// Which experiments were abandoned (their left-overs are dropped).
+    pub aborted: &'a [bool],
+    /// The deadline of the whole round.
+    pub timeout: Duration,
+}
+
+/// How a round's wait ended.
+#[derive(Debug)]
+pub enum Gathered {
+    /// Every neighbour's message was taken. `last_ns` is when the last
+    /// one was done; `decode_ns` the time spent in `take`.
+    Complete { last_ns: u64, decode_ns: u64 },
+    /// Neighbour `sender` abandons the experiment.
+    Aborted { sender: usize },
+}
+
+/// What one received message turned out to be.
+enum Seen {
+    /// The expected message; taken.
+    Taken {
+        recv_ns: u64,
+        done_ns: u64,
+        sent_ns: u64,
+    },
+    /// Left over from an experiment already abandoned; dropped.
+    Stale,
+    /// The sender abandons the current experiment.
+    Abort,
+    /// Breaks the protocol; not used.
+    Bad(ProtocolError),
+}
+
+fn classify(
+    h: MessageHeader,
+    payload: &[u8],
+    sender: usize,
+    r: &Round,
+    want: &Expected,
+    take: impl FnOnce(&[u8]) -> Result<(), ProtocolError>,
+) -> Seen {
+    let e = r.experiment;
+    if h.is_abort() {
+        return match (h.experiment as usize).cmp(&e) {
+            Ordering::Equal => Seen::Abort,
+            // a late notice of an experiment already left behind
+            Ordering::Less => Seen::Stale,
+            Ordering::Greater => Seen::Bad(ProtocolError::Experiment {
+                expected: e as u32,
+                got: h.experiment,
+            }),
+        };
+    }
+    let exp = h.experiment as usize;
+    if exp < e && r.aborted.get(exp) == Some(&true) && h.sender == sender as u32 {
+        // left in the queue by an aborted experiment
+        return Seen::Stale;
+    }
+    if let Err(err) = h.check(want, payload.len()) {
+        return Seen::Bad(err);
+    }
+    let recv_ns = now_ns();
+    if let Err(err) = take(payload) {
+        return Seen::Bad(err);
+    }
+    Seen::Taken {
+        recv_ns,
+        done_ns: now_ns(),
+        sent_ns: h.send_time_ns,
+    }
+}
+
+/// Waits for every neighbour's round-`r.round` message; `got` (one flag
+/// per slot, all false) marks the slots taken. `want` says what the
+/// message of a sender must be; `take(slot, payload)` uses it.
+pub fn gather<T: Transport>(
+    transport: &mut T,
+    r: &Round,
+    got: &mut [bool],
+    stats: &mut AgentStats,
+    want: impl Fn(usize) -> Expected,
+    mut take: impl FnMut(usize, &[u8]) -> Result<(), ProtocolError>,
+) -> Result<Gathered, NodeError> {
+    let nb = r.neighbors;
+    let deg = nb.len();
+    let mut have = 0;
+    let mut decode_ns = 0;
+    let mut last_ns = now_ns();
+    let start = Instant::now();
+    let mut warned = false;
+    loop {
+        for slot in 0..deg {
+            if got[slot] {
+                continue;
+            }
+            let sender = nb[slot];
+            let expected = want(sender);
+            loop {
+                let seen = transport.receive(slot, |h, payload| {
+                    classify(h, payload, sender, r, &expected, |p| take(slot, p))
+                })?;
+                match seen {
+                    None => break,
+                    Some(Seen::Stale) => continue,
+                    Some(Seen::Abort) => return Ok(Gathered::Aborted { sender }),
+                    Some(Seen::Bad(source)) => {
+                        return Err(NodeError::Protocol {
+                            sender,
+                            experiment: r.experiment,
+                            round: r.round,
+                            source,
+                        });
+                    }
+                    Some(Seen::Taken {
+                        recv_ns,
+                        done_ns,
+                        sent_ns,
+                    }) => {
+                        decode_ns += done_ns - recv_ns;
+                        last_ns = done_ns;
+                        stats.record_message(slot, sent_ns, recv_ns);
+                        stats.bytes_received[slot] += r.msg_bytes;
+                        got[slot] = true;
+                        have += 1;
+                        break;
+                    }
+                }
+            }
+        }
+        if have == deg {
+            return Ok(Gathered::Complete { last_ns, decode_ns });
+        }
+        if signals::requested() {
+            return Err(stopped());
+        }
+        let missing = || (0..deg).filter(|&s| !got[s]).map(|s| nb[s]);
+        let waited = start.elapsed();
+        if waited >= Duration::from_secs(1) && !warned {
+            warned = true;
+            eprintln!(
+                "agent {}: still waiting after {waited:.1?} for the round-{} message of experiment {} from agent(s) {:?} (deadline {:.1?})",
+                r.agent,
+                r.round,
+                r.experiment,
+                missing().collect::<Vec<_>>(),
+                r.timeout
+            );
+        }
+        if waited >= r.timeout {
+            return Err(NodeError::Timeout {
+                missing: missing().collect(),
+                experiment: r.experiment,
+                round: r.round,
+                waited,
+            });
+        }
+        transport.wait(got, (r.timeout - waited).min(POLL_SLICE))?;
+    }
+}
