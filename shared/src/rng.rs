@@ -35,6 +35,9 @@ pub enum Purpose {
     /// The start vector of a Hessian eigenvalue estimate (the agent index
     /// is the start's number).
     Curvature = 8,
+    /// The jitter of one message on one link (keyed by receiver, round
+    /// and experiment besides the sender; see [`draw`]).
+    LinkJitter = 9,
 }
 
 fn splitmix64(mut z: u64) -> u64 {
@@ -48,6 +51,17 @@ fn splitmix64(mut z: u64) -> u64 {
 pub fn stream(seed: u64, agent: u64, purpose: Purpose) -> Rng {
     let key = splitmix64(seed ^ splitmix64(agent ^ splitmix64(purpose as u64)));
     Rng::seed_from_u64(key)
+}
+
+/// One uniform draw in `[0, 1)` keyed by `(seed, agent, purpose)` and
+/// `more` (for a quantity drawn once per key, such as one message's
+/// jitter: no stream state to carry, any receiver can redraw it).
+pub fn draw(seed: u64, agent: u64, purpose: Purpose, more: &[u64]) -> f64 {
+    let mut key = splitmix64(seed ^ splitmix64(agent ^ splitmix64(purpose as u64)));
+    for &m in more {
+        key = splitmix64(key ^ splitmix64(m));
+    }
+    (key >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// A uniform draw in `[0, 1)` with 53 random bits.
@@ -69,6 +83,22 @@ mod tests {
         assert_ne!(a, stream(1, 1, Purpose::Data).next_u64());
         assert_ne!(a, stream(1, 0, Purpose::GradientNoise).next_u64());
         assert_eq!(a, stream(1, 0, Purpose::Data).next_u64());
+    }
+
+    #[test]
+    fn keyed_draws_differ_by_every_key_part_and_repeat() {
+        let a = draw(1, 2, Purpose::LinkJitter, &[3, 4, 5]);
+        assert_eq!(a, draw(1, 2, Purpose::LinkJitter, &[3, 4, 5]));
+        assert!((0.0..1.0).contains(&a));
+        for other in [
+            draw(9, 2, Purpose::LinkJitter, &[3, 4, 5]),
+            draw(1, 9, Purpose::LinkJitter, &[3, 4, 5]),
+            draw(1, 2, Purpose::LinkJitter, &[9, 4, 5]),
+            draw(1, 2, Purpose::LinkJitter, &[3, 9, 5]),
+            draw(1, 2, Purpose::LinkJitter, &[3, 4, 9]),
+        ] {
+            assert_ne!(a, other);
+        }
     }
 
     #[test]

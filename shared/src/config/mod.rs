@@ -7,6 +7,7 @@
 //! `schema` is the file format, `syntax` turns a TOML or type error into
 //! one line naming its key, `resolve` validates a config into a [`Plan`].
 
+mod network;
 mod optimum;
 mod resolve;
 mod schema;
@@ -16,8 +17,9 @@ pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, MAX_STARTS, OptimumConfig, Op
 
 pub use resolve::{DataSource, InitialPoints, Plan, ProblemSpec};
 pub use schema::{
-    Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, PAPER_CONFIG, Param,
-    ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig, WaitKind,
+    ComputeName, Config, ExperimentConfig, GraphConfig, GraphKind, LinkConfig, NetworkConfig,
+    OracleName, PAPER_CONFIG, Param, ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig,
+    WaitKind,
 };
 
 use crate::graph::GraphError;

@@ -66,6 +66,8 @@ pub struct Plan {
     pub problem: ProblemSpec,
     /// The experiments.
     pub experiments: Vec<ExperimentSpec>,
+    /// The modelled network, if `[network]` is given.
+    pub network: Option<crate::links::Network>,
 }
 
 pub(super) fn read(path: &str) -> Result<String, ConfigError> {
@@ -335,6 +337,11 @@ impl Plan {
             return Err(invalid("runtime.startup_timeout_ms", "must be at least 1"));
         }
         let graph = resolve_graph(&c.graph, c.seed)?;
+        let network = c
+            .network
+            .as_ref()
+            .map(|net| super::network::resolve(net, &graph, c.seed))
+            .transpose()?;
         let n = graph.len();
         let p = &c.problem;
         let loss = p.kind.loss();
@@ -525,6 +532,7 @@ impl Plan {
             },
             graph,
             experiments,
+            network,
             config,
         })
     }

@@ -86,6 +86,9 @@ pub struct Config {
     /// Process-runtime settings.
     #[serde(default)]
     pub runtime: RuntimeConfig,
+    /// The modelled network (none: links are the transport alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<NetworkConfig>,
     /// The experiments, run one after another on the same data.
     #[serde(rename = "experiment", default)]
     pub experiments: Vec<ExperimentConfig>,
@@ -187,6 +190,61 @@ impl Default for ReportConfig {
             target_residual: default_target(),
         }
     }
+}
+
+/// `[network]`: bandwidth, latency and jitter of every link, the medium,
+/// and the in-process engine's computation time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkConfig {
+    /// One-way propagation delay of every message, µs.
+    #[serde(default)]
+    pub latency_us: f64,
+    /// Per link and direction, 10^6 bit/s.
+    pub bandwidth_mbps: f64,
+    /// Extra delay per message, uniform in `[0, jitter_us)`, µs.
+    #[serde(default)]
+    pub jitter_us: f64,
+    /// How an agent's copies share the medium.
+    #[serde(default)]
+    pub medium: crate::links::Medium,
+    /// The in-process engine's computation time: measured (the default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compute: Option<ComputeName>,
+    /// A fixed computation time per round instead, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compute_us: Option<f64>,
+    /// Overrides for single edges.
+    #[serde(rename = "link", default, skip_serializing_if = "Vec::is_empty")]
+    pub links: Vec<LinkConfig>,
+}
+
+/// `[network] compute`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ComputeName {
+    /// The agents' measured computation time.
+    Measured,
+}
+
+/// `[[network.link]]`: one edge's own link figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkConfig {
+    /// The edge's two agents.
+    pub between: [u64; 2],
+    /// Only the direction `between[0] → between[1]` (default: both).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub directed: bool,
+    /// 10^6 bit/s (default: the network's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bandwidth_mbps: Option<f64>,
+    /// µs (default: the network's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency_us: Option<f64>,
+    /// µs (default: the network's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jitter_us: Option<f64>,
 }
 
 /// `[runtime]`: how agent processes wait and when they give up.
