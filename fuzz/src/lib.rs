@@ -426,6 +426,7 @@ pub fn telemetry(data: &[u8]) {
             round: u32_at(4) as u64,
             bits: u32_at(8) as u64,
             wire_bytes: 0,
+            time_ns: 0,
         };
         let len = (u16_at(rest, 12) as usize).min(rest.len() - 14);
         let payload = &rest[14..14 + len];

@@ -13,6 +13,7 @@ use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
 use crate::transport::Transport;
 use shared::compress::{CodecId, WireFloat};
 use shared::config::Plan;
+use shared::links::Incoming;
 use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
 use std::time::Duration;
 
@@ -50,6 +51,10 @@ pub fn run<T: Transport>(
     let mut got = vec![false; nb.len()];
     let msg_bytes = (HEADER_LEN + payload) as u64;
     let mut slowest = Duration::ZERO;
+    let mut incoming = plan
+        .network
+        .as_ref()
+        .map(|net| Incoming::new(net, id, &nb, |j| plan.graph.neighbors(j), 0));
     let start_ns = now_ns();
     for t in 0..plan.rounds() {
         if signals::requested() {
@@ -80,7 +85,7 @@ pub fn run<T: Transport>(
             round: t,
             msg_bytes,
             aborted: &[],
-            timeout: round_timeout(plan, slowest),
+            timeout: round_timeout(plan, slowest, msg_bytes),
         };
         got.fill(false);
         let want = |sender: usize| Expected {
@@ -103,7 +108,8 @@ pub fn run<T: Transport>(
                 })
             }
         };
-        let last = match gather(transport, &round, &mut got, &mut stats, want, check)? {
+        let links = incoming.as_mut();
+        let last = match gather(transport, &round, links, &mut got, &mut stats, want, check)? {
             Gathered::Complete { last_ns, .. } => last_ns,
             // the bench sends no abort notice: one is a broken protocol
             Gathered::Aborted { sender } => {

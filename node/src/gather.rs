@@ -8,14 +8,22 @@
 //! dropped, an abort notice ends the round, anything else that breaks the
 //! protocol fails it. Between drains the transport waits, in slices short
 //! enough to see a stop request; every wait has a deadline.
+//!
+//! On a modelled network (`[network]`) the round completes only when the
+//! link model says the last message has arrived: each message is still
+//! used at once, straight from the buffer; the gate replays the sender's
+//! links from the header (send time, size) to get this agent's modelled
+//! arrival, and sleeps on an absolute timer until the latest one. The
+//! gate sees only headers, so every transport honours it the same way.
 
-use crate::clock::now_ns;
+use crate::clock::{now_ns, sleep_until_ns};
 use crate::runtime::{NodeError, stopped};
 use crate::signals;
 use crate::stats::AgentStats;
 use crate::transport::Transport;
 use shared::config::Plan;
-use shared::wire::{Expected, MessageHeader, ProtocolError};
+use shared::links::Incoming;
+use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
 use std::cmp::Ordering;
 use std::time::{Duration, Instant};
 
@@ -23,13 +31,21 @@ use std::time::{Duration, Instant};
 pub const POLL_SLICE: Duration = Duration::from_millis(100);
 
 /// How long a round may wait for its messages: the configured
-/// `round_timeout_ms`, else 5 s plus four times the slowest round so far.
-pub fn round_timeout(plan: &Plan, slowest: Duration) -> Duration {
-    plan.config
+/// `round_timeout_ms`, else 5 s plus four times the slowest round so far;
+/// on a modelled network, plus four times the longest a round's messages
+/// of `msg_bytes` can take on it (a neighbour may be sleeping that long).
+pub fn round_timeout(plan: &Plan, slowest: Duration, msg_bytes: u64) -> Duration {
+    let base = plan
+        .config
         .runtime
         .round_timeout_ms
         .map(Duration::from_millis)
-        .unwrap_or(Duration::from_secs(5) + slowest * 4)
+        .unwrap_or(Duration::from_secs(5) + slowest * 4);
+    let links = plan
+        .network
+        .as_ref()
+        .map_or(0, |n| n.round_bound_ns(&plan.graph, msg_bytes));
+    base + Duration::from_nanos(links.saturating_mul(4))
 }
 
 /// One round's wait: whose messages, for what, and for how long.
@@ -68,6 +84,7 @@ enum Seen {
         recv_ns: u64,
         done_ns: u64,
         sent_ns: u64,
+        bytes: u64,
     },
     /// Left over from an experiment already abandoned; dropped.
     Stale,
@@ -113,15 +130,18 @@ fn classify(
         recv_ns,
         done_ns: now_ns(),
         sent_ns: h.send_time_ns,
+        bytes: (HEADER_LEN + payload.len()) as u64,
     }
 }
 
 /// Waits for every neighbour's round-`r.round` message; `got` (one flag
 /// per slot, all false) marks the slots taken. `want` says what the
-/// message of a sender must be; `take(slot, payload)` uses it.
+/// message of a sender must be; `take(slot, payload)` uses it. With
+/// `links`, the round completes at the latest modelled arrival.
 pub fn gather<T: Transport>(
     transport: &mut T,
     r: &Round,
+    mut links: Option<&mut Incoming>,
     got: &mut [bool],
     stats: &mut AgentStats,
     want: impl Fn(usize) -> Expected,
@@ -132,6 +152,7 @@ pub fn gather<T: Transport>(
     let mut have = 0;
     let mut decode_ns = 0;
     let mut last_ns = now_ns();
+    let mut arrival_ns = 0;
     let start = Instant::now();
     let mut warned = false;
     loop {
@@ -161,7 +182,12 @@ pub fn gather<T: Transport>(
                         recv_ns,
                         done_ns,
                         sent_ns,
+                        bytes,
                     }) => {
+                        if let Some(l) = links.as_deref_mut() {
+                            let a = l.arrival(slot, r.round, sent_ns, bytes);
+                            arrival_ns = arrival_ns.max(a);
+                        }
                         decode_ns += done_ns - recv_ns;
                         last_ns = done_ns;
                         stats.record_message(slot, sent_ns, recv_ns);
@@ -174,6 +200,7 @@ pub fn gather<T: Transport>(
             }
         }
         if have == deg {
+            let last_ns = gate(arrival_ns)?.max(last_ns);
             return Ok(Gathered::Complete { last_ns, decode_ns });
         }
         if signals::requested() {
@@ -201,5 +228,20 @@ pub fn gather<T: Transport>(
             });
         }
         transport.wait(got, (r.timeout - waited).min(POLL_SLICE))?;
+    }
+}
+
+/// Sleeps until `CLOCK_MONOTONIC` reaches `arrival_ns`, in slices that
+/// see a stop request; returns the time it woke.
+fn gate(arrival_ns: u64) -> Result<u64, NodeError> {
+    loop {
+        let now = now_ns();
+        if now >= arrival_ns {
+            return Ok(now);
+        }
+        if signals::requested() {
+            return Err(stopped());
+        }
+        sleep_until_ns(arrival_ns.min(now + POLL_SLICE.as_nanos() as u64));
     }
 }

@@ -15,6 +15,7 @@ use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
 use crate::transport::{Transport, TransportError};
 use shared::algorithm::{Agent, AgentSetup, StepError};
 use shared::config::Plan;
+use shared::links::Incoming;
 use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
 use std::time::Duration;
 use thiserror::Error;
@@ -124,21 +125,27 @@ pub fn run<T: Transport>(
             wire,
         };
         let (mut bits, mut wire_bytes) = (0u64, 0u64);
+        let mut incoming = plan
+            .network
+            .as_ref()
+            .map(|net| Incoming::new(net, id, &nb, |j| plan.graph.neighbors(j), e));
         let exp_start = now_ns();
-        let iterate = |sink: &mut dyn TelemetrySink, agent: &Agent, round, bits, wire_bytes| {
-            let x = agent.x();
-            sink.send(
-                Head {
-                    round,
-                    bits,
-                    wire_bytes,
-                    ..head(kind::ITERATE, e)
-                },
-                x.len() * 8,
-                &mut |out| telemetry::write_iterate(x, out),
-            )
-        };
-        iterate(sink, &agent, 0, 0, 0)?;
+        let iterate =
+            |sink: &mut dyn TelemetrySink, agent: &Agent, round, bits, wire_bytes, time_ns| {
+                let x = agent.x();
+                sink.send(
+                    Head {
+                        round,
+                        bits,
+                        wire_bytes,
+                        time_ns,
+                        ..head(kind::ITERATE, e)
+                    },
+                    x.len() * 8,
+                    &mut |out| telemetry::write_iterate(x, out),
+                )
+            };
+        iterate(sink, &agent, 0, 0, 0, exp_start)?;
         let mut status = Status::Ok;
         let mut divergence: Option<StepError> = None;
         for t in 0..rounds {
@@ -167,12 +174,13 @@ pub fn run<T: Transport>(
                 round: t,
                 msg_bytes,
                 aborted: &aborted,
-                timeout: round_timeout(plan, slowest),
+                timeout: round_timeout(plan, slowest, msg_bytes),
             };
             got.fill(false);
             let g = gather(
                 transport,
                 &round,
+                incoming.as_mut(),
                 &mut got,
                 &mut stats,
                 |sender| want(sender, t),
@@ -205,7 +213,7 @@ pub fn run<T: Transport>(
             stats.rounds = t + 1;
             slowest = slowest.max(Duration::from_nanos(t4 - t0));
             if logs(t + 1) {
-                iterate(sink, &agent, t + 1, bits, wire_bytes)?;
+                iterate(sink, &agent, t + 1, bits, wire_bytes, t4)?;
             }
         }
         if status != Status::Ok {

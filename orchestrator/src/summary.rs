@@ -164,6 +164,9 @@ pub struct Summary {
     /// summaries of older versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimum: Option<OptimumSummary>,
+    /// The resolved `[network]`, when the run modelled one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<shared::config::NetworkConfig>,
     /// Residual target of the `*_to_target` fields.
     #[serde(with = "nan_as_null")]
     pub target_residual: f64,
@@ -234,6 +237,16 @@ pub struct ExperimentSummary {
     pub bits_to_target: Option<u64>,
     /// Wire bytes sent by then.
     pub wire_bytes_to_target: Option<u64>,
+    /// `time_s` by then: seconds from round 0 (absent in summaries of
+    /// older versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds_to_target: Option<f64>,
+    /// `time_s` of the last round (null in summaries of older versions).
+    #[serde(with = "nan_as_null", default = "nan")]
+    pub time_s: f64,
+    /// Traffic per link, on a modelled network.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub links: Option<LinkFigures>,
     /// Wall time, s.
     #[serde(with = "nan_as_null")]
     pub wall_seconds: f64,
@@ -258,6 +271,47 @@ pub struct ExperimentSummary {
     /// agent (process engine): 0 when all agents share one clock.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clock_anomalies: Option<u64>,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// Traffic on the modelled links of one experiment.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LinkFigures {
+    /// Wire bytes each directed edge carried (every edge carries one
+    /// message per round; all messages of an experiment have one size).
+    pub bytes_per_directed_edge: u64,
+    /// The busiest transmitter: `[from, to]`, `from == to` for an
+    /// agent's shared uplink or broadcast.
+    pub busiest_link: [usize; 2],
+    /// Its busy time over the experiment's `time_s`.
+    #[serde(with = "nan_as_null")]
+    pub busiest_link_utilisation: f64,
+}
+
+impl LinkFigures {
+    /// The figures of `rounds` rounds of `message_bytes` messages over
+    /// `time_s` seconds.
+    pub fn new(
+        net: &shared::links::Network,
+        graph: &shared::graph::Graph,
+        message_bytes: u64,
+        rounds: u64,
+        time_s: f64,
+    ) -> Option<Self> {
+        let (from, to, busy) = net.busiest(graph, message_bytes, rounds)?;
+        Some(Self {
+            bytes_per_directed_edge: message_bytes * rounds,
+            busiest_link: [from, to],
+            busiest_link_utilisation: if time_s > 0.0 {
+                busy as f64 / 1e9 / time_s
+            } else {
+                f64::NAN
+            },
+        })
+    }
 }
 
 /// Latency figures of one experiment, µs.
@@ -384,6 +438,19 @@ pub fn experiment_summary(
         rounds_to_target: progress.hit.map(|h| h.round),
         bits_to_target: progress.hit.map(|h| h.bits),
         wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
+        seconds_to_target: progress.hit.map(|h| h.time_s).filter(|t| t.is_finite()),
+        time_s: last.map_or(f64::NAN, |r| r.time_s),
+        links: inst.plan.network.as_ref().and_then(|net| {
+            let rounds = last.map_or(0, |r| r.round);
+            let bytes = (codec.payload_len() + HEADER_LEN) as u64;
+            LinkFigures::new(
+                net,
+                &inst.plan.graph,
+                bytes,
+                rounds,
+                last.map_or(0.0, |r| r.time_s),
+            )
+        }),
         wall_seconds,
         rounds_per_second: None,
         latency: None,

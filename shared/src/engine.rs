@@ -4,6 +4,7 @@
 
 use crate::algorithm::{Agent, AgentSetup, StepError};
 use crate::config::Plan;
+use crate::links::{Compute, SenderLinks};
 use crate::metrics::{Evaluator, TraceBuilder, TraceRow};
 use crate::problem::{Optimum, OptimumError, Problem, default_starts, given, search, start_points};
 use crate::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
@@ -101,6 +102,117 @@ pub enum EngineError {
     Stopped { round: u64 },
 }
 
+/// The in-process engine's modelled clock: only bookkeeping, beside the
+/// agents' math. Each agent's round starts when its previous round ended;
+/// it sends after its gradient and encode, decodes what it receives, and
+/// steps once it holds every neighbour's message under the link model
+/// (instant links without `[network]`). Computation is measured in this
+/// engine, or `[network] compute_us` per round (then all of it before the
+/// send, and the clock is deterministic).
+struct Clock {
+    /// Fixed computation per round, ns (`compute_us`).
+    fixed: Option<u64>,
+    /// Per agent: when its current round started; then, once sent, when
+    /// it sent.
+    start: Vec<u64>,
+    sent: Vec<u64>,
+    /// Per agent: when it has decoded everything it received.
+    decoded: Vec<u64>,
+    /// Per agent: the latest arrival among its neighbours' messages.
+    latest: Vec<u64>,
+    /// Per agent: its outgoing links (none without `[network]`).
+    links: Option<Vec<SenderLinks>>,
+    receivers: Vec<Vec<usize>>,
+    origin: std::time::Instant,
+}
+
+impl Clock {
+    fn new(inst: &Instance, index: usize) -> Self {
+        let plan = &inst.plan;
+        let g = &plan.graph;
+        let n = g.len();
+        let net = plan.network.as_ref();
+        let links = net.map(|net| {
+            (0..n)
+                .map(|j| net.sender(j, g.neighbors(j), index))
+                .collect()
+        });
+        Self {
+            fixed: net.and_then(|n| match n.compute {
+                Compute::Fixed(ns) => Some(ns),
+                Compute::Measured => None,
+            }),
+            start: vec![0; n],
+            sent: vec![0; n],
+            decoded: vec![0; n],
+            latest: vec![0; n],
+            links,
+            receivers: (0..n).map(|i| g.neighbors(i).to_vec()).collect(),
+            origin: std::time::Instant::now(),
+        }
+    }
+
+    /// Real time, ns, to measure computation (unused when it is fixed).
+    fn now(&self) -> u64 {
+        match self.fixed {
+            Some(_) => 0,
+            None => self.origin.elapsed().as_nanos() as u64,
+        }
+    }
+
+    fn took(&self, t0: u64) -> u64 {
+        match self.fixed {
+            Some(_) => 0,
+            None => self.now().saturating_sub(t0),
+        }
+    }
+
+    /// Agent `j` encoded its round-`t` message of `bytes` after starting
+    /// its gradient at real time `t0`.
+    fn sent(&mut self, j: usize, t: u64, t0: u64, bytes: u64) {
+        let compute = self.fixed.unwrap_or_else(|| self.took(t0));
+        let s = self.start[j] + compute;
+        self.sent[j] = s;
+        match &mut self.links {
+            Some(links) => {
+                let (latest, receivers) = (&mut self.latest, &self.receivers[j]);
+                links[j].send(
+                    t,
+                    s,
+                    bytes,
+                    |_| true,
+                    |k, d| {
+                        let i = receivers[k];
+                        latest[i] = latest[i].max(d.arrival_ns);
+                    },
+                );
+            }
+            None => {
+                for &i in &self.receivers[j] {
+                    self.latest[i] = self.latest[i].max(s);
+                }
+            }
+        }
+    }
+
+    /// Agent `i` decoded its neighbours' messages, starting at real `t0`.
+    fn decoded(&mut self, i: usize, t0: u64) {
+        self.decoded[i] = self.sent[i] + self.took(t0);
+    }
+
+    /// Agent `i` stepped, starting at real `t0`: its round ends.
+    fn stepped(&mut self, i: usize, t0: u64) {
+        let ready = self.decoded[i].max(self.latest[i]);
+        self.start[i] = ready + self.took(t0);
+        self.latest[i] = 0;
+    }
+
+    /// The end of the round just modelled (the slowest agent), s.
+    fn round_end_s(&self) -> f64 {
+        self.start.iter().copied().max().unwrap_or(0) as f64 / 1e9
+    }
+}
+
 /// Totals of a completed experiment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
@@ -140,10 +252,13 @@ pub fn run_experiment(
         return Err(EngineError::Stopped { round: 0 });
     }
     let experiment = index as u32;
+    let mut clock = Clock::new(inst, index);
     for t in 0..inst.plan.rounds() {
         for (i, a) in agents.iter_mut().enumerate() {
+            let t0 = clock.now();
             a.compute_gradient();
             a.encode(&mut payloads[i])?;
+            clock.sent(i, t, t0, (HEADER_LEN + payloads[i].len()) as u64);
             headers[i] = MessageHeader::new(
                 i as u32,
                 experiment,
@@ -155,6 +270,7 @@ pub fn run_experiment(
             );
         }
         for (i, a) in agents.iter_mut().enumerate() {
+            let t0 = clock.now();
             for (slot, &j) in graph.neighbors(i).iter().enumerate() {
                 let want = Expected {
                     sender: j as u32,
@@ -176,11 +292,15 @@ pub fn run_experiment(
                 a.absorb(slot, &payloads[j])
                     .map_err(|e| protocol(ProtocolError::Decode(e)))?;
             }
+            clock.decoded(i, t0);
         }
-        for a in agents.iter_mut() {
+        for (i, a) in agents.iter_mut().enumerate() {
+            let t0 = clock.now();
             a.finish_round()?;
+            clock.stepped(i, t0);
         }
         trace.count(round_bits, round_wire);
+        trace.time_s = clock.round_end_s();
         if inst.logs_round(t + 1) {
             let (row, flow) = emit(t + 1, &agents, &mut trace);
             last = row;

@@ -121,6 +121,69 @@ impl Network {
             .unwrap_or(self.default)
     }
 
+    /// The longest one round's messages of `bytes` wire bytes can take on
+    /// an idle network of `graph`: over every directed link, a full
+    /// uplink (or the broadcast's slowest rate) plus latency and jitter.
+    pub fn round_bound_ns(&self, graph: &crate::graph::Graph, bytes: u64) -> u64 {
+        (0..graph.len())
+            .flat_map(|j| graph.neighbors(j).iter().map(move |&i| (j, i)))
+            .map(|(j, i)| {
+                let l = self.link(j, i);
+                let slowest = graph
+                    .neighbors(j)
+                    .iter()
+                    .map(|&k| self.link(j, k).bandwidth_bps)
+                    .fold(f64::INFINITY, f64::min);
+                let deg = graph.degree(j) as u64;
+                transmit_ns(bytes, slowest).saturating_mul(deg) + l.latency_ns + l.jitter_ns
+            })
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The busiest transmitter of `graph` when every agent sends
+    /// `messages` messages of `bytes` wire bytes to all its neighbours:
+    /// `(from, to, busy ns)`, `to` = `from` for a shared uplink or a
+    /// broadcast (one transmitter per agent). Ties go to the first.
+    pub fn busiest(
+        &self,
+        graph: &crate::graph::Graph,
+        bytes: u64,
+        messages: u64,
+    ) -> Option<(usize, usize, u64)> {
+        let mut best: Option<(usize, usize, u64)> = None;
+        let mut see = |from, to, busy: u64| {
+            if best.is_none_or(|(_, _, b)| busy > b) {
+                best = Some((from, to, busy));
+            }
+        };
+        for j in 0..graph.len() {
+            let nb = graph.neighbors(j);
+            let tx = |i: usize| self.link(j, i).transmit_ns(bytes);
+            match self.medium {
+                Medium::PointToPoint => {
+                    for &i in nb {
+                        see(j, i, tx(i).saturating_mul(messages));
+                    }
+                }
+                Medium::SharedUplink => {
+                    let per: u64 = nb.iter().map(|&i| tx(i)).sum();
+                    see(j, j, per.saturating_mul(messages));
+                }
+                Medium::Broadcast => {
+                    let bps = nb
+                        .iter()
+                        .map(|&i| self.link(j, i).bandwidth_bps)
+                        .fold(f64::INFINITY, f64::min);
+                    if bps.is_finite() {
+                        see(j, j, transmit_ns(bytes, bps).saturating_mul(messages));
+                    }
+                }
+            }
+        }
+        best
+    }
+
     /// The links of `sender` to its sorted `neighbors`, idle, for
     /// `experiment`.
     pub fn sender(&self, sender: usize, neighbors: &[usize], experiment: usize) -> SenderLinks {

@@ -72,7 +72,7 @@ impl<'a> Evaluator<'a> {
 
 /// Header of `trace.csv`.
 pub const TRACE_HEADER: &str =
-    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes";
+    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s";
 
 /// One row of `trace.csv`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,6 +93,12 @@ pub struct TraceRow {
     pub bits: u64,
     /// Cumulative wire bytes (header included) of those messages.
     pub wire_bytes: u64,
+    /// Seconds from the experiment's round 0 to the end of round `k`
+    /// (the slowest agent): measured by the process engine, modelled by
+    /// the in-process engine. Not a convergence column: it is the one
+    /// column that differs between engines and runs. NaN in a trace
+    /// written before the column existed.
+    pub time_s: f64,
 }
 
 impl TraceRow {
@@ -100,7 +106,7 @@ impl TraceRow {
     /// form, so equal values give equal bytes.
     pub fn csv(&self) -> String {
         format!(
-            "{},{:e},{:e},{:e},{:e},{:e},{},{}",
+            "{},{:e},{:e},{:e},{:e},{:e},{},{},{:e}",
             self.round,
             self.residual,
             self.min_residual,
@@ -108,11 +114,13 @@ impl TraceRow {
             self.grad_norm_sq,
             self.suboptimality,
             self.bits,
-            self.wire_bytes
+            self.wire_bytes,
+            self.time_s
         )
     }
 
-    /// Parses [`TraceRow::csv`].
+    /// Parses [`TraceRow::csv`] (or a row of the 8 columns before
+    /// `time_s`).
     pub fn parse(line: &str) -> Result<Self, String> {
         let f: Vec<&str> = line.trim_end().split(',').collect();
         if f.len() < 8 {
@@ -135,6 +143,7 @@ impl TraceRow {
             suboptimality: fl(5)?,
             bits: int(6)?,
             wire_bytes: int(7)?,
+            time_s: if f.len() > 8 { fl(8)? } else { f64::NAN },
         })
     }
 }
@@ -147,6 +156,8 @@ pub struct TraceBuilder {
     pub bits: u64,
     /// Cumulative wire bytes.
     pub wire_bytes: u64,
+    /// The time of the next row, s.
+    pub time_s: f64,
 }
 
 impl TraceBuilder {
@@ -172,8 +183,25 @@ impl TraceBuilder {
             suboptimality: s.suboptimality,
             bits: self.bits,
             wire_bytes: self.wire_bytes,
+            time_s: self.time_s,
         }
     }
+}
+
+/// The convergence columns of a `trace.csv` (every column but `time_s`):
+/// what must be identical between engines and with or without a network.
+pub fn convergence_columns(trace: &str) -> String {
+    let mut out = String::with_capacity(trace.len());
+    for line in trace.lines() {
+        let cut = if line.split(',').count() > 8 {
+            line.rfind(',').unwrap_or(line.len())
+        } else {
+            line.len()
+        };
+        out.push_str(&line[..cut]);
+        out.push('\n');
+    }
+    out
 }
 
 /// When an experiment first reached the residual target.
@@ -185,6 +213,8 @@ pub struct TargetHit {
     pub bits: u64,
     /// Cumulative wire bytes at that round.
     pub wire_bytes: u64,
+    /// `time_s` at that round.
+    pub time_s: f64,
 }
 
 /// Follows a trace: its last row and when it first fell below a target.
@@ -215,6 +245,7 @@ impl Progress {
                 round: row.round,
                 bits: row.bits,
                 wire_bytes: row.wire_bytes,
+                time_s: row.time_s,
             });
         }
         self.last = Some(*row);
@@ -236,9 +267,18 @@ mod tests {
             suboptimality: -1e-16,
             bits: 1234,
             wire_bytes: 99,
+            time_s: 0.125,
         };
         assert_eq!(TraceRow::parse(&r.csv()).unwrap(), r);
-        assert_eq!(TRACE_HEADER.split(',').count(), 8);
+        assert_eq!(TRACE_HEADER.split(',').count(), 9);
+        // a trace of the columns before time_s still reads
+        let old = r.csv().rsplit_once(',').unwrap().0.to_string();
+        assert!(TraceRow::parse(&old).unwrap().time_s.is_nan());
+        let trace = format!("{TRACE_HEADER}\n{}\n", r.csv());
+        assert_eq!(
+            convergence_columns(&trace),
+            format!("{}\n{old}\n", TRACE_HEADER.rsplit_once(',').unwrap().0)
+        );
     }
 
     #[test]

@@ -50,7 +50,7 @@ fn in_process_run_writes_traces_and_summary() {
         let mut lines = trace.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes"
+            "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s"
         );
         let rows: Vec<&str> = lines.collect();
         assert_eq!(rows.len(), 51, "rounds 0..=50");
@@ -98,7 +98,7 @@ fn the_same_seed_gives_byte_identical_traces() {
             "-q",
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
-        std::fs::read(out.join("cp/trace.csv")).unwrap()
+        crate::support::convergence(&out, "cp")
     };
     let (a, b, c) = (run("a", "3"), run("b", "3"), run("c", "4"));
     assert_eq!(a, b);

@@ -294,8 +294,8 @@ fn divergence_under_the_process_engine_matches_the_in_process_engine() {
     }
     for e in ["cp", "too-big-step", "after"] {
         assert_eq!(
-            std::fs::read(outs[0].join(e).join("trace.csv")).unwrap(),
-            std::fs::read(outs[1].join(e).join("trace.csv")).unwrap(),
+            crate::support::convergence(&outs[0], e),
+            crate::support::convergence(&outs[1], e),
             "{e}"
         );
     }

@@ -4,6 +4,7 @@ mod bad_input;
 mod cli;
 mod failures;
 mod first_use;
+mod links;
 mod observe;
 mod optimum;
 mod processes;

@@ -115,8 +115,8 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
         let o = crate::support::finish(child, Duration::from_secs(120));
         assert!(o.status.success(), "observer reads={reads}: {}", stderr(&o));
         assert!(seen >= 1, "observer reads={reads} never saw a message");
-        let a = std::fs::read(reference.join("cp/trace.csv")).unwrap();
-        let b = std::fs::read(out.join("cp/trace.csv")).unwrap();
+        let a = crate::support::convergence(&reference, "cp");
+        let b = crate::support::convergence(&out, "cp");
         assert!(a == b, "observer reads={reads}: traces differ");
         // the run removed its files, the observer's node's too; leaving
         // now recreates nothing

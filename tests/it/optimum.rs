@@ -152,8 +152,8 @@ fn a_given_x_star_is_used_and_checked() {
     );
     // the same x* to the bit: the same residuals
     assert_eq!(
-        std::fs::read(searched.join("d/trace.csv")).unwrap(),
-        std::fs::read(given.join("d/trace.csv")).unwrap()
+        crate::support::convergence(&searched, "d"),
+        crate::support::convergence(&given, "d")
     );
     assert!(page(&given).contains("<dt>x*</dt><dd>given: "));
 
@@ -217,8 +217,8 @@ fn the_paper_config_gives_the_traces_it_always_gave() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     for (name, hash) in want {
-        let trace = std::fs::read(out.join(name).join("trace.csv")).unwrap();
-        assert_eq!(fnv1a(&trace), hash, "{name}/trace.csv changed");
+        let trace = crate::support::convergence(&out, name);
+        assert_eq!(fnv1a(trace.as_bytes()), hash, "{name}/trace.csv changed");
     }
     let opt = &summary(&out)["optimum"];
     assert_eq!(opt["starts"], 12);

@@ -58,8 +58,8 @@ fn assert_same_traces(a: &Path, b: &Path) {
     let s = summary(a);
     for e in s["experiments"].as_array().unwrap() {
         let name = e["name"].as_str().unwrap();
-        let ta = std::fs::read(a.join(name).join("trace.csv")).unwrap();
-        let tb = std::fs::read(b.join(name).join("trace.csv")).unwrap();
+        let ta = crate::support::convergence(a, name);
+        let tb = crate::support::convergence(b, name);
         assert!(ta.len() > 100, "{name}: empty trace");
         assert!(
             ta == tb,

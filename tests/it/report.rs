@@ -44,12 +44,13 @@ const PLOTS: [&str; 5] = [
     "residual_vs_round.svg",
     "residual_vs_bits.svg",
     "residual_vs_wire_bytes.svg",
+    "residual_vs_time.svg",
     "latency.svg",
     "bytes_per_round.svg",
 ];
 
 const TRACE_HEADER: &str =
-    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes";
+    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s";
 
 /// Every file the report writes.
 fn report_files() -> Vec<&'static str> {

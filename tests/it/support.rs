@@ -272,3 +272,11 @@ pub fn assert_clean(out: &Path) {
     let left = leftovers(&prefix);
     assert!(left.is_empty(), "files left behind: {left:?}");
 }
+
+/// The convergence columns (all but `time_s`) of a run's trace of
+/// `experiment`: what engines, transports and networks must agree on.
+pub fn convergence(out: &Path, experiment: &str) -> String {
+    let path = out.join(experiment).join("trace.csv");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    shared::metrics::convergence_columns(&text)
+}

@@ -21,6 +21,7 @@ pub struct IoxHead {
     round: u64,
     bits: u64,
     wire_bytes: u64,
+    time_ns: u64,
 }
 
 impl From<Head> for IoxHead {
@@ -33,6 +34,7 @@ impl From<Head> for IoxHead {
             round: h.round,
             bits: h.bits,
             wire_bytes: h.wire_bytes,
+            time_ns: h.time_ns,
         }
     }
 }
@@ -47,6 +49,7 @@ impl From<IoxHead> for Head {
             round: h.round,
             bits: h.bits,
             wire_bytes: h.wire_bytes,
+            time_ns: h.time_ns,
         }
     }
 }

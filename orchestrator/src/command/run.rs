@@ -369,6 +369,7 @@ fn build_summary(
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
         optimum: Some(OptimumSummary::new(&inst.optimum)),
+        network: plan.config.network.clone(),
         target_residual: plan.config.report.target_residual,
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,

@@ -17,6 +17,8 @@ struct Pending {
     xs: Vec<f64>,
     bits: u64,
     wire: u64,
+    /// The latest end of the round among the agents, ns.
+    time_ns: u64,
 }
 
 /// One experiment being assembled.
@@ -30,6 +32,8 @@ pub struct Assembly<'a> {
     writer: Option<TraceWriter>,
     pending: BTreeMap<u64, Pending>,
     spare: Vec<Pending>,
+    /// When the experiment started: the earliest agent's round 0, ns.
+    start_ns: Option<u64>,
     /// Per agent: the round of its next iterate.
     next_round: Vec<u64>,
     log_every: u64,
@@ -63,6 +67,7 @@ impl<'a> Assembly<'a> {
             writer: Some(TraceWriter::create(&dir)?),
             pending: BTreeMap::new(),
             spare: Vec::new(),
+            start_ns: None,
             next_round: vec![0; n],
             log_every: inst.plan.config.log_every,
             rounds: inst.plan.rounds(),
@@ -92,6 +97,7 @@ impl<'a> Assembly<'a> {
         round: u64,
         bits: u64,
         wire: u64,
+        time_ns: u64,
         payload: &[u8],
     ) -> Result<()> {
         let (n, d) = (self.n, self.d);
@@ -122,11 +128,13 @@ impl<'a> Assembly<'a> {
                 xs: vec![0.0; n * d],
                 bits: 0,
                 wire: 0,
+                time_ns: 0,
             });
             p.count = 0;
             p.seen.fill(false);
             p.bits = 0;
             p.wire = 0;
+            p.time_ns = 0;
             p
         });
         anyhow::ensure!(!p.seen[agent], "agent {agent} reported round {round} twice");
@@ -135,6 +143,10 @@ impl<'a> Assembly<'a> {
         p.count += 1;
         p.bits += bits;
         p.wire += wire;
+        p.time_ns = p.time_ns.max(time_ns);
+        if round == 0 {
+            self.start_ns = Some(self.start_ns.map_or(time_ns, |s| s.min(time_ns)));
+        }
         while let Some(first) = self.pending.first_entry() {
             if first.get().count < n {
                 break;
@@ -143,6 +155,9 @@ impl<'a> Assembly<'a> {
             let snap = self.eval.evaluate(p.xs.chunks_exact(d));
             self.builder.bits = p.bits;
             self.builder.wire_bytes = p.wire;
+            // rows come in round order, so round 0 (the start) came first
+            let start = self.start_ns.unwrap_or(p.time_ns);
+            self.builder.time_s = p.time_ns.saturating_sub(start) as f64 / 1e9;
             let row = self.builder.row(round, snap);
             if round == 0 {
                 tracing::info!(experiment = %self.name, "experiment started");

@@ -118,9 +118,10 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
             round,
             bits,
             wire_bytes,
+            time_ns,
             x,
         } => st.asm[e]
-            .iterate(agent, round, bits, wire_bytes, x)
+            .iterate(agent, round, bits, wire_bytes, time_ns, x)
             .map_err(bad)?,
         Event::Diverged(text) => {
             st.asm[e].divergence.get_or_insert(text);

@@ -305,6 +305,7 @@ fn results(out: &mut String, run: &Run) {
          <th class=\"num\">final R<sub>k</sub></th><th class=\"num\">min R<sub>k</sub></th>\
          <th class=\"num\">first round with R<sub>k</sub>&nbsp;&lt;&nbsp;{target}</th>\
          <th class=\"num\">bits sent by then</th>\
+         <th class=\"num\">seconds by then</th>\
          <th class=\"num\">wire bytes</th>"
     );
     if timed {
@@ -331,7 +332,7 @@ fn results(out: &mut String, run: &Run) {
             "<tr><td class=\"name\"><strong>{}</strong></td><td>{}</td><td>{}</td>\
              <td><span class=\"{status_class}\">{}</span>{error}</td>\
              <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"num\">{}</td><td class=\"num\">{}</td>",
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>",
             escape(&e.name),
             escape(&e.algorithm),
             escape(&e.compressor),
@@ -340,6 +341,7 @@ fn results(out: &mut String, run: &Run) {
             sci(e.min_residual),
             e.rounds_to_target.map_or_else(never, thousands),
             e.bits_to_target.map_or_else(never, thousands),
+            seconds_to_target(e),
             thousands(e.wire_bytes),
         );
         if timed {
@@ -458,5 +460,15 @@ mod tests {
         assert_eq!(sci(f64::NAN), "—");
         assert_eq!(sci(0.2234), "2.234e-1");
         assert_eq!(fixed(f64::INFINITY, 1), "—");
+    }
+}
+
+/// The results table's seconds to target: `never` when the target was
+/// not reached, `—` for a summary that has no time (older versions).
+fn seconds_to_target(e: &crate::summary::ExperimentSummary) -> String {
+    match (e.rounds_to_target, e.seconds_to_target) {
+        (None, _) => "never".to_string(),
+        (Some(_), Some(t)) => format!("{t:.4}"),
+        (Some(_), None) => "—".to_string(),
     }
 }

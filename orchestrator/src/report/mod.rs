@@ -31,7 +31,7 @@ pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes every plot of `run` and the page into `dir`; `index.html` last.
 pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
-    let figures: [(&str, &str, String); 5] = [
+    let figures: [(&str, &str, String); 6] = [
         (
             "residual_vs_round.svg",
             "The residual R_k (log scale) against the round, one line per experiment: the paper's Fig. 1.",
@@ -46,6 +46,11 @@ pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
             "residual_vs_wire_bytes.svg",
             "R_k against the cumulative bytes all agents put on the wire, 40-byte headers included.",
             plots::residual(run, ResidualAxis::WireBytes)?,
+        ),
+        (
+            "residual_vs_time.svg",
+            "R_k against seconds since round 0: measured by the process engine (real computation plus the modelled links of [network]), modelled by the in-process engine.",
+            plots::residual(run, ResidualAxis::Time)?,
         ),
         (
             "bytes_per_round.svg",

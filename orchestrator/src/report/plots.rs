@@ -1,5 +1,5 @@
-//! The run's figures: `R_k` against rounds, nominal bits and wire bytes,
-//! wire bytes per agent per round, and the latency percentile
+//! The run's figures: `R_k` against rounds, nominal bits, wire bytes and
+//! time, wire bytes per agent per round, and the latency percentile
 //! distributions.
 
 use super::chart::{
@@ -20,6 +20,8 @@ pub enum ResidualAxis {
     Bits,
     /// Cumulative wire bytes, headers included.
     WireBytes,
+    /// `time_s`: seconds from round 0.
+    Time,
 }
 
 impl ResidualAxis {
@@ -28,6 +30,7 @@ impl ResidualAxis {
             ResidualAxis::Round => r.round as f64,
             ResidualAxis::Bits => r.bits as f64,
             ResidualAxis::WireBytes => r.wire_bytes as f64,
+            ResidualAxis::Time => r.time_s,
         }
     }
 
@@ -36,6 +39,9 @@ impl ResidualAxis {
             ResidualAxis::Round => "round k",
             ResidualAxis::Bits => "cumulative nominal bits, all agents",
             ResidualAxis::WireBytes => "cumulative wire bytes (headers included), all agents",
+            ResidualAxis::Time => {
+                "seconds since round 0 (processes: measured; in-process: modelled)"
+            }
         }
     }
 
@@ -44,6 +50,7 @@ impl ResidualAxis {
             ResidualAxis::Round => "Residual R_k against the round (the paper's Fig. 1)",
             ResidualAxis::Bits => "Residual R_k against the nominal bits sent (the paper's Fig. 2)",
             ResidualAxis::WireBytes => "Residual R_k against the bytes put on the wire",
+            ResidualAxis::Time => "Residual R_k against time",
         }
     }
 }
@@ -357,6 +364,7 @@ mod tests {
             suboptimality: 0.0,
             bits: 0,
             wire_bytes,
+            time_s: round as f64 * 1e-3,
         }
     }
 

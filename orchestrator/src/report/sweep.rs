@@ -776,6 +776,7 @@ mod tests {
             f_star: 0.5,
             optimum_grad_norm: 1e-12,
             optimum: None,
+            network: None,
             target_residual: 1.0,
             wall_seconds: 0.2,
             experiments,

@@ -52,6 +52,9 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         rounds_to_target: Some(7),
         bits_to_target: Some(500),
         wire_bytes_to_target: Some(2000),
+        seconds_to_target: Some(0.007),
+        time_s: 0.02,
+        links: None,
         wall_seconds: 0.01,
         rounds_per_second: None,
         latency: None,
@@ -85,6 +88,7 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         f_star: 0.6,
         optimum_grad_norm: 1e-12,
         optimum: None,
+        network: None,
         target_residual: 1.0,
         wall_seconds: 0.5,
         experiments,
@@ -115,6 +119,7 @@ fn rows(n: u64, residual: impl Fn(u64) -> f64) -> Vec<TraceRow> {
                 suboptimality: 0.0,
                 bits: k * 320,
                 wire_bytes: k * 4 * 50,
+                time_s: k as f64 * 1e-3,
             }
         })
         .collect()
@@ -185,6 +190,7 @@ fn check_files(paths: &[PathBuf], names: &[String]) {
             "residual_vs_round.svg",
             "residual_vs_bits.svg",
             "residual_vs_wire_bytes.svg",
+            "residual_vs_time.svg",
             "bytes_per_round.svg",
             "latency.svg",
             "index.html"

@@ -92,6 +92,9 @@ pub struct Head {
     pub bits: u64,
     /// Cumulative wire bytes it sent.
     pub wire_bytes: u64,
+    /// ITERATE: the agent's `CLOCK_MONOTONIC`, ns, when the round ended
+    /// (round 0: when the experiment started).
+    pub time_ns: u64,
 }
 
 /// Writes `x` as little-endian f64 into `out`.
@@ -182,6 +185,8 @@ pub enum Event<'a> {
         bits: u64,
         /// Cumulative wire bytes sent.
         wire_bytes: u64,
+        /// When the round ended, the agent's `CLOCK_MONOTONIC` ns.
+        time_ns: u64,
         /// The iterate's bytes.
         x: &'a [u8],
     },
@@ -280,6 +285,7 @@ impl Decoder {
                     round: head.round,
                     bits: head.bits,
                     wire_bytes: head.wire_bytes,
+                    time_ns: head.time_ns,
                     x: payload,
                 }
             }

@@ -187,6 +187,7 @@ fn arb_head() -> impl Strategy<Value = Head> {
                 bits
             },
             wire_bytes: 0,
+            time_ns: bits ^ round,
         })
 }
 
