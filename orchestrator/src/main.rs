@@ -1,6 +1,9 @@
 //! `cpsgd`: runs decentralized stochastic optimization with compressed
 //! communication, one OS process per agent, and reports what it measured.
 
+#[macro_use]
+mod say;
+
 mod claims;
 mod cli;
 mod command;

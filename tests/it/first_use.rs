@@ -224,3 +224,35 @@ fn a_sweep_file_named_sweep_something_gets_no_doubled_folder_name() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(entries(&s.path().join("runs")), ["sweep-seeds"]);
 }
+
+#[test]
+fn a_reader_that_goes_away_fails_nothing() {
+    // `cpsgd check | head -1`, `cpsgd run | head -1`: stdout is a pipe
+    // whose reader has gone before cpsgd writes
+    let s = Scratch::new("epipe");
+    let cfg = s.write("tiny.toml", TINY);
+    let out = s.path().join("out");
+    for args in [
+        vec!["check", cfg.to_str().unwrap()],
+        vec![
+            "run",
+            cfg.to_str().unwrap(),
+            "--engine",
+            "in-process",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    ] {
+        let mut c = cpsgd();
+        c.args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped());
+        let mut child = c.spawn().unwrap();
+        drop(child.stdout.take());
+        let o = crate::support::finish(crate::support::KillOnDrop(Some(child)), WATCHDOG);
+        let err = stderr(&o);
+        assert!(o.status.success(), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(out.join("summary.json").is_file());
+}

@@ -210,12 +210,14 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     let json = serde_json::to_string_pretty(&report).expect("serializes");
     output::write_atomic(&out, json.as_bytes()).map_err(Failure::Run)?;
     for r in &report.ratios {
-        println!(
+        say!(
             "{:<9} {:>8} B  UDS / iceoryx2 median round time = {:.2}",
-            r.topology, r.payload_bytes, r.uds_over_iceoryx2_p50
+            r.topology,
+            r.payload_bytes,
+            r.uds_over_iceoryx2_p50
         );
     }
-    println!("wrote {}", out.display());
+    say!("wrote {}", out.display());
     if let Some(b) = baseline {
         let problems = compare(&report, &b, args.threshold, args.abs_threshold);
         if !problems.is_empty() {
@@ -226,7 +228,7 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 problems.join("\n  ")
             )));
         }
-        println!(
+        say!(
             "no regression against {}",
             args.compare.as_ref().expect("set").display()
         );

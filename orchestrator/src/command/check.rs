@@ -8,7 +8,7 @@ pub fn check(path: &Path) -> CmdResult {
     let loaded = load_config(Some(path))?;
     let plan = resolve(&loaded)?;
     let s = plan.graph.spectrum();
-    println!(
+    say!(
         "{}: ok — {} agents, {} edges (λ₂(L) = {:.4}, mixing gap = {:.4}), d = {}, {} rounds",
         loaded.source,
         plan.agents(),
@@ -20,7 +20,7 @@ pub fn check(path: &Path) -> CmdResult {
     );
     let o = &plan.problem.optimum;
     match &o.given {
-        Some(g) => println!("  x*: given by {}", g.path),
+        Some(g) => say!("  x*: given by {}", g.path),
         None => {
             let p = &plan.problem;
             let convex = shared::problem::is_convex(p.loss, p.lambda, p.alpha);
@@ -28,7 +28,7 @@ pub fn check(path: &Path) -> CmdResult {
                 .starts
                 .unwrap_or_else(|| shared::problem::default_starts(convex, plan.agents()));
             if starts == 1 {
-                println!(
+                say!(
                     "  x*: one descent from the mean of x0, to ‖∇f‖ ≤ {:.0e}{}",
                     o.tolerance,
                     if convex {
@@ -38,7 +38,7 @@ pub fn check(path: &Path) -> CmdResult {
                     }
                 );
             } else {
-                println!(
+                say!(
                     "  x*: the lowest point of descents from {starts} starts, to ‖∇f‖ ≤ {:.0e}{}",
                     o.tolerance,
                     if convex {
@@ -57,7 +57,7 @@ pub fn check(path: &Path) -> CmdResult {
             .map_err(|m| {
                 crate::failure::Failure::Usage(anyhow::anyhow!("experiment {}: {m}", e.name))
             })?;
-        println!(
+        say!(
             "  {:<22} {:<10} {:<9} {:>6} B/message, {:>6} nominal bits",
             e.name,
             e.kind.name(),

@@ -45,12 +45,14 @@ pub fn report(removed: &[Removed]) {
 pub fn clean() -> CmdResult {
     let removed = remove_dead_runs();
     if removed.is_empty() {
-        println!("nothing to clean: no leftovers of dead cpsgd runs");
+        say!("nothing to clean: no leftovers of dead cpsgd runs");
     } else {
         for r in &removed {
-            println!(
+            say!(
                 "removed {} file(s) of run {} (pid {} is gone)",
-                r.files, r.prefix, r.pid
+                r.files,
+                r.prefix,
+                r.pid
             );
         }
     }
@@ -59,7 +61,7 @@ pub fn clean() -> CmdResult {
         .filter(|(_, pid)| cleanup::pid_alive(*pid))
         .collect();
     for (p, pid) in alive {
-        println!("left alone: run {p} (pid {pid} is still running)");
+        say!("left alone: run {p} (pid {pid} is still running)");
     }
     Ok(())
 }

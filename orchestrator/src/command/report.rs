@@ -10,7 +10,7 @@ pub fn report(dir: &Path) -> CmdResult {
         Failure::Run(e.context(format!("cannot write the report of {}", dir.display())))
     })?;
     if let Some(index) = written.last() {
-        println!("{}", index.display());
+        say!("{}", index.display());
     }
     Ok(())
 }

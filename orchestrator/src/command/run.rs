@@ -176,7 +176,7 @@ pub fn execute(job: Job) -> CmdResult {
     let report_error = match crate::report::render(&out) {
         Ok(_) => {
             if !job.quiet {
-                println!("report: {}", out.join(crate::report::INDEX).display());
+                say!("report: {}", out.join(crate::report::INDEX).display());
             }
             None
         }
@@ -377,16 +377,27 @@ fn build_summary(
 }
 
 fn print_summary(s: &Summary, out: &Path) {
-    println!(
+    say!(
         "{} agents, d = {}, {} rounds; f* = {:.6}, ‖∇f(x*)‖ = {:.1e}",
-        s.agents, s.dim, s.rounds, s.f_star, s.optimum_grad_norm
+        s.agents,
+        s.dim,
+        s.rounds,
+        s.f_star,
+        s.optimum_grad_norm
     );
-    println!(
+    say!(
         "{:<22} {:<10} {:<8} {:>11} {:>11} {:>9} {:>11} {:>8}",
-        "experiment", "algorithm", "comp.", "final R_k", "min R_k", "to target", "bits", "status"
+        "experiment",
+        "algorithm",
+        "comp.",
+        "final R_k",
+        "min R_k",
+        "to target",
+        "bits",
+        "status"
     );
     for e in &s.experiments {
-        println!(
+        say!(
             "{:<22} {:<10} {:<8} {:>11.3e} {:>11.3e} {:>9} {:>11} {:>8}",
             e.name,
             e.algorithm,
@@ -409,10 +420,12 @@ fn print_summary(s: &Summary, out: &Path) {
         } else {
             "tuned row, not in the paper"
         };
-        println!(
+        say!(
             "claim: {} [{}, {label}]: {mark}\n       {}",
-            c.claim, c.subject, c.evidence
+            c.claim,
+            c.subject,
+            c.evidence
         );
     }
-    println!("wrote {} in {:.2} s", out.display(), s.wall_seconds);
+    say!("wrote {} in {:.2} s", out.display(), s.wall_seconds);
 }

@@ -900,17 +900,17 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
     let jobs = usize::from(args.jobs).min(todo.len()).max(1);
     if !args.quiet {
         let experiments: usize = sweep.points.iter().map(|p| p.experiments.len()).sum();
-        println!(
+        say!(
             "sweep {}: {} grid points, {experiments} experiment runs, engine {engine}",
             sweep.source,
             sweep.points.len()
         );
         let skipped = sweep.points.len() - todo.len();
         if skipped > 0 {
-            println!("skipped {skipped} finished runs");
+            say!("skipped {skipped} finished runs");
         }
         if !todo.is_empty() {
-            println!("running {} grid points, {jobs} at a time", todo.len());
+            say!("running {} grid points, {jobs} at a time", todo.len());
         }
     }
     if args.engine == Engine::Processes {
@@ -969,7 +969,7 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
                                 point.id
                             ),
                         };
-                        bar.suspend(|| println!("{line}"));
+                        bar.suspend(|| say!("{line}"));
                     }
                     bar.inc(1);
                     results.lock().expect("no worker panics holding it")[k] = Some(r);
@@ -1037,13 +1037,13 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
     let report = crate::report::sweep::write(&out, &view);
     let failed: Vec<String> = view.points.iter().filter_map(PointView::failure).collect();
     if !args.quiet {
-        println!(
+        say!(
             "wrote {} (and {}, {})",
             csv_path.display(),
             crate::report::sweep::FRONTIER,
             crate::report::INDEX
         );
-        println!("report: {}", out.join(crate::report::INDEX).display());
+        say!("report: {}", out.join(crate::report::INDEX).display());
     }
     let report_error = report
         .err()
