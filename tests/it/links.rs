@@ -67,12 +67,12 @@ fn links_change_the_time_and_never_the_math_in_both_engines_and_transports() {
     let a = run(&plain, &dir("a"), &["--engine", "in-process"]);
     let b = run(&net, &dir("b"), &["--engine", "in-process"]);
     let c = run(&net, &dir("c"), &["--engine", "processes"]);
-    let u = run(
+    let _ = run(
         &net,
         &dir("u"),
         &["--engine", "processes", "--transport", "uds"],
     );
-    let p = run(&plain, &dir("p"), &["--engine", "processes"]);
+    let _ = run(&plain, &dir("p"), &["--engine", "processes"]);
     for (e, exp) in ["cp", "dsgd"].iter().enumerate() {
         let want = convergence(&dir("a"), exp);
         assert!(want.lines().count() == 32, "{exp}: {want}");

@@ -40,7 +40,7 @@ eta = 0.05
 
 const NAMES: [&str; 3] = ["cp-top2", "choco-2bit", "dsgd"];
 
-const PLOTS: [&str; 5] = [
+const PLOTS: [&str; 6] = [
     "residual_vs_round.svg",
     "residual_vs_bits.svg",
     "residual_vs_wire_bytes.svg",

@@ -429,6 +429,16 @@ pub fn page(run: &Run, figs: &[FigureRef<'_>]) -> String {
     out
 }
 
+/// The results table's seconds to target: `never` when the target was
+/// not reached, `—` for a summary that has no time (older versions).
+fn seconds_to_target(e: &crate::summary::ExperimentSummary) -> String {
+    match (e.rounds_to_target, e.seconds_to_target) {
+        (None, _) => "never".to_string(),
+        (Some(_), Some(t)) => format!("{t:.4}"),
+        (Some(_), None) => "—".to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -460,15 +470,5 @@ mod tests {
         assert_eq!(sci(f64::NAN), "—");
         assert_eq!(sci(0.2234), "2.234e-1");
         assert_eq!(fixed(f64::INFINITY, 1), "—");
-    }
-}
-
-/// The results table's seconds to target: `never` when the target was
-/// not reached, `—` for a summary that has no time (older versions).
-fn seconds_to_target(e: &crate::summary::ExperimentSummary) -> String {
-    match (e.rounds_to_target, e.seconds_to_target) {
-        (None, _) => "never".to_string(),
-        (Some(_), Some(t)) => format!("{t:.4}"),
-        (Some(_), None) => "—".to_string(),
     }
 }

@@ -240,7 +240,7 @@ fn edge_cases_render_without_panicking_and_deterministically() {
     let second = render(&d.0).unwrap();
     assert_eq!(first, second);
     assert_eq!(a, read_all(&second), "the same folder gives the same bytes");
-    let latency = std::fs::read_to_string(&first[4]).unwrap();
+    let latency = std::fs::read_to_string(&first[5]).unwrap();
     assert!(latency.contains("no latency figures for an in-process run"));
     let round = std::fs::read_to_string(&first[0]).unwrap();
     assert!(round.contains("same-as-A (same curve as A&lt;&amp;&gt;)"));
@@ -287,7 +287,7 @@ fn process_runs_plot_percentile_distributions_from_hlogs() {
     write_summary(&d.0, &s);
     let paths = render(&d.0).unwrap();
     check_files(&paths, &names);
-    let latency = std::fs::read_to_string(&paths[4]).unwrap();
+    let latency = std::fs::read_to_string(&paths[5]).unwrap();
     for tick in ["0%", "90%", "99%", "99.9%", "99.99%"] {
         assert!(latency.contains(&format!("\n{tick}\n")), "tick {tick}");
     }

@@ -20,7 +20,11 @@ fn run_all(c: Config) -> Vec<(String, Result<Vec<TraceRow>, EngineError>)> {
         .map(|i| {
             let mut rows = Vec::new();
             let r = run_experiment(&inst, i, &mut |row| {
-                rows.push(*row);
+                // time_s is measured computation: compare the convergence columns
+                rows.push(TraceRow {
+                    time_s: 0.0,
+                    ..*row
+                });
                 ControlFlow::Continue(())
             });
             (inst.plan.experiments[i].name.clone(), r.map(|_| rows))

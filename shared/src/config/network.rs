@@ -23,7 +23,7 @@ fn micros(key: &str, v: f64) -> Result<u64, ConfigError> {
 
 fn bandwidth(key: &str, v: f64) -> Result<f64, ConfigError> {
     // at least 1 bit/s, so a modelled time stays inside u64 nanoseconds
-    if v.is_finite() && v >= 1e-6 && v <= 1e9 {
+    if v.is_finite() && (1e-6..=1e9).contains(&v) {
         Ok(v * 1e6)
     } else {
         Err(invalid(
