@@ -4,10 +4,10 @@
 //! compressor (C1), CP-SGD-F is close to it, and CP-SGD-T reaches the same
 //! accuracy with fewer bits than the others. Each claim is judged on two
 //! figures per row: the round (or bits) at which `R_k` first falls below the
-//! residual target, and the final `R_k`. Rows are found by the paper's
+//! residual target, and `R_K = min_k r_k` at the end. Rows are found by the paper's
 //! names; a tuned variant (`CP-SGD-T-C1-…`) is judged as well, labelled.
 
-use crate::summary::{Claim, ExperimentSummary, Status, Verdict};
+use crate::summary::{Claim, ExperimentSummary, Verdict};
 
 fn reach(e: &ExperimentSummary) -> String {
     match e.rounds_to_target {
@@ -48,10 +48,7 @@ fn verdict(parts: &[bool]) -> Verdict {
 
 /// Checks every claim whose rows are in `exps`.
 pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
-    let find = |name: &str| {
-        exps.iter()
-            .find(|e| e.name == name && e.status == Status::Ok)
-    };
+    let find = |name: &str| exps.iter().find(|e| e.name == name && e.status.finished());
     let mut out = Vec::new();
     let Some(choco) = find("Choco-SGD-C1") else {
         return out;
@@ -71,7 +68,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
             as_printed: true,
             verdict: verdict(&[close_rounds, close_final]),
             evidence: format!(
-                "to R_k < {target}: {} {} vs {} {} (within 20%: {}); final R_k {} vs {} (within 2x: {})",
+                "to R_k < {target}: {} {} vs {} {} (within 20%: {}); R_K (min r_k) {} vs {} (within 2x: {})",
                 f.name,
                 reach(f),
                 choco.name,
@@ -85,7 +82,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
     }
     for tv in exps
         .iter()
-        .filter(|e| e.status == Status::Ok && e.name.starts_with("CP-SGD-T-C1"))
+        .filter(|e| e.status.finished() && e.name.starts_with("CP-SGD-T-C1"))
     {
         let as_printed = tv.name == "CP-SGD-T-C1";
         let faster = earlier(tv.rounds_to_target, choco.rounds_to_target).unwrap_or(false);
@@ -96,7 +93,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
             as_printed,
             verdict: verdict(&[faster, more_accurate]),
             evidence: format!(
-                "to R_k < {target}: {} {} vs {} {}; final R_k {} vs {}",
+                "to R_k < {target}: {} {} vs {} {}; R_K (min r_k) {} vs {}",
                 tv.name,
                 reach(tv),
                 choco.name,
@@ -107,7 +104,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
         });
         let others: Vec<&ExperimentSummary> = exps
             .iter()
-            .filter(|e| e.status == Status::Ok && !e.name.starts_with("CP-SGD-T-C1"))
+            .filter(|e| e.status.finished() && !e.name.starts_with("CP-SGD-T-C1"))
             .collect();
         let fewer: Vec<bool> = others
             .iter()

@@ -44,6 +44,10 @@ mod nan_as_null {
     }
 }
 
+fn nan() -> f64 {
+    f64::NAN
+}
+
 /// Which engine ran the agents.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -76,6 +80,9 @@ impl std::fmt::Display for Engine {
 pub enum Status {
     /// Every round ran.
     Ok,
+    /// Every round ran, but the raw residual grows (a warning: the running
+    /// minimum `R_k` hides it).
+    Growing,
     /// An iterate became NaN or infinite.
     Diverged,
     /// It could not run to the end (an agent failed, a file not written).
@@ -89,10 +96,18 @@ impl Status {
     pub fn name(self) -> &'static str {
         match self {
             Status::Ok => "ok",
+            Status::Growing => "growing",
             Status::Diverged => "diverged",
             Status::Failed => "failed",
             Status::Stopped => "stopped",
         }
+    }
+}
+
+impl Status {
+    /// True when every round ran (`ok`, or `growing` with its warning).
+    pub fn finished(self) -> bool {
+        matches!(self, Status::Ok | Status::Growing)
     }
 }
 
@@ -167,6 +182,12 @@ pub struct Summary {
     /// Residual target of the `*_to_target` fields.
     #[serde(with = "nan_as_null")]
     pub target_residual: f64,
+    /// For a relative target, the fraction of `r_0` it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_relative: Option<f64>,
+    /// `r_0 = Σ_i ‖x_i,0 − x*‖²`.
+    #[serde(default = "nan", with = "nan_as_null")]
+    pub initial_residual: f64,
     /// Total wall time, s.
     #[serde(with = "nan_as_null")]
     pub wall_seconds: f64,
@@ -175,6 +196,25 @@ pub struct Summary {
     /// The paper's claims checked against this run (paper rows only).
     #[serde(default)]
     pub claims: Vec<Claim>,
+}
+
+impl Summary {
+    /// The target as the page says it: `0.5`, or `0.01 r_0 = 1.694e-1`.
+    pub fn target_text(&self) -> String {
+        match self.target_relative {
+            Some(f) => format!("{f} r_0 = {:.3e}", self.target_residual),
+            None => self.target_residual.to_string(),
+        }
+    }
+
+    /// Bytes delivered by `e`: measured by the process engine, else every
+    /// broadcast counted once per receiving neighbour (2 × edges × message
+    /// × rounds).
+    pub fn bytes_delivered(&self, e: &ExperimentSummary) -> u64 {
+        e.bytes_delivered.unwrap_or_else(|| {
+            2 * self.graph.edges as u64 * e.message_bytes as u64 * e.rounds_completed
+        })
+    }
 }
 
 /// Graph figures.
@@ -366,6 +406,10 @@ pub fn experiment_summary(
         .build(inst.plan.problem.dim, inst.plan.config.wire_float)
         .expect("validated by the plan");
     let last = progress.last;
+    let (status, error) = match (status, progress.growth.verdict()) {
+        (Status::Ok, Some(why)) => (Status::Growing, Some(why)),
+        _ => (status, error),
+    };
     ExperimentSummary {
         name: spec.name.clone(),
         algorithm: spec.kind.name().into(),

@@ -24,6 +24,25 @@ pub struct Instance {
 }
 
 impl Instance {
+    /// `r_0 = Σ_i ‖x_i,0 − x*‖²`, the residual at the initial points.
+    pub fn initial_residual(&self) -> f64 {
+        self.x0
+            .iter()
+            .flat_map(|x| x.iter().zip(&self.optimum.x_star))
+            .map(|(v, s)| (v - s) * (v - s))
+            .sum()
+    }
+
+    /// The residual target of `[report] target_residual`, a relative one
+    /// resolved against [`Instance::initial_residual`].
+    pub fn target_residual(&self) -> f64 {
+        self.plan
+            .config
+            .report
+            .target_residual
+            .resolve(self.initial_residual())
+    }
+
     /// Loads the data and finds the optimum: the lowest stationary point
     /// of descents from the mean initial point and, on a problem that may
     /// be nonconvex, from more starts (`problem.optimum`); or takes the

@@ -187,7 +187,8 @@ pub struct TargetHit {
     pub wire_bytes: u64,
 }
 
-/// Follows a trace: its last row and when it first fell below a target.
+/// Follows a trace: its last row, when it first fell below a target, and
+/// whether its raw residual grows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Progress {
     /// The residual target.
@@ -196,15 +197,18 @@ pub struct Progress {
     pub hit: Option<TargetHit>,
     /// Last row seen.
     pub last: Option<TraceRow>,
+    /// The raw residual's trend.
+    pub growth: Growth,
 }
 
 impl Progress {
-    /// Nothing seen yet.
-    pub fn new(target: f64) -> Self {
+    /// Nothing seen yet of a run of `rounds` rounds.
+    pub fn new(target: f64, rounds: u64) -> Self {
         Self {
             target,
             hit: None,
             last: None,
+            growth: Growth::new(rounds),
         }
     }
 
@@ -217,13 +221,150 @@ impl Progress {
                 wire_bytes: row.wire_bytes,
             });
         }
+        self.growth.observe(row);
         self.last = Some(*row);
+    }
+}
+
+/// A raw residual ending above its start by this factor is growing.
+pub const GROWTH_OVER_START: f64 = 10.0;
+/// A raw residual whose last tenth lies above the tenth before the
+/// half-way round by this factor is growing.
+pub const GROWTH_OVER_HALF: f64 = 1.25;
+
+/// Whether the raw residual `r_k` grows, which its running minimum `R_k`
+/// hides: it ends above `GROWTH_OVER_START · r_0`, or rises over the
+/// second half of the run. Windows are geometric means (robust to a noisy
+/// floor) over the rounds `(0.4 K, 0.5 K]` and `(0.9 K, K]` of a run of
+/// `K` rounds; O(1) memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Growth {
+    rounds: u64,
+    start: Option<f64>,
+    middle: LogMean,
+    end: LogMean,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct LogMean {
+    sum: f64,
+    count: u64,
+}
+
+impl LogMean {
+    fn add(&mut self, v: f64) {
+        if v.is_finite() && v > 0.0 {
+            self.sum += v.ln();
+            self.count += 1;
+        }
+    }
+
+    fn mean(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.sum / self.count as f64).exp())
+    }
+}
+
+impl Growth {
+    /// Nothing seen of a run of `rounds` rounds.
+    pub fn new(rounds: u64) -> Self {
+        Self {
+            rounds,
+            start: None,
+            middle: LogMean::default(),
+            end: LogMean::default(),
+        }
+    }
+
+    fn observe(&mut self, row: &TraceRow) {
+        if self.start.is_none() {
+            self.start = Some(row.residual);
+        }
+        // window bounds in exact integer arithmetic: round k is in
+        // (a K / 10, b K / 10] when a K < 10 k <= b K
+        let (k, n) = (u128::from(row.round) * 10, u128::from(self.rounds));
+        if row.round > 0 && 4 * n < k && k <= 5 * n {
+            self.middle.add(row.residual);
+        }
+        if row.round > 0 && 9 * n < k && k <= 10 * n {
+            self.end.add(row.residual);
+        }
+    }
+
+    /// Why the residual counts as growing; `None` when it does not, or
+    /// when the run did not reach its last tenth.
+    pub fn verdict(&self) -> Option<String> {
+        let end = self.end.mean()?;
+        if let Some(r0) = self.start.filter(|r| r.is_finite() && *r > 0.0)
+            && end > GROWTH_OVER_START * r0
+        {
+            return Some(format!(
+                "the residual r_k grows: {end:.3e} over the last tenth of the rounds, above {GROWTH_OVER_START}x its start r_0 = {r0:.3e}"
+            ));
+        }
+        let middle = self.middle.mean()?;
+        (end > GROWTH_OVER_HALF * middle).then(|| {
+            format!(
+                "the residual r_k grows over the second half: {middle:.3e} before the half-way round, {end:.3e} over the last tenth of the rounds (geometric means)"
+            )
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn growth_of(residuals: impl Fn(u64) -> f64, rounds: u64) -> Option<String> {
+        let mut p = Progress::new(1.0, rounds);
+        for k in 0..=rounds {
+            let r = residuals(k);
+            p.observe(&TraceRow {
+                round: k,
+                residual: r,
+                min_residual: r,
+                consensus_error: 0.0,
+                grad_norm_sq: 0.0,
+                suboptimality: 0.0,
+                bits: 0,
+                wire_bytes: 0,
+            });
+        }
+        p.growth.verdict()
+    }
+
+    #[test]
+    fn a_growing_raw_residual_is_seen_and_a_noisy_floor_is_not() {
+        // wide.toml's 2-bit row: 3e6 to 1e7 in 300 rounds, steadily
+        let rising = growth_of(|k| 3e6 + 7e6 * k as f64 / 300.0, 300);
+        assert!(rising.unwrap().contains("second half"));
+        let exploding = growth_of(|k| 2f64.powf(k as f64 / 5.0), 100);
+        assert!(exploding.unwrap().contains("10x its start"));
+        // converging, then a floor that jumps by a factor of two every other round
+        let floor = growth_of(
+            |k| {
+                0.2 * (1.0 + 100.0 * (-(k as f64) / 20.0).exp())
+                    * if k % 2 == 0 { 2.0 } else { 1.0 }
+            },
+            2000,
+        );
+        assert_eq!(floor, None);
+        // a run that stopped before its last tenth is not judged
+        let mut p = Progress::new(1.0, 100);
+        for k in 0..50 {
+            let r = 2f64.powi(k);
+            p.observe(&TraceRow {
+                round: k as u64,
+                residual: r,
+                min_residual: 1.0,
+                consensus_error: 0.0,
+                grad_norm_sq: 0.0,
+                suboptimality: 0.0,
+                bits: 0,
+                wire_bytes: 0,
+            });
+        }
+        assert_eq!(p.growth.verdict(), None);
+    }
 
     #[test]
     fn trace_row_round_trips() {

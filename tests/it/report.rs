@@ -40,10 +40,11 @@ eta = 0.05
 
 const NAMES: [&str; 3] = ["cp-top2", "choco-2bit", "dsgd"];
 
-const PLOTS: [&str; 5] = [
+const PLOTS: [&str; 6] = [
     "residual_vs_round.svg",
     "residual_vs_bits.svg",
     "residual_vs_wire_bytes.svg",
+    "convergence.svg",
     "latency.svg",
     "bytes_per_round.svg",
 ];
@@ -318,7 +319,7 @@ fn the_paper_run_page_states_every_claim() {
             other => panic!("verdict {other}"),
         };
         let row = format!(
-            "<strong>{}</strong></td><td{}>{}</td><td><span class=\"verdict",
+            "<strong>{}</strong></td><td data-label=\"row is\"{}>{}</td><td data-label=\"verdict\"><span class=\"verdict",
             c["subject"].as_str().unwrap(),
             if c["as_printed"].as_bool().unwrap() {
                 ""
@@ -412,4 +413,75 @@ fn a_process_run_plots_latency_percentiles_from_its_hlogs() {
     assert!(html.contains("round time p99, µs") && html.contains("rounds/s"));
     assert!(html.contains("processes") && html.contains("iceoryx2"));
     assert_report_redraws(&out);
+}
+
+const GROWING: &str = r#"
+rounds = 60
+seed = 5
+[problem]
+kind = "quadratic"
+dim = 6
+noise_variance = 0.0
+[graph]
+kind = "ring"
+agents = 4
+[report]
+target_residual = { relative = 0.1 }
+[[experiment]]
+name = "steady"
+algorithm = "dsgd"
+eta = 0.3
+[[experiment]]
+name = "rising"
+algorithm = "dsgd"
+eta = { scale = 0.05, power = 1.0 }
+"#;
+
+#[test]
+fn a_growing_residual_is_flagged_and_a_relative_target_resolves_against_r0() {
+    let s = Scratch::new("report-growing");
+    let cfg = s.write("growing.toml", GROWING);
+    let out = s.path().join("out");
+    let o = run(Some(&cfg), &out, &["--engine", "in-process"]);
+    // a warning, not a failure: every round ran
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: rising: the residual r_k grows"),
+        "{}",
+        stderr(&o)
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let row = stdout.lines().find(|l| l.starts_with("rising")).unwrap();
+    assert!(row.ends_with("growing"), "{row}");
+    let summary: Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    let e = &summary["experiments"];
+    assert_eq!(e[0]["status"], "ok");
+    assert_eq!(e[1]["status"], "growing");
+    assert!(e[1]["error"].as_str().unwrap().contains("grows"));
+    // R_k, the running minimum, stays low and hides it; r_k does not
+    let (last, min) = (
+        e[1]["final_residual"].as_f64().unwrap(),
+        e[1]["min_residual"].as_f64().unwrap(),
+    );
+    assert!(last > 1e3 * min, "{last} vs {min}");
+    // the relative target is 0.1 r_0, and r_0 is round 0's residual
+    let r0: f64 = read(&out.join("steady/trace.csv"))
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(summary["initial_residual"].as_f64(), Some(r0));
+    assert_eq!(summary["target_relative"].as_f64(), Some(0.1));
+    assert_eq!(summary["target_residual"].as_f64(), Some(0.1 * r0));
+    assert!(
+        e[0]["rounds_to_target"].is_u64(),
+        "the steady row reaches 0.1 r_0"
+    );
+    let html = read(&out.join("index.html"));
+    assert!(html.contains("<span class=\"status-warn\">growing</span>"));
+    assert!(html.contains("grows in rising"));
 }

@@ -144,7 +144,7 @@ pub fn execute(job: Job) -> CmdResult {
             )
         }
     };
-    let target = inst.plan.config.report.target_residual;
+    let target = inst.target_residual();
     let claims = claims::assess(&experiments, target);
     let mut summary = build_summary(
         &inst,
@@ -165,6 +165,17 @@ pub fn execute(job: Job) -> CmdResult {
     {
         summary.partial = true;
         summary.reason = e.error.clone();
+    }
+    for e in summary
+        .experiments
+        .iter()
+        .filter(|e| e.status == Status::Growing)
+    {
+        eprintln!(
+            "warning: {}: {}",
+            e.name,
+            e.error.as_deref().unwrap_or("the residual grows")
+        );
     }
     let json = serde_json::to_string_pretty(&summary).expect("a summary serializes");
     output::write_atomic(&out.join("summary.json"), json.as_bytes()).map_err(Failure::Run)?;
@@ -204,7 +215,7 @@ pub fn execute(job: Job) -> CmdResult {
     let failed: Vec<String> = summary
         .experiments
         .iter()
-        .filter(|e| e.status != Status::Ok)
+        .filter(|e| !e.status.finished())
         .map(|e| {
             let why = e.error.clone().unwrap_or_else(|| e.status.to_string());
             format!("{}: {why}", e.name)
@@ -276,8 +287,7 @@ fn run_in_process(inst: &Instance, out: &Path, bars: &Bars) -> Vec<ExperimentSum
 fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> ExperimentSummary {
     let started = Instant::now();
     tracing::info!(experiment = %inst.plan.experiments[index].name, "experiment started");
-    let target = inst.plan.config.report.target_residual;
-    let mut progress = Progress::new(target);
+    let mut progress = Progress::new(inst.target_residual(), inst.plan.rounds());
     let mut write_error = None;
     let result = match TraceWriter::create(dir) {
         Err(e) => Err(e),
@@ -369,7 +379,9 @@ fn build_summary(
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
         optimum: Some(OptimumSummary::new(&inst.optimum)),
-        target_residual: plan.config.report.target_residual,
+        target_residual: inst.target_residual(),
+        target_relative: plan.config.report.target_residual.relative(),
+        initial_residual: inst.initial_residual(),
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,
         claims,
@@ -383,7 +395,14 @@ fn print_summary(s: &Summary, out: &Path) {
     );
     println!(
         "{:<22} {:<10} {:<8} {:>11} {:>11} {:>9} {:>11} {:>8}",
-        "experiment", "algorithm", "comp.", "final R_k", "min R_k", "to target", "bits", "status"
+        "experiment",
+        "algorithm",
+        "comp.",
+        "final r_k",
+        "R_K=min r_k",
+        "to target",
+        "bits",
+        "status"
     );
     for e in &s.experiments {
         println!(

@@ -727,7 +727,8 @@ fn finished(dir: &Path, point: &Point, engine: Engine) -> bool {
             .iter()
             .zip(&point.experiments)
             .all(|(e, (name, _, _))| {
-                e.name == *name && matches!(e.status, Status::Ok | Status::Diverged)
+                e.name == *name
+                    && matches!(e.status, Status::Ok | Status::Growing | Status::Diverged)
             })
 }
 

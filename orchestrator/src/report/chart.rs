@@ -50,6 +50,9 @@ pub struct LineStyle {
     pub color: RGBColor,
     /// Dashed rather than solid.
     pub dashed: bool,
+    /// Thin and pale: the raw series behind a smoothed one of the same
+    /// colour.
+    pub light: bool,
 }
 
 impl LineStyle {
@@ -58,6 +61,15 @@ impl LineStyle {
         Self {
             color: PALETTE[i % PALETTE.len()],
             dashed: (i / PALETTE.len()) % 2 == 1,
+            light: false,
+        }
+    }
+
+    /// The same colour, thin and pale.
+    pub fn lighter(self) -> Self {
+        Self {
+            light: true,
+            ..self
         }
     }
 
@@ -66,6 +78,7 @@ impl LineStyle {
         Self {
             color: REFERENCE,
             dashed: true,
+            light: false,
         }
     }
 }
@@ -274,14 +287,15 @@ impl Axis {
         self
     }
 
-    /// The percentile axis: 0% to 99.99%, ticks at every nine.
+    /// The percentile axis: 0% to 99.99% with ticks at every nine, then
+    /// the maximum.
     pub fn percentile(desc: &str) -> Self {
         use super::percentile_axis as p;
         Self {
             desc: desc.to_string(),
             log: false,
             lo: 0.0,
-            hi: f64::from(p::MAX_NINES),
+            hi: p::MAX_X,
             ticks: p::ticks(),
             minor: Vec::new(),
             format: Format::Percentile,
@@ -613,6 +627,16 @@ pub fn render(fig: &Figure) -> Result<String> {
 }
 
 fn shape(style: LineStyle, width: u32) -> ShapeStyle {
+    if style.light {
+        // 60% white: pale, but its hue still matches the solid line's
+        let c = style.color;
+        let pale = |v: u8| ((u16::from(v) * 2 + 255 * 3) / 5) as u8;
+        return ShapeStyle {
+            color: RGBColor(pale(c.0), pale(c.1), pale(c.2)).to_rgba(),
+            filled: false,
+            stroke_width: 1,
+        };
+    }
     ShapeStyle {
         color: style.color.to_rgba(),
         filled: false,

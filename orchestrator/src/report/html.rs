@@ -72,6 +72,7 @@ tbody tr:nth-child(even) td { background: #fafbfc; }
 .does-not-hold { background: #f9dcdc; color: #8a1f1b; }
 .status-ok { color: #1c5e2b; font-weight: 600; }
 .status-bad { color: #8a1f1b; font-weight: 600; }
+.status-warn { color: #7a4f00; font-weight: 600; }
 .err { color: #5a6270; font-size: 13px; overflow-wrap: anywhere; }
 .tuned { color: #7a4f00; }
 td.name { white-space: nowrap; }
@@ -80,6 +81,23 @@ figure { margin: 22px 0; }
 figure svg { display: block; width: 100%; height: auto; border: 1px solid #e3e6ea; }
 figcaption { margin-top: 6px; color: #5a6270; font-size: 14px; }
 figcaption code, p code { font-size: 13px; }
+@media (max-width: 760px) {
+  main { padding: 14px 10px 32px; }
+  h1 { font-size: 22px; }
+  table { font-size: 13px; }
+  th, td { padding: 4px 5px; }
+  .verdict { white-space: normal; }
+  dl.facts { grid-template-columns: repeat(auto-fill, minmax(170px, 1fr)); }
+  /* the claims stack: one block per claim, every cell named */
+  table.stack thead { display: none; }
+  table.stack, table.stack tbody, table.stack tr, table.stack td { display: block; }
+  table.stack tr { border-bottom: 2px solid #d5d9df; padding: 4px 0; }
+  table.stack td { border: none; padding: 2px 4px; }
+  table.stack td::before { content: attr(data-label) ": "; color: #5a6270; font-size: 12px; }
+  /* a figure keeps a width at which its text reads; it scrolls sideways */
+  figure { overflow-x: auto; }
+  figure svg { width: 720px; max-width: none; }
+}
 pre { background: #f7f8fa; border: 1px solid #e3e6ea; padding: 12px 14px; overflow-x: auto;
   font-size: 13px; line-height: 1.4; }
 "#;
@@ -114,6 +132,16 @@ pub(super) fn fixed(v: f64, decimals: usize) -> String {
         format!("{v:.decimals$}")
     } else {
         "—".to_string()
+    }
+}
+
+/// The CSS class of a status: green ok, amber for the `growing` warning,
+/// red for the rest.
+pub(super) fn status_class(s: Status) -> &'static str {
+    match s {
+        Status::Ok => "status-ok",
+        Status::Growing => "status-warn",
+        Status::Diverged | Status::Failed | Status::Stopped => "status-bad",
     }
 }
 
@@ -199,7 +227,7 @@ fn header(out: &mut String, run: &Run) {
     fact(
         out,
         "residual target",
-        &format!("R_k < {}", s.target_residual),
+        &format!("R_k < {}", s.target_text()),
     );
     fact(out, "wall time", &format!("{} s", fixed(s.wall_seconds, 2)));
     fact(out, "partial", if s.partial { "yes" } else { "no" });
@@ -232,7 +260,7 @@ fn header(out: &mut String, run: &Run) {
     let failed: Vec<&ExperimentSummary> = s
         .experiments
         .iter()
-        .filter(|e| e.status != Status::Ok)
+        .filter(|e| !e.status.finished())
         .collect();
     if !failed.is_empty() {
         let names: Vec<String> = failed
@@ -245,6 +273,21 @@ fn header(out: &mut String, run: &Run) {
             failed.len(),
             s.experiments.len(),
             escape(&names.join(", "))
+        );
+    }
+    let growing: Vec<&str> = s
+        .experiments
+        .iter()
+        .filter(|e| e.status == Status::Growing)
+        .map(|e| e.name.as_str())
+        .collect();
+    if !growing.is_empty() {
+        let _ = write!(
+            out,
+            "<p class=\"banner note\"><strong>The raw residual r<sub>k</sub> grows in {}:</strong> \
+             its running minimum R<sub>k</sub> looks flat, but the iterates move away from x* \
+             (status <code>growing</code>; the residual figure draws r<sub>k</sub> too).</p>",
+            escape(&growing.join(", "))
         );
     }
     out.push_str("</header>");
@@ -268,8 +311,8 @@ fn claims(out: &mut String, run: &Run) {
         "<section id=\"claims\"><h2>The paper's claims on this run</h2>\
          <p>Each claim of Section V is judged on two figures per row: the round (or bits) at which R<sub>k</sub> \
          first falls below {} and the final R<sub>k</sub>. A tuned row is not in the paper's table and is labelled so.</p>\
-         <div class=\"scroll\"><table><thead><tr><th>claim</th><th>row</th><th>row is</th><th>verdict</th><th>evidence</th></tr></thead><tbody>",
-        escape(&s.target_residual.to_string())
+         <div class=\"scroll\"><table class=\"stack\"><thead><tr><th>claim</th><th>row</th><th>row is</th><th>verdict</th><th>evidence</th></tr></thead><tbody>",
+        escape(&s.target_text())
     );
     for c in &s.claims {
         let (kind, class) = if c.as_printed {
@@ -279,8 +322,8 @@ fn claims(out: &mut String, run: &Run) {
         };
         let _ = write!(
             out,
-            "<tr><td>{}</td><td class=\"name\"><strong>{}</strong></td><td{class}>{kind}</td>\
-             <td><span class=\"verdict {}\">{}</span></td><td>{}</td></tr>",
+            "<tr><td data-label=\"claim\">{}</td><td data-label=\"row\" class=\"name\"><strong>{}</strong></td><td data-label=\"row is\"{class}>{kind}</td>\
+             <td data-label=\"verdict\"><span class=\"verdict {}\">{}</span></td><td data-label=\"evidence\">{}</td></tr>",
             escape(&c.claim),
             escape(&c.subject),
             verdict_class(c.verdict),
@@ -297,15 +340,20 @@ fn results(out: &mut String, run: &Run) {
         .experiments
         .iter()
         .any(|e| e.latency.is_some() || e.rounds_per_second.is_some());
-    let target = escape(&s.target_residual.to_string());
+    let target = escape(&s.target_text());
     let _ = write!(
         out,
         "<section id=\"results\"><h2>Results</h2><div class=\"scroll\"><table><thead><tr>\
          <th>experiment</th><th>algorithm</th><th>compressor</th><th>status</th>\
-         <th class=\"num\">final R<sub>k</sub></th><th class=\"num\">min R<sub>k</sub></th>\
+         <th class=\"num\" title=\"the raw residual at the last round\">final r<sub>k</sub></th>\
+         <th class=\"num\" title=\"the running minimum at the last round\">R<sub>K</sub> = min r<sub>k</sub></th>\
          <th class=\"num\">first round with R<sub>k</sub>&nbsp;&lt;&nbsp;{target}</th>\
          <th class=\"num\">bits sent by then</th>\
-         <th class=\"num\">wire bytes</th>"
+         <th class=\"num\" title=\"the paper's count per message\">nominal bits per message</th>\
+         <th class=\"num\">payload bytes per message</th>\
+         <th class=\"num\" title=\"payload and the 40-byte header\">wire bytes per message</th>\
+         <th class=\"num\" title=\"every broadcast counted once\">wire bytes sent (per broadcast)</th>\
+         <th class=\"num\" title=\"every broadcast counted once per receiving neighbour\">wire bytes delivered (per directed edge)</th>"
     );
     if timed {
         out.push_str(
@@ -315,11 +363,7 @@ fn results(out: &mut String, run: &Run) {
     }
     out.push_str("</tr></thead><tbody>");
     for e in &s.experiments {
-        let status_class = if e.status == Status::Ok {
-            "status-ok"
-        } else {
-            "status-bad"
-        };
+        let status_class = status_class(e.status);
         let error = e
             .error
             .as_deref()
@@ -331,7 +375,8 @@ fn results(out: &mut String, run: &Run) {
             "<tr><td class=\"name\"><strong>{}</strong></td><td>{}</td><td>{}</td>\
              <td><span class=\"{status_class}\">{}</span>{error}</td>\
              <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"num\">{}</td><td class=\"num\">{}</td>",
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>",
             escape(&e.name),
             escape(&e.algorithm),
             escape(&e.compressor),
@@ -340,7 +385,11 @@ fn results(out: &mut String, run: &Run) {
             sci(e.min_residual),
             e.rounds_to_target.map_or_else(never, thousands),
             e.bits_to_target.map_or_else(never, thousands),
+            thousands(e.message_bits),
+            thousands(e.payload_bytes as u64),
+            thousands(e.message_bytes as u64),
             thousands(e.wire_bytes),
+            thousands(s.bytes_delivered(e)),
         );
         if timed {
             let (p50, p99) = e.latency.as_ref().map_or_else(

@@ -31,30 +31,35 @@ pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes every plot of `run` and the page into `dir`; `index.html` last.
 pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
-    let figures: [(&str, &str, String); 5] = [
+    let figures: [(&str, &str, String); 6] = [
         (
             "residual_vs_round.svg",
-            "The residual R_k (log scale) against the round, one line per experiment: the paper's Fig. 1.",
+            "The residual R_k = min over t ≤ k of r_t (log scale, solid) against the round, one colour per experiment: the paper's Fig. 1. The pale line of the same colour is the raw residual r_k, which R_k hides when it grows; a dot marks where R_k first falls below the target.",
             plots::residual(run, ResidualAxis::Round)?,
         ),
         (
             "residual_vs_bits.svg",
-            "R_k against the cumulative nominal bits all agents sent (the paper's count): the paper's Fig. 2.",
+            "R_k (solid) and r_k (pale) against the cumulative nominal bits all agents sent (the paper's count; log scale, so round 0, before any bit, is not drawn): the paper's Fig. 2.",
             plots::residual(run, ResidualAxis::Bits)?,
         ),
         (
             "residual_vs_wire_bytes.svg",
-            "R_k against the cumulative bytes all agents put on the wire, 40-byte headers included.",
+            "R_k (solid) and r_k (pale) against the cumulative bytes all agents put on the wire, 40-byte headers included, counted once per broadcast (log scale).",
             plots::residual(run, ResidualAxis::WireBytes)?,
         ),
         (
+            "convergence.svg",
+            "The consensus error (1/n) Σ_i ‖x_i − x̄‖² and ‖∇f(x̄)‖² at the mean iterate against the round (log scales), from trace.csv.",
+            plots::convergence(run)?,
+        ),
+        (
             "bytes_per_round.svg",
-            "Wire bytes per agent per round, from the trace: Δwire_bytes / Δround / agents.",
+            "Wire bytes each agent broadcasts per round, from the trace: Δwire_bytes / Δround / agents (a broadcast is counted once, however many neighbours receive it).",
             plots::bytes_per_round(run)?,
         ),
         (
             "latency.svg",
-            "Latency percentile distributions, HdrHistogram style: round time merged over agents, message latency merged over directed edges.",
+            "Latency percentile distributions, HdrHistogram style, up to 99.99% and then the maximum: round time merged over agents, message latency merged over directed edges; both panels share one latency range.",
             plots::latency(run)?,
         ),
     ];

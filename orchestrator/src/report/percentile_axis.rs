@@ -1,11 +1,15 @@
 //! The percentile axis of HdrHistogram's plots: a quantile `q` sits at
 //! `log10(1 / (1 − q))`, so 0%, 90%, 99%, 99.9%, 99.99% are evenly spaced
-//! ("nines").
+//! ("nines"). Half a nine beyond 99.99% the axis ends at the maximum, so
+//! the largest value recorded is on the plot too.
 
 use hdrhistogram::Histogram;
 
 /// Nines shown: the axis ends at 99.99%.
 pub const MAX_NINES: u32 = 4;
+
+/// Axis position of the maximum.
+pub const MAX_X: f64 = MAX_NINES as f64 + 0.5;
 
 /// Points per nine on a curve.
 const STEPS_PER_NINE: u32 = 100;
@@ -39,6 +43,9 @@ pub fn tick_label(nines: u32) -> String {
 
 /// Label of an axis position: the tick label at whole nines, else empty.
 pub fn label_of_x(x: f64) -> String {
+    if (x - MAX_X).abs() < 1e-9 {
+        return "max".to_string();
+    }
     let r = x.round();
     if (x - r).abs() < 1e-9 && (0.0..=f64::from(MAX_NINES)).contains(&r) {
         tick_label(r as u32)
@@ -47,13 +54,16 @@ pub fn label_of_x(x: f64) -> String {
     }
 }
 
-/// The tick positions 0, 1, …, MAX_NINES.
+/// The tick positions 0, 1, …, MAX_NINES and the maximum's.
 pub fn ticks() -> Vec<f64> {
-    (0..=MAX_NINES).map(f64::from).collect()
+    let mut t: Vec<f64> = (0..=MAX_NINES).map(f64::from).collect();
+    t.push(MAX_X);
+    t
 }
 
 /// The percentile distribution of a histogram of nanoseconds: points
-/// `(axis position, µs)` from 0% to 99.99%; empty for an empty histogram.
+/// `(axis position, µs)` from 0% to 99.99%, then the maximum; empty for an
+/// empty histogram.
 pub fn curve(h: &Histogram<u64>) -> Vec<(f64, f64)> {
     if h.is_empty() {
         return Vec::new();
@@ -64,6 +74,7 @@ pub fn curve(h: &Histogram<u64>) -> Vec<(f64, f64)> {
             let q = quantile_of_x(f64::from(i) / f64::from(STEPS_PER_NINE));
             (x_of_quantile(q), h.value_at_quantile(q) as f64 / 1000.0)
         })
+        .chain([(MAX_X, h.max() as f64 / 1000.0)])
         .collect()
 }
 
@@ -90,7 +101,7 @@ mod tests {
     #[test]
     fn ticks_are_labelled_as_percentiles() {
         let labels: Vec<String> = ticks().into_iter().map(label_of_x).collect();
-        assert_eq!(labels, ["0%", "90%", "99%", "99.9%", "99.99%"]);
+        assert_eq!(labels, ["0%", "90%", "99%", "99.9%", "99.99%", "max"]);
         assert_eq!(label_of_x(0.5), "");
         assert_eq!(label_of_x(5.0), "");
     }
@@ -102,7 +113,9 @@ mod tests {
             h.record(v * 1000).unwrap();
         }
         let c = curve(&h);
-        assert_eq!(c.len(), 401);
+        assert_eq!(c.len(), 402);
+        assert_eq!(c[401], (MAX_X, h.max() as f64 / 1000.0));
+        assert!((9_990.0..10_020.0).contains(&c[401].1), "{:?}", c[401]);
         assert_eq!(c[0].0, 0.0);
         assert!((c[400].0 - 4.0).abs() < 1e-9);
         assert!(c.windows(2).all(|w| w[0].1 <= w[1].1));

@@ -3,8 +3,8 @@
 //! distributions.
 
 use super::chart::{
-    self, Axis, Figure, HLine, LegendEntry, LineStyle, Panel, Series, decimate, duplicates,
-    truncate,
+    self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel, Series, Shape,
+    decimate, duplicates, truncate,
 };
 use super::load::{Experiment, Run};
 use super::percentile_axis;
@@ -48,7 +48,7 @@ impl ResidualAxis {
     }
 }
 
-const R_DESC: &str = "R_k = min over t ≤ k of Σ_i ‖x_i,t − x*‖²  (log scale)";
+const R_DESC: &str = "R_k = min over t ≤ k of r_t,  r_t = Σ_i ‖x_i,t − x*‖²  (log scale)";
 
 /// Why an experiment has no curve, for the notes.
 fn why_missing(e: &Experiment, what: &str) -> String {
@@ -139,28 +139,80 @@ fn series_and_legend(
     (series, legend, notes)
 }
 
-/// `R_k` on a log axis against `x`.
+/// `R_k` (solid) and the raw `r_k` (pale, same colour) on a log axis
+/// against `x` (log too for bits and bytes, whose uncompressed curves would
+/// squeeze the others into a corner of a linear axis), with a marker where
+/// each experiment first reaches the target.
 pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
+    let log_x = x != ResidualAxis::Round;
+    let shown = |a: f64, b: f64| a.is_finite() && (!log_x || a > 0.0) && b.is_finite() && b > 0.0;
     let cs = curves(run, |e| {
         e.trace
             .iter()
             .map(|r| (x.of(r), r.min_residual))
-            .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
+            .filter(|&(a, b)| shown(a, b))
             .collect()
     });
-    let (series, mut legend, notes) =
+    let raw = curves(run, |e| {
+        e.trace
+            .iter()
+            .map(|r| (x.of(r), r.residual))
+            .filter(|&(a, b)| shown(a, b))
+            .collect()
+    });
+    let (mut series, mut legend, notes) =
         series_and_legend(&cs, "no positive, finite R_k to draw on a log axis");
+    // the raw residual first, so the running minimum is drawn over it
+    let pale: Vec<Series> = raw
+        .iter()
+        .filter(|c| !c.points.is_empty())
+        .map(|c| Series {
+            points: c.points.clone(),
+            styles: vec![LineStyle::nth(c.index).lighter()],
+        })
+        .collect();
     let target = run.summary.target_residual;
-    let all_y = series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+    let all_y = series
+        .iter()
+        .chain(&pale)
+        .flat_map(|s| s.points.iter().map(|p| p.1));
     let Some(y) = Axis::log(R_DESC, all_y.chain([target])) else {
         let mut lines = vec!["Nothing to draw.".to_string()];
         lines.extend(notes);
         return chart::message(x.title(), lines);
     };
-    let xa = Axis::linear_from_zero(
-        x.desc(),
-        series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
-    );
+    let all_x = series
+        .iter()
+        .chain(&pale)
+        .flat_map(|s| s.points.iter().map(|p| p.0));
+    let xa = if log_x {
+        Axis::log(&format!("{} (log scale)", x.desc()), all_x)
+    } else {
+        Some(Axis::linear_from_zero(x.desc(), all_x))
+    };
+    let Some(xa) = xa else {
+        let mut lines = vec!["Nothing to draw: no message was sent.".to_string()];
+        lines.extend(notes);
+        return chart::message(x.title(), lines);
+    };
+    let mut marks = Vec::new();
+    for (i, e) in run.experiments.iter().enumerate() {
+        if let Some(hit) = e.trace.iter().find(|r| r.min_residual < target)
+            && shown(x.of(hit), hit.min_residual)
+        {
+            marks.push(Mark {
+                x: x.of(hit),
+                y: hit.min_residual,
+                x_span: None,
+                y_span: None,
+                style: MarkStyle {
+                    color: LineStyle::nth(i).color,
+                    shape: Shape::Circle,
+                },
+                tag: String::new(),
+            });
+        }
+    }
     let mut hlines = Vec::new();
     if target.is_finite() && target > 0.0 {
         hlines.push(HLine {
@@ -168,21 +220,123 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             style: LineStyle::reference(),
         });
         legend.push(LegendEntry {
-            label: format!("target R_k = {target}"),
+            label: target_label(run),
             style: LineStyle::reference(),
             mark: None,
         });
     }
+    if !pale.is_empty() {
+        legend.push(LegendEntry {
+            label: "pale: the raw r_k of the same colour".to_string(),
+            style: LineStyle::nth(7).lighter(),
+            mark: None,
+        });
+    }
+    if !marks.is_empty() {
+        legend.push(LegendEntry {
+            label: "dot: where R_k first falls below the target".to_string(),
+            style: LineStyle::reference(),
+            mark: Some(MarkStyle {
+                color: LineStyle::reference().color,
+                shape: Shape::Circle,
+            }),
+        });
+    }
+    let mut all = pale;
+    all.append(&mut series);
     chart::render(&Figure {
         title: x.title().to_string(),
         panels: vec![Panel {
             title: String::new(),
             x: xa,
             y,
-            series,
+            series: all,
             hlines,
-            marks: Vec::new(),
+            marks,
         }],
+        legend,
+        notes,
+    })
+}
+
+/// `target R_k = 0.5`, or `target R_k = 0.01 r_0 = 0.17` for a relative one.
+pub fn target_label(run: &Run) -> String {
+    format!("target R_k = {}", run.summary.target_text())
+}
+
+/// The consensus error and `‖∇f(x̄)‖²` against the round, log scales, one
+/// panel each: what `r_k` alone does not tell apart (the agents disagree,
+/// or agree on a point that is not stationary).
+pub fn convergence(run: &Run) -> Result<String> {
+    let title = "Consensus error and gradient norm against the round";
+    let panel = |desc: &str, ptitle: &str, f: fn(&TraceRow) -> f64| {
+        let cs = curves(run, |e| {
+            e.trace
+                .iter()
+                .map(|r| (r.round as f64, f(r)))
+                .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
+                .collect()
+        });
+        let series: Vec<Series> = cs
+            .iter()
+            .filter(|c| !c.points.is_empty())
+            .map(|c| Series {
+                points: c.points.clone(),
+                styles: vec![LineStyle::nth(c.index)],
+            })
+            .collect();
+        let y = Axis::log(
+            desc,
+            series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
+        )?;
+        let x = Axis::linear_from_zero(
+            "round k",
+            series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
+        );
+        Some(Panel {
+            title: ptitle.to_string(),
+            x,
+            y,
+            series,
+            hlines: Vec::new(),
+            marks: Vec::new(),
+        })
+    };
+    let panels: Vec<Panel> = [
+        panel(
+            "(1/n) Σ_i ‖x_i − x̄‖²  (log scale)",
+            "consensus error",
+            |r| r.consensus_error,
+        ),
+        panel(
+            "‖∇f(x̄)‖²  (log scale)",
+            "gradient norm at the mean",
+            |r| r.grad_norm_sq,
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let cs = curves(run, |e| {
+        e.trace.iter().map(|r| (r.round as f64, 1.0)).collect()
+    });
+    let (_, legend, notes) = series_and_legend(&cs, "no trace rows");
+    if panels.is_empty() {
+        let mut lines = vec![
+            "Nothing to draw: no positive, finite consensus error or gradient norm.".to_string(),
+        ];
+        lines.extend(notes);
+        lines.push("Experiments of this run:".to_string());
+        lines.extend(
+            run.experiments
+                .iter()
+                .map(|e| format!("  {}", e.summary.name)),
+        );
+        return chart::message(title, lines);
+    }
+    chart::render(&Figure {
+        title: title.to_string(),
+        panels,
         legend,
         notes,
     })
@@ -299,6 +453,12 @@ pub fn latency(run: &Run) -> Result<String> {
             ));
         }
     }
+    // one latency range for both panels, so their heights compare
+    let all_y: Vec<f64> = round_curves
+        .iter()
+        .chain(&message_curves)
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .collect();
     let panel = |title: &str, cs: &[Curve<'_>]| {
         let series: Vec<Series> = cs
             .iter()
@@ -308,10 +468,10 @@ pub fn latency(run: &Run) -> Result<String> {
                 styles: vec![LineStyle::nth(c.index)],
             })
             .collect();
-        let y = Axis::log(
-            "latency, µs (log scale)",
-            series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
-        )?;
+        if series.is_empty() {
+            return None;
+        }
+        let y = Axis::log("latency, µs (log scale)", all_y.iter().copied())?;
         Some(Panel {
             title: title.to_string(),
             x: Axis::percentile("percentile"),

@@ -86,6 +86,8 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         optimum_grad_norm: 1e-12,
         optimum: None,
         target_residual: 1.0,
+        target_relative: None,
+        initial_residual: 26.0,
         wall_seconds: 0.5,
         experiments,
         claims: vec![Claim {
@@ -185,6 +187,7 @@ fn check_files(paths: &[PathBuf], names: &[String]) {
             "residual_vs_round.svg",
             "residual_vs_bits.svg",
             "residual_vs_wire_bytes.svg",
+            "convergence.svg",
             "bytes_per_round.svg",
             "latency.svg",
             "index.html"
@@ -234,7 +237,7 @@ fn edge_cases_render_without_panicking_and_deterministically() {
     let second = render(&d.0).unwrap();
     assert_eq!(first, second);
     assert_eq!(a, read_all(&second), "the same folder gives the same bytes");
-    let latency = std::fs::read_to_string(&first[4]).unwrap();
+    let latency = std::fs::read_to_string(&first[5]).unwrap();
     assert!(latency.contains("no latency figures for an in-process run"));
     let round = std::fs::read_to_string(&first[0]).unwrap();
     assert!(round.contains("same-as-A (same curve as A&lt;&amp;&gt;)"));
@@ -281,14 +284,14 @@ fn process_runs_plot_percentile_distributions_from_hlogs() {
     write_summary(&d.0, &s);
     let paths = render(&d.0).unwrap();
     check_files(&paths, &names);
-    let latency = std::fs::read_to_string(&paths[4]).unwrap();
-    for tick in ["0%", "90%", "99%", "99.9%", "99.99%"] {
+    let latency = std::fs::read_to_string(&paths[5]).unwrap();
+    for tick in ["0%", "90%", "99%", "99.9%", "99.99%", "max"] {
         assert!(latency.contains(&format!("\n{tick}\n")), "tick {tick}");
     }
     assert!(latency.contains("round time, all agents"));
     assert!(latency.contains("message latency, all directed edges"));
     assert!(latency.contains("no latency curves for zeros"));
-    let html = std::fs::read_to_string(&paths[5]).unwrap();
+    let html = std::fs::read_to_string(&paths[6]).unwrap();
     assert!(html.contains("round time p99, µs") && html.contains("1234.5"));
     let again = render(&d.0).unwrap();
     assert_eq!(read_all(&paths), read_all(&again));

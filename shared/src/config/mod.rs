@@ -17,7 +17,7 @@ pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, MAX_STARTS, OptimumConfig, Op
 pub use resolve::{DataSource, InitialPoints, Plan, ProblemSpec};
 pub use schema::{
     Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, PAPER_CONFIG, Param,
-    ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig, WaitKind,
+    ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig, Target, WaitKind,
 };
 
 use crate::graph::GraphError;

@@ -1,7 +1,7 @@
 //! Validation of a config into a [`Plan`]: every value checked, every
 //! input file read.
 
-use super::schema::{Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, Param};
+use super::schema::{Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, Param, Target};
 use super::{ConfigError, invalid};
 use crate::algorithm::{AlgorithmKind, ExperimentSpec, Params};
 use crate::compress::CompressorSpec;
@@ -327,7 +327,12 @@ impl Plan {
         if c.log_every == 0 {
             return Err(invalid("log_every", "must be at least 1"));
         }
-        positive("report.target_residual", c.report.target_residual)?;
+        match c.report.target_residual {
+            Target::Absolute(v) => positive("report.target_residual", v).map(drop)?,
+            Target::Relative { relative } => {
+                positive("report.target_residual.relative", relative)?;
+            }
+        }
         if c.runtime.round_timeout_ms == Some(0) {
             return Err(invalid("runtime.round_timeout_ms", "must be at least 1"));
         }

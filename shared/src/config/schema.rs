@@ -174,11 +174,78 @@ pub struct GraphConfig {
 pub struct ReportConfig {
     /// Residual target of the "rounds / bits to reach" columns.
     #[serde(default = "default_target")]
-    pub target_residual: f64,
+    pub target_residual: Target,
 }
 
-fn default_target() -> f64 {
-    1.0
+/// A residual target: `R_k` below a number, or below a fraction of the
+/// initial residual `r_0` (`{ relative = 1e-2 }`), which fits any scale.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Target {
+    /// `R_k < value`.
+    Absolute(f64),
+    /// `R_k < relative · r_0`.
+    Relative {
+        /// The fraction of `r_0`.
+        relative: f64,
+    },
+}
+
+impl Target {
+    /// The target as a residual, given the initial residual `r_0`.
+    pub fn resolve(self, r0: f64) -> f64 {
+        match self {
+            Target::Absolute(v) => v,
+            Target::Relative { relative } => relative * r0,
+        }
+    }
+
+    /// The fraction of `r_0`, for a relative target.
+    pub fn relative(self) -> Option<f64> {
+        match self {
+            Target::Absolute(_) => None,
+            Target::Relative { relative } => Some(relative),
+        }
+    }
+}
+
+// by hand, so a wrong value gets an error that says what is accepted
+impl<'de> Deserialize<'de> for Target {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Target;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a number or a table `{ relative = fraction of r_0 }`")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Target, E> {
+                Ok(Target::Absolute(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Target, E> {
+                Ok(Target::Absolute(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Target, E> {
+                Ok(Target::Absolute(v as f64))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut m: A) -> Result<Target, A::Error> {
+                let mut relative = None;
+                while let Some(k) = m.next_key::<String>()? {
+                    if k != "relative" {
+                        return Err(serde::de::Error::unknown_field(&k, &["relative"]));
+                    }
+                    relative = Some(m.next_value::<f64>()?);
+                }
+                relative
+                    .map(|relative| Target::Relative { relative })
+                    .ok_or_else(|| serde::de::Error::missing_field("relative"))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+fn default_target() -> Target {
+    Target::Absolute(1.0)
 }
 
 impl Default for ReportConfig {

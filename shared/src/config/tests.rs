@@ -473,3 +473,30 @@ fn optimum_keys_are_resolved_and_survive_a_toml_round_trip() {
     assert!(err_of(&with("optimum = { starts = 1001 }")).starts_with("problem.optimum.starts:"));
     assert!(err_of(&with("optimum = { tolerance = 0 }")).starts_with("problem.optimum.tolerance:"));
 }
+
+#[test]
+fn a_relative_target_is_a_fraction_of_r0_and_its_errors_name_the_key() {
+    let base = PAPER_CONFIG.replace(
+        "target_residual = 1.0",
+        "target_residual = { relative = 0.01 }",
+    );
+    assert_ne!(base, PAPER_CONFIG, "the paper config sets the target");
+    let c = Config::parse(&base).unwrap();
+    assert_eq!(
+        c.report.target_residual,
+        Target::Relative { relative: 0.01 }
+    );
+    assert_eq!(c.report.target_residual.resolve(300.0), 3.0);
+    assert_eq!(Target::Absolute(0.5).resolve(300.0), 0.5);
+    for (bad, key) in [
+        ("{ relative = -1.0 }", "report.target_residual.relative"),
+        ("{ relative = 0.0 }", "report.target_residual.relative"),
+        ("{ fraction = 0.1 }", "report.target_residual"),
+        ("\"small\"", "report.target_residual"),
+    ] {
+        let text =
+            PAPER_CONFIG.replace("target_residual = 1.0", &format!("target_residual = {bad}"));
+        let err = err_of(&text);
+        assert!(err.contains(key), "{bad}: {err}");
+    }
+}

@@ -54,6 +54,8 @@ pub fn summary(experiments: Vec<ExperimentSummary>) -> Summary {
         optimum_grad_norm: 1e-12,
         optimum: None,
         target_residual: 1.0,
+        target_relative: None,
+        initial_residual: 26.0,
         wall_seconds: 0.2,
         experiments,
         claims: Vec::new(),

@@ -5,7 +5,6 @@ use crate::report::chart::{
     self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel,
 };
 use crate::report::html::sci;
-use crate::summary::Status;
 use anyhow::Result;
 use std::fmt::Write as _;
 
@@ -99,7 +98,7 @@ pub fn groups(view: &SweepView) -> Vec<Group> {
             let Some(e) = view.points[pi].experiment(name) else {
                 continue;
             };
-            if e.status != Status::Ok {
+            if !e.status.finished() {
                 continue;
             }
             g.ok += 1;
@@ -138,7 +137,7 @@ pub(super) fn missing(g: &Group) -> Option<String> {
         Some(format!("no run finished ok ({} runs)", g.runs))
     } else if g.reached == 0 {
         Some(format!(
-            "never reached the target ({} of {} runs ok, final R_k {})",
+            "never reached the target ({} of {} runs ok, R_K = min r_k {})",
             g.ok,
             g.runs,
             g.residual.map_or_else(|| "—".to_string(), |r| sci(r.mean))
@@ -226,7 +225,7 @@ pub fn frontier(view: &SweepView) -> Result<String> {
     // the target bounds the markers from above (a run that reached it
     // ends below it): the axis reaches it, without a margin above
     let y = Axis::log_with_margin(
-        "final R_k = min over t of Σ_i ‖x_i,t − x*‖²  (log scale)",
+        "R_K = min over k of r_k = Σ_i ‖x_i,k − x*‖²  (log scale)",
         marks.iter().flat_map(|m| {
             [
                 m.y,

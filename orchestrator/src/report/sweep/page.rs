@@ -4,8 +4,7 @@
 use super::FRONTIER;
 use super::frontier::{Spread, groups, missing};
 use super::view::{PointState, PointView, SweepView, target_text};
-use crate::report::html::{CSS, escape, fact, inline_svg, sci, thousands};
-use crate::summary::Status;
+use crate::report::html::{CSS, escape, fact, inline_svg, sci, status_class, thousands};
 use std::fmt::Write as _;
 
 const SWEEP_CSS: &str = r#"
@@ -121,7 +120,7 @@ fn frontier_section(out: &mut String, view: &SweepView, svg: &str) {
     let _ = write!(
         out,
         "<section id=\"frontier\"><h2>Frontier</h2><figure>{}<figcaption>Nominal bits sent until \
-         R<sub>k</sub>&nbsp;&lt;&nbsp;{tt} (log scale) against the final R<sub>k</sub> (log scale); \
+         R<sub>k</sub>&nbsp;&lt;&nbsp;{tt} (log scale) against the R<sub>K</sub> = min r<sub>k</sub> (log scale); \
          one marker per configuration and experiment, the mean over seeds, bars from the smallest \
          to the largest seed. Lower left is better. <code>{FRONTIER}</code></figcaption></figure>",
         inline_svg(svg)
@@ -130,7 +129,7 @@ fn frontier_section(out: &mut String, view: &SweepView, svg: &str) {
         "<div class=\"scroll\"><table><thead><tr><th class=\"num\">#</th><th>configuration</th>\
          <th class=\"num\">runs</th><th class=\"num\">ok</th><th class=\"num\">reached the target</th>\
          <th class=\"num\">bits to the target: mean (min – max)</th>\
-         <th class=\"num\">final R<sub>k</sub>: mean (min – max)</th><th>points</th></tr></thead><tbody>",
+         <th class=\"num\">R<sub>K</sub> = min r<sub>k</sub>: mean (min – max)</th><th>points</th></tr></thead><tbody>",
     );
     for (i, g) in groups(view).iter().enumerate() {
         let links: Vec<String> = g
@@ -188,7 +187,7 @@ fn points(out: &mut String, view: &SweepView) {
     let _ = write!(
         out,
         "<th>experiment</th><th>compressor</th><th>status</th>\
-         <th class=\"num\">final R<sub>k</sub></th>\
+         <th class=\"num\">R<sub>K</sub> = min r<sub>k</sub></th>\
          <th class=\"num\">first round with R<sub>k</sub>&nbsp;&lt;&nbsp;{tt}</th>\
          <th class=\"num\">bits sent by then</th><th class=\"num\">wire bytes by then</th>\
          </tr></thead><tbody>"
@@ -223,11 +222,7 @@ fn points(out: &mut String, view: &SweepView) {
             let never = || "never".to_string();
             match p.experiment(name) {
                 Some(e) => {
-                    let class = if e.status == Status::Ok {
-                        "status-ok"
-                    } else {
-                        "status-bad"
-                    };
+                    let class = status_class(e.status);
                     let _ = write!(
                         out,
                         "<td class=\"name\"><strong>{}</strong></td><td>{}</td><td><span class=\"{class}\">{}</span></td>\

@@ -1,7 +1,7 @@
 //! What the sweep hands the report: its keys, its points and what
 //! happened to each.
 
-use crate::summary::{ExperimentSummary, Status, Summary};
+use crate::summary::{ExperimentSummary, Summary};
 
 /// Everything the sweep report shows.
 #[derive(Debug)]
@@ -93,7 +93,7 @@ impl PointView {
         let bad: Vec<String> = s
             .experiments
             .iter()
-            .filter(|e| e.status != Status::Ok)
+            .filter(|e| !e.status.finished())
             .map(|e| {
                 format!(
                     "{}: {}",
