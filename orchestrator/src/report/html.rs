@@ -310,7 +310,7 @@ fn claims(out: &mut String, run: &Run) {
         out,
         "<section id=\"claims\"><h2>The paper's claims on this run</h2>\
          <p>Each claim of Section V is judged on two figures per row: the round (or bits) at which R<sub>k</sub> \
-         first falls below {} and the final R<sub>k</sub>. A tuned row is not in the paper's table and is labelled so.</p>\
+         first falls below {} and R<sub>K</sub> = min r<sub>k</sub> at the end. A tuned row is not in the paper's table and is labelled so.</p>\
          <div class=\"scroll\"><table class=\"stack\"><thead><tr><th>claim</th><th>row</th><th>row is</th><th>verdict</th><th>evidence</th></tr></thead><tbody>",
         escape(&s.target_text())
     );
