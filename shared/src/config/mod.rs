@@ -19,7 +19,7 @@ pub use resolve::{DataSource, InitialPoints, Plan, ProblemSpec};
 pub use schema::{
     ComputeName, Config, ExperimentConfig, GraphConfig, GraphKind, LinkConfig, NetworkConfig,
     OracleName, PAPER_CONFIG, Param, ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig,
-    WaitKind,
+    Target, WaitKind,
 };
 
 use crate::graph::GraphError;
