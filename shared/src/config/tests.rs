@@ -575,3 +575,30 @@ fn the_network_table_resolves_into_the_link_model() {
         .unwrap();
     assert_eq!(net.compute, Compute::Measured);
 }
+
+#[test]
+fn a_relative_target_is_a_fraction_of_r0_and_its_errors_name_the_key() {
+    let base = PAPER_CONFIG.replace(
+        "target_residual = 1.0",
+        "target_residual = { relative = 0.01 }",
+    );
+    assert_ne!(base, PAPER_CONFIG, "the paper config sets the target");
+    let c = Config::parse(&base).unwrap();
+    assert_eq!(
+        c.report.target_residual,
+        Target::Relative { relative: 0.01 }
+    );
+    assert_eq!(c.report.target_residual.resolve(300.0), 3.0);
+    assert_eq!(Target::Absolute(0.5).resolve(300.0), 0.5);
+    for (bad, key) in [
+        ("{ relative = -1.0 }", "report.target_residual.relative"),
+        ("{ relative = 0.0 }", "report.target_residual.relative"),
+        ("{ fraction = 0.1 }", "report.target_residual"),
+        ("\"small\"", "report.target_residual"),
+    ] {
+        let text =
+            PAPER_CONFIG.replace("target_residual = 1.0", &format!("target_residual = {bad}"));
+        let err = err_of(&text);
+        assert!(err.contains(key), "{bad}: {err}");
+    }
+}

@@ -55,6 +55,8 @@ pub fn summary(experiments: Vec<ExperimentSummary>) -> Summary {
         optimum: None,
         network: None,
         target_residual: 1.0,
+        target_relative: None,
+        initial_residual: 26.0,
         wall_seconds: 0.2,
         experiments,
         claims: Vec::new(),
