@@ -313,10 +313,6 @@ pub struct ExperimentSummary {
     pub clock_anomalies: Option<u64>,
 }
 
-fn nan() -> f64 {
-    f64::NAN
-}
-
 /// Traffic on the modelled links of one experiment.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LinkFigures {

@@ -358,6 +358,7 @@ mod tests {
                 suboptimality: 0.0,
                 bits: 0,
                 wire_bytes: 0,
+                time_s: 0.0,
             });
         }
         p.growth.verdict()
@@ -392,6 +393,7 @@ mod tests {
                 suboptimality: 0.0,
                 bits: 0,
                 wire_bytes: 0,
+                time_s: 0.0,
             });
         }
         assert_eq!(p.growth.verdict(), None);

@@ -31,7 +31,7 @@ pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes every plot of `run` and the page into `dir`; `index.html` last.
 pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
-    let figures: [(&str, &str, String); 6] = [
+    let figures: [(&str, &str, String); 7] = [
         (
             "residual_vs_round.svg",
             "The residual R_k = min over t ≤ k of r_t (log scale, solid) against the round, one colour per experiment: the paper's Fig. 1. The pale line of the same colour is the raw residual r_k, which R_k hides when it grows; a dot marks where R_k first falls below the target.",
