@@ -297,7 +297,7 @@ fn process_runs_plot_percentile_distributions_from_hlogs() {
     assert!(latency.contains("round time, all agents"));
     assert!(latency.contains("message latency, all directed edges"));
     assert!(latency.contains("no latency curves for zeros"));
-    let html = std::fs::read_to_string(&paths[6]).unwrap();
+    let html = std::fs::read_to_string(&paths[7]).unwrap();
     assert!(html.contains("round time p99, µs") && html.contains("1234.5"));
     let again = render(&d.0).unwrap();
     assert_eq!(read_all(&paths), read_all(&again));
