@@ -165,6 +165,25 @@ impl Graph {
         Self::from_edges(n, &e)
     }
 
+    /// Hypercube of `n` agents, `n` a power of two: `i ~ i XOR 2^j`.
+    pub fn hypercube(n: usize) -> Result<Self, GraphError> {
+        if !n.is_power_of_two() || n < 2 {
+            return Err(GraphError::Parameter(format!(
+                "graph.agents of a hypercube must be a power of two, got {n}"
+            )));
+        }
+        let mut e = Vec::new();
+        for a in 0..n {
+            for j in 0..n.trailing_zeros() {
+                let b = a ^ (1 << j);
+                if a < b {
+                    e.push((a, b));
+                }
+            }
+        }
+        Self::from_edges(n, &e)
+    }
+
     /// 2-D torus of `rows x cols` agents, agent `r * cols + c`.
     pub fn torus(rows: usize, cols: usize) -> Result<Self, GraphError> {
         if rows < 2 || cols < 2 {

@@ -9,6 +9,7 @@
 pub mod algorithm;
 pub mod compress;
 pub mod config;
+pub mod dynamics;
 pub mod engine;
 pub mod graph;
 pub mod links;

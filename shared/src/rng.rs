@@ -38,6 +38,11 @@ pub enum Purpose {
     /// The jitter of one message on one link (keyed by receiver, round
     /// and experiment besides the sender; see [`draw`]).
     LinkJitter = 9,
+    /// Which edges a time-varying graph uses in a round (keyed by the
+    /// edge's smaller agent, the round and the larger agent).
+    Topology = 10,
+    /// A straggler's added delay in one round (keyed by the round).
+    StragglerDelay = 11,
 }
 
 fn splitmix64(mut z: u64) -> u64 {

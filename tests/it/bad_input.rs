@@ -182,3 +182,23 @@ fn command_line_usage_errors_are_exit_2() {
     );
     assert!(!Path::new(out).exists());
 }
+
+#[test]
+fn a_changing_network_is_checked_but_not_run_on_the_static_graph() {
+    // the engines do not run [dynamics], time_varying or triggers yet: a
+    // run must refuse them by key rather than ignore them
+    let f = corpus_dir().join("valid/dynamics.toml");
+    let s = Scratch::new("bad-input-dynamics");
+    let out = s.path().join("out");
+    let o = run_cpsgd(&[
+        "run",
+        f.to_str().unwrap(),
+        "--engine",
+        "in-process",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("graph.time_varying"), "{}", stderr(&o));
+    assert!(!out.exists());
+}

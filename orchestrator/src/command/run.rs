@@ -68,10 +68,38 @@ pub struct Job {
     pub clean_dead_runs: bool,
 }
 
+/// The engines do not run a changing network yet (the config and the
+/// per-round derivation in `shared::dynamics` are done): such a config is
+/// refused, naming its key, rather than run on the static graph under its
+/// name.
+fn refuse_unrun_dynamics(plan: &Plan) -> CmdResult {
+    let c = &plan.config;
+    let dynamics = c.dynamics.as_ref();
+    let key = if c.graph.time_varying.is_some() {
+        Some("graph.time_varying".to_string())
+    } else if dynamics.is_some_and(|d| !d.straggler.is_empty()) {
+        Some("dynamics.straggler".to_string())
+    } else if dynamics.is_some_and(|d| !d.link_down.is_empty()) {
+        Some("dynamics.link_down".to_string())
+    } else {
+        c.experiments
+            .iter()
+            .position(|e| e.trigger.is_some())
+            .map(|i| format!("experiment[{i}].trigger"))
+    };
+    match key {
+        Some(key) => Err(Failure::Usage(anyhow::anyhow!(
+            "{key}: valid, but the engines do not run a changing network yet; `cpsgd check` accepts it"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// Runs every experiment of `job.plan` and writes the run folder:
 /// `config.toml`, the traces, `summary.json` and the report.
 pub fn execute(job: Job) -> CmdResult {
     let started = Instant::now();
+    refuse_unrun_dynamics(&job.plan)?;
     // the folder is claimed before anything runs: a bad one is bad usage
     let out = outdir::prepare(&job.out).map_err(Failure::Usage)?;
     // a stop request from here on is ours to handle, also during set-up

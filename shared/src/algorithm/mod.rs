@@ -65,6 +65,9 @@ pub struct Params {
     pub omega: Option<Schedule>,
     /// α_x: the reference point's tracking rate (CP-SGD).
     pub alpha_x: Option<Schedule>,
+    /// Event trigger `c_k` (CP-SGD, Choco-SGD): a message whose difference
+    /// has squared norm at most `c_k` is skipped.
+    pub trigger: Option<Schedule>,
 }
 
 /// Everything an experiment fixes for its agents.

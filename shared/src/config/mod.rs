@@ -7,6 +7,7 @@
 //! `schema` is the file format, `syntax` turns a TOML or type error into
 //! one line naming its key, `resolve` validates a config into a [`Plan`].
 
+mod dynamics;
 mod network;
 mod optimum;
 mod resolve;
@@ -17,8 +18,9 @@ pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, MAX_STARTS, OptimumConfig, Op
 
 pub use resolve::{DataSource, InitialPoints, Plan, ProblemSpec};
 pub use schema::{
-    ComputeName, Config, ExperimentConfig, GraphConfig, GraphKind, LinkConfig, NetworkConfig,
-    OracleName, PAPER_CONFIG, Param, ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig,
+    ComputeName, Config, DelayConfig, DynamicsConfig, ExperimentConfig, GraphConfig, GraphKind,
+    LinkConfig, LinkDownConfig, NetworkConfig, OracleName, PAPER_CONFIG, Param, ProblemConfig,
+    ProblemKind, ReportConfig, RuntimeConfig, StragglerConfig, TimeVaryingConfig, TimeVaryingName,
     WaitKind,
 };
 

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 /// every modelled time far inside u64 nanoseconds).
 const MAX_US: f64 = 3.6e9;
 
-fn micros(key: &str, v: f64) -> Result<u64, ConfigError> {
+pub(super) fn micros(key: &str, v: f64) -> Result<u64, ConfigError> {
     if v.is_finite() && (0.0..=MAX_US).contains(&v) {
         Ok((v * 1e3).round() as u64)
     } else {
@@ -23,7 +23,7 @@ fn micros(key: &str, v: f64) -> Result<u64, ConfigError> {
 
 fn bandwidth(key: &str, v: f64) -> Result<f64, ConfigError> {
     // at least 1 bit/s, so a modelled time stays inside u64 nanoseconds
-    if v.is_finite() && v >= 1e-6 && v <= 1e9 {
+    if v.is_finite() && (1e-6..=1e9).contains(&v) {
         Ok(v * 1e6)
     } else {
         Err(invalid(

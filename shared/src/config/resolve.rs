@@ -68,6 +68,8 @@ pub struct Plan {
     pub experiments: Vec<ExperimentSpec>,
     /// The modelled network, if `[network]` is given.
     pub network: Option<crate::links::Network>,
+    /// Stragglers, outages and the time-varying graph, if any is given.
+    pub dynamics: Option<crate::dynamics::Dynamics>,
 }
 
 pub(super) fn read(path: &str) -> Result<String, ConfigError> {
@@ -194,6 +196,10 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
                 .ok_or_else(|| invalid("graph.radius", "required by graph \"geometric\""))?;
             Graph::geometric(agents(true)?, positive("graph.radius", r)?, gseed)?
         }
+        K::Hypercube => Graph::hypercube(agents(true)?).map_err(|e| match e {
+            crate::graph::GraphError::Parameter(m) => invalid("graph.agents", m),
+            other => other.into(),
+        })?,
         K::Edges => {
             let f = g
                 .file
@@ -288,6 +294,37 @@ fn resolve_experiment(
             format!("must be in (0, 1], got {}", a.scale),
         )));
     }
+    let trigger = match e.trigger {
+        None => None,
+        Some(_) if !matches!(kind, AlgorithmKind::CpSgd | AlgorithmKind::ChocoSgd) => {
+            return Err(ctx(invalid(
+                key("trigger"),
+                format!(
+                    "not a parameter of {}: only cp-sgd and choco-sgd send a difference a trigger can skip",
+                    kind.name()
+                ),
+            )));
+        }
+        Some(p) => {
+            let s = p.schedule();
+            if !(s.scale.is_finite() && s.scale >= 0.0) {
+                return Err(ctx(invalid(
+                    key("trigger"),
+                    format!("scale must be a non-negative number, got {}", s.scale),
+                )));
+            }
+            if !s.power.is_finite() || s.power.abs() > 10.0 {
+                return Err(ctx(invalid(
+                    key("trigger"),
+                    format!(
+                        "power must be a finite number in [-10, 10], got {}",
+                        s.power
+                    ),
+                )));
+            }
+            Some(s)
+        }
+    };
     let compressor = match &e.compressor {
         Some(c) => {
             c.validate(dim)
@@ -311,6 +348,7 @@ fn resolve_experiment(
             gamma,
             omega,
             alpha_x,
+            trigger,
         },
     })
 }
@@ -342,6 +380,7 @@ impl Plan {
             .as_ref()
             .map(|net| super::network::resolve(net, &graph, c.seed))
             .transpose()?;
+        let dynamics = super::dynamics::resolve(c, &graph)?;
         let n = graph.len();
         let p = &c.problem;
         let loss = p.kind.loss();
@@ -533,6 +572,7 @@ impl Plan {
             graph,
             experiments,
             network,
+            dynamics,
             config,
         })
     }

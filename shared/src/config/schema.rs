@@ -89,6 +89,9 @@ pub struct Config {
     /// The modelled network (none: links are the transport alone).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub network: Option<NetworkConfig>,
+    /// Stragglers and link outages (none: every agent and link as given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<DynamicsConfig>,
     /// The experiments, run one after another on the same data.
     #[serde(rename = "experiment", default)]
     pub experiments: Vec<ExperimentConfig>,
@@ -169,6 +172,135 @@ pub struct GraphConfig {
     /// Seed of random graphs (default: the top-level seed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
+    /// Which edges of the graph are up in each round (default: all).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_varying: Option<TimeVaryingConfig>,
+}
+
+/// `[graph] time_varying`: a name, or `{ edge_probability = p }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum TimeVaryingConfig {
+    /// A named rule.
+    Named(TimeVaryingName),
+    /// Each base edge up with this probability, drawn per round.
+    Random {
+        /// In `[0, 1]`.
+        edge_probability: f64,
+    },
+}
+
+/// The named rules of `[graph] time_varying`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeVaryingName {
+    /// Round `k`: agent `i` talks to `i XOR 2^(k mod log2 n)` only.
+    OnePeerHypercube,
+    /// Round `k`: a random maximal matching of the base graph.
+    RandomMatching,
+}
+
+/// By hand, like [`Param`], so a wrong value says what was expected and an
+/// unknown table key is named.
+impl<'de> Deserialize<'de> for TimeVaryingConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Random {
+            edge_probability: f64,
+        }
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = TimeVaryingConfig;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(
+                    "\"one-peer-hypercube\", \"random-matching\" or { edge_probability = … }",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<TimeVaryingConfig, E> {
+                TimeVaryingName::deserialize(serde::de::value::StrDeserializer::<E>::new(v))
+                    .map(TimeVaryingConfig::Named)
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<TimeVaryingConfig, A::Error> {
+                Random::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(|r| {
+                    TimeVaryingConfig::Random {
+                        edge_probability: r.edge_probability,
+                    }
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `[dynamics]`: slow agents and links that go down.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsConfig {
+    /// Slow agents.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub straggler: Vec<StragglerConfig>,
+    /// Outages of single edges.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub link_down: Vec<LinkDownConfig>,
+}
+
+/// `[[dynamics.straggler]]`: an agent whose computation is slower.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StragglerConfig {
+    /// The agent.
+    pub agent: u64,
+    /// Its computation per round takes this many times longer (at least 1).
+    #[serde(default = "unit")]
+    pub slowdown: f64,
+    /// A random delay added to each of its rounds, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay_us: Option<DelayConfig>,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+/// A straggler's added delay per round, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "distribution", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DelayConfig {
+    /// The same delay every round.
+    Constant {
+        /// µs.
+        value: f64,
+    },
+    /// Uniform in `[min, max)`.
+    Uniform {
+        /// µs.
+        min: f64,
+        /// µs.
+        max: f64,
+    },
+    /// Exponential with this mean.
+    Exponential {
+        /// µs.
+        mean: f64,
+    },
+}
+
+/// `[[dynamics.link_down]]`: an edge that is down in some rounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkDownConfig {
+    /// The edge's two agents.
+    pub between: [u64; 2],
+    /// Down in rounds `[from, to)` (default: the whole run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rounds: Option<[u64; 2]>,
+    /// Down only every this many rounds of that window, from its first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub every: Option<u64>,
 }
 
 /// `[report]`.
@@ -363,6 +495,8 @@ pub enum GraphKind {
     Geometric,
     /// An edge list `file`.
     Edges,
+    /// `agents` a power of two, `i ~ i XOR 2^j`.
+    Hypercube,
 }
 
 impl GraphKind {
@@ -378,6 +512,7 @@ impl GraphKind {
             GraphKind::ErdosRenyi => "erdos-renyi",
             GraphKind::Geometric => "geometric",
             GraphKind::Edges => "edges",
+            GraphKind::Hypercube => "hypercube",
         }
     }
 }
@@ -405,6 +540,10 @@ pub struct ExperimentConfig {
     /// α_x.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha_x: Option<Param>,
+    /// Skip a message whose difference has squared norm at most this
+    /// (CP-SGD, Choco-SGD).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trigger: Option<Param>,
 }
 
 impl Config {
