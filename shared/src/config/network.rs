@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 /// every modelled time far inside u64 nanoseconds).
 const MAX_US: f64 = 3.6e9;
 
-fn micros(key: &str, v: f64) -> Result<u64, ConfigError> {
+pub(super) fn micros(key: &str, v: f64) -> Result<u64, ConfigError> {
     if v.is_finite() && (0.0..=MAX_US).contains(&v) {
         Ok((v * 1e3).round() as u64)
     } else {
