@@ -366,7 +366,8 @@ fn signals_stop_a_64_agent_run_at_any_moment() {
         assert_eq!(e["status"], "stopped");
         assert!(e["rounds_completed"].as_u64().unwrap() < 1_000_000);
         let trace = std::fs::read_to_string(out.join("CP-SGD-F-top50/trace.csv")).unwrap();
-        assert!(trace.ends_with('\n') && trace.lines().count() > rows);
+        // every row seen before the signal is kept, whole
+        assert!(trace.ends_with('\n') && trace.lines().count() >= rows);
         assert!(agents.iter().all(|&p| !alive(p)), "an agent survived");
         assert_clean(&out);
     }

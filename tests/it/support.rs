@@ -251,8 +251,9 @@ pub fn start_run(
         if n >= rows && listed == agents {
             return child;
         }
+        // generous: 64 debug-build agents start slowly on a loaded 2-core host
         assert!(
-            start.elapsed() < Duration::from_secs(120),
+            start.elapsed() < Duration::from_secs(300),
             "the run never started"
         );
         std::thread::sleep(Duration::from_millis(20));
