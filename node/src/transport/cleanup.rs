@@ -101,7 +101,25 @@ pub fn remove_run(prefix: &str) -> Vec<PathBuf> {
             std::fs::remove_file(f)
         };
     }
+    remove_emptied_folders(&files, &iceoryx2_dir());
     files
+}
+
+/// Removes the folders below `root` that held only removed files: a node's
+/// folder (`nodes/<node id>/`) is named by the node alone, so once its
+/// prefixed files are gone nothing else would ever remove it. `remove_dir`
+/// leaves a folder that still holds anything; `root` and its first-level
+/// folders (`nodes/`, `services/`) stay.
+fn remove_emptied_folders(removed: &[PathBuf], root: &Path) {
+    for f in removed {
+        if let Some(parent) = f.parent()
+            && parent
+                .parent()
+                .is_some_and(|p| p.starts_with(root) && p != root)
+        {
+            let _ = std::fs::remove_dir(parent);
+        }
+    }
 }
 
 /// Prefixes of cpsgd runs found on this host, with the owning pid.
@@ -144,5 +162,35 @@ pub fn restrict_permissions(prefix: &str) {
             let mode = m.permissions().mode() & 0o700;
             let _ = std::fs::set_permissions(&f, std::fs::Permissions::from_mode(mode));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_node_folder_emptied_by_a_run_goes_and_everything_else_stays() {
+        let root = std::env::temp_dir().join(format!("cpsgd-cleanup-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let ours = root.join("nodes/111");
+        let shared = root.join("nodes/222");
+        std::fs::create_dir_all(&ours).unwrap();
+        std::fs::create_dir_all(&shared).unwrap();
+        std::fs::create_dir_all(root.join("services")).unwrap();
+        let removed = vec![
+            ours.join("pfx_a.node"),
+            shared.join("pfx_b.node"),
+            root.join("services/pfx_c.service"),
+        ];
+        std::fs::write(shared.join("other_d.node"), b"").unwrap();
+        remove_emptied_folders(&removed, &root);
+        assert!(!ours.exists(), "the emptied node folder is removed");
+        assert!(
+            shared.join("other_d.node").exists(),
+            "a folder in use stays"
+        );
+        assert!(root.join("services").is_dir() && root.join("nodes").is_dir());
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }
