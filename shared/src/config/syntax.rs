@@ -98,20 +98,7 @@ fn one_line(text: &str, path: &str, e: &toml::de::Error) -> ConfigError {
 #[cfg(test)]
 mod tests {
     use crate::config::Config;
-
-    const BASE: &str = r#"
-rounds = 10
-seed = 1
-[problem]
-kind = "logistic-nonconvex"
-[graph]
-kind = "ring"
-agents = 4
-[[experiment]]
-name = "a"
-algorithm = "dsgd"
-eta = 0.1
-"#;
+    use crate::config::tests::BASE;
 
     fn err_of(text: &str) -> String {
         match Config::parse(text) {

@@ -8,7 +8,8 @@ fn err_of(text: &str) -> String {
     }
 }
 
-const BASE: &str = r#"
+/// A small valid config the tests edit.
+pub(super) const BASE: &str = r#"
 rounds = 10
 seed = 1
 [problem]
