@@ -49,6 +49,13 @@ impl Instance {
     /// be nonconvex, from more starts (`problem.optimum`); or takes the
     /// `x*` of `problem.x_star_file` and measures it.
     pub fn new(plan: Plan) -> Result<Self, OptimumError> {
+        Self::new_unless(plan, &|| false)
+    }
+
+    /// [`Instance::new`], abandoned with [`OptimumError::Interrupted`] as
+    /// soon as `stop` says so: the search may take minutes on a large
+    /// problem, and a stop request must not wait for it.
+    pub fn new_unless(plan: Plan, stop: &(dyn Fn() -> bool + Sync)) -> Result<Self, OptimumError> {
         let problem = plan.global_problem();
         let x0: Vec<Vec<f64>> = (0..plan.agents()).map(|i| plan.initial_point(i)).collect();
         let spec = &plan.problem.optimum;
@@ -61,7 +68,7 @@ impl Instance {
                     .unwrap_or_else(|| default_starts(problem.is_convex(), x0.len()));
                 let scale = 1.0 / plan.problem.alpha.sqrt();
                 let starts = start_points(&x0, count, seed, scale);
-                search(&problem, &starts, spec.tolerance, seed)?
+                search(&problem, &starts, spec.tolerance, seed, stop)?
             }
         };
         Ok(Self {
@@ -361,7 +368,7 @@ mod tests {
         assert_eq!(bits, want);
         assert_eq!(inst.optimum.f_star.to_bits(), 0x3fe60a22eca2bc70);
         let mean = start_points(&inst.x0, 1, 1, 1.0).remove(0).x;
-        let one = newton_cg(&inst.problem, &mean, 1e-10, MAX_ITERATIONS);
+        let one = newton_cg(&inst.problem, &mean, 1e-10, MAX_ITERATIONS, &|| false);
         assert_eq!(one.x, inst.optimum.x_star);
         let e = &inst.optimum.evidence;
         assert_eq!((e.starts, e.converged, e.points.len()), (12, 12, 1));

@@ -202,3 +202,23 @@ fn a_changing_network_is_checked_but_not_run_on_the_static_graph() {
     assert!(stderr(&o).contains("graph.time_varying"), "{}", stderr(&o));
     assert!(!out.exists());
 }
+
+#[test]
+fn every_shipped_config_checks_clean() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    let mut checked = 0;
+    for f in std::fs::read_dir(&dir).unwrap() {
+        let f = f.unwrap().path();
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        // sweep files are checked by the sweep tests
+        if !name.ends_with(".toml") || name.starts_with("sweep") {
+            continue;
+        }
+        let o = run_cpsgd(&["check", f.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(0), "{name}: {err}");
+        assert!(!err.contains("warning"), "{name}: {err}");
+        checked += 1;
+    }
+    assert!(checked >= 5, "only {checked} configs in {}", dir.display());
+}

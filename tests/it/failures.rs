@@ -372,3 +372,51 @@ fn signals_stop_a_64_agent_run_at_any_moment() {
         assert_clean(&out);
     }
 }
+
+#[test]
+fn a_stop_during_a_long_optimum_search_ends_the_run_at_once() {
+    // d above the samples: the search for x* runs for many minutes
+    let s = Scratch::new("search-stop");
+    let cfg = s.write(
+        "wide.toml",
+        &SHORT
+            .replace(
+                "samples_per_agent = 20",
+                "samples_per_agent = 200\ndim = 10000",
+            )
+            .replace("k = 2 }", "k = 100 }"),
+    );
+    let out = s.path().join("out");
+    let log = s.path().join("stderr.txt");
+    let mut c = cpsgd();
+    c.args(["run", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--engine", "in-process"])
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap());
+    let child = KillOnDrop(Some(c.spawn().expect("spawn cpsgd")));
+    let start = Instant::now();
+    let said = || std::fs::read_to_string(&log).unwrap_or_default();
+    while !said().contains("searching for x*") {
+        assert!(
+            start.elapsed() < WATCHDOG,
+            "no search announced: {}",
+            said()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(said().contains("warning: problem.dim = 10000 is at least the 1200 samples"));
+    std::thread::sleep(Duration::from_millis(300));
+    let pid = child.0.as_ref().unwrap().id();
+    // SAFETY: signalling the process this test started.
+    unsafe { libc::kill(pid as i32, libc::SIGINT) };
+    // the search alone takes many minutes: ending within the watchdog
+    // means the stop request reached it
+    let o = crate::support::finish(child, Duration::from_secs(120));
+    assert_eq!(o.status.code(), Some(1), "{}", said());
+    assert!(
+        said().contains("interrupted before any experiment started"),
+        "{}",
+        said()
+    );
+    assert!(!out.exists(), "an empty run folder was left");
+}

@@ -50,6 +50,9 @@ pub fn check(path: &Path) -> CmdResult {
             }
         }
     }
+    if let Some(w) = plan.optimum_warning() {
+        eprintln!("warning: {w}");
+    }
     for e in &plan.experiments {
         let c = e
             .compressor

@@ -14,6 +14,7 @@ use crate::summary::{
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
+use shared::problem::{Loss, OptimumError};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -95,6 +96,26 @@ fn refuse_unrun_dynamics(plan: &Plan) -> CmdResult {
     }
 }
 
+/// Problems whose `x*` search takes seconds or more (`d` times the samples
+/// beyond this) say so before it starts, so a wait is never silent.
+const LONG_SEARCH_WORK: usize = 10_000_000;
+
+/// Says what the optimum search is about to do, when it is doubtful or long.
+fn announce_search(plan: &Plan, quiet: bool) {
+    if let Some(w) = plan.optimum_warning() {
+        eprintln!("warning: {w}");
+    }
+    let work = plan.problem.dim.saturating_mul(plan.total_samples());
+    let searched = plan.problem.optimum.given.is_none() && plan.problem.loss != Loss::Quadratic;
+    if !quiet && searched && work >= LONG_SEARCH_WORK {
+        eprintln!(
+            "note: searching for x* (d = {}, {} samples); Ctrl-C stops it, problem.x_star_file skips it",
+            plan.problem.dim,
+            plan.total_samples()
+        );
+    }
+}
+
 /// Runs every experiment of `job.plan` and writes the run folder:
 /// `config.toml`, the traces, `summary.json` and the report.
 pub fn execute(job: Job) -> CmdResult {
@@ -104,14 +125,17 @@ pub fn execute(job: Job) -> CmdResult {
     let out = outdir::prepare(&job.out).map_err(Failure::Usage)?;
     // a stop request from here on is ours to handle, also during set-up
     node::signals::install();
-    let inst = match Instance::new(job.plan) {
+    announce_search(&job.plan, job.quiet);
+    let inst = match Instance::new_unless(job.plan, &node::signals::requested) {
         Ok(i) if !node::signals::requested() => i,
         result => {
             // nothing of this run is in the folder yet: leave no empty one
             let _ = std::fs::remove_dir(&out);
             return Err(Failure::Run(match result {
+                Err(OptimumError::Interrupted) | Ok(_) => {
+                    anyhow::anyhow!("interrupted before any experiment started")
+                }
                 Err(e) => anyhow::Error::new(e).context("cannot compute the optimum x*"),
-                Ok(_) => anyhow::anyhow!("interrupted before any experiment started"),
             }));
         }
     };

@@ -609,6 +609,31 @@ impl Plan {
         }
     }
 
+    /// Samples of every agent together.
+    pub fn total_samples(&self) -> usize {
+        match &self.problem.data {
+            DataSource::Synthetic { samples } => samples * self.agents(),
+            DataSource::Files(locals) => locals.iter().map(|l| l.samples()).sum(),
+        }
+    }
+
+    /// Said before the optimum search, when the search is sure to be slow
+    /// and its `x*` far off: `d` at least the number of samples makes the
+    /// data linearly separable (points in general position), so the
+    /// logistic loss keeps falling along a separating direction and the
+    /// bounded regularizer cannot hold a minimum near the data.
+    pub fn optimum_warning(&self) -> Option<String> {
+        let (d, m) = (self.problem.dim, self.total_samples());
+        let searched = self.problem.optimum.given.is_none();
+        (searched && self.problem.loss == Loss::Logistic && d >= m).then(|| {
+            format!(
+                "problem.dim = {d} is at least the {m} samples: the data are separable, so the logistic \
+                 loss has no minimum near them and the x* search may take very long and end far \
+                 away; least squares, a quadratic, more samples or problem.x_star_file avoid it"
+            )
+        })
+    }
+
     /// The global objective.
     pub fn global_problem(&self) -> Problem {
         Problem {

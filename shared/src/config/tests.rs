@@ -811,3 +811,25 @@ fn the_dynamics_resolve_into_the_derivation() {
     let round_trip = Config::parse(&text).unwrap();
     assert_eq!(Config::parse(&round_trip.to_toml()).unwrap(), round_trip);
 }
+
+#[test]
+fn a_logistic_problem_with_more_dimensions_than_samples_is_warned_of() {
+    let plan_of = |problem: &str| {
+        let text = BASE.replace("kind = \"logistic-nonconvex\"\n", problem);
+        Plan::resolve(Config::parse(&text).unwrap()).unwrap()
+    };
+    let wide = plan_of("kind = \"logistic-nonconvex\"\ndim = 800\nsamples_per_agent = 200\n");
+    let w = wide.optimum_warning().expect("d = 800 = 4 · 200 samples");
+    assert!(
+        w.contains("problem.dim = 800") && w.contains("800 samples"),
+        "{w}"
+    );
+    let tall = plan_of("kind = \"logistic-nonconvex\"\ndim = 799\nsamples_per_agent = 200\n");
+    assert_eq!(tall.optimum_warning(), None);
+    let quadratic = plan_of("kind = \"quadratic\"\ndim = 800\n");
+    assert_eq!(quadratic.optimum_warning(), None);
+    assert_eq!(
+        Plan::resolve(Config::paper()).unwrap().optimum_warning(),
+        None
+    );
+}

@@ -118,7 +118,7 @@ fn the_data_have_several_minima_of_different_depth() {
     let starts = start_points(&unit_cube_x0(SEED), 12, SEED, 1.0);
     let mut minima: Vec<(f64, Vec<f64>)> = Vec::new();
     for s in &starts {
-        let d = newton_cg(&p, &s.x, 1e-10, 100);
+        let d = newton_cg(&p, &s.x, 1e-10, 100, &|| false);
         assert_eq!(d.stop, Stop::Converged, "from {}", s.kind);
         let c = hessian_extremes(&p, &d.x, &mut rng::stream(1, 0, Purpose::Curvature));
         assert_eq!(c.kind(), PointKind::Minimum, "from {}: {c:?}", s.kind);
@@ -142,7 +142,7 @@ fn the_search_goes_at_least_as_low_as_gradient_descent_from_zero() {
     let x0 = unit_cube_x0(SEED);
     let starts = start_points(&x0, default_starts(p.is_convex(), AGENTS), SEED, 1.0);
     assert_eq!(starts.len(), 12);
-    let o = search(&p, &starts, 1e-10, SEED).unwrap();
+    let o = search(&p, &starts, 1e-10, SEED, &|| false).unwrap();
     let e = &o.evidence;
     assert_eq!(e.converged, 12);
     assert!(e.minima() >= 2, "{:?}", e.points);
@@ -158,11 +158,11 @@ fn the_search_goes_at_least_as_low_as_gradient_descent_from_zero() {
         o.f_star,
         p.value(&gd)
     );
-    let bottom = newton_cg(&p, &gd, 1e-10, 100);
+    let bottom = newton_cg(&p, &gd, 1e-10, 100, &|| false);
     assert_eq!(bottom.stop, Stop::Converged);
     assert!(o.f_star <= bottom.f + 1e-9, "{} vs {}", o.f_star, bottom.f);
     // the single descent from the mean of x0 stops in a higher minimum
-    let single = newton_cg(&p, &starts[0].x, 1e-10, 100);
+    let single = newton_cg(&p, &starts[0].x, 1e-10, 100, &|| false);
     assert_eq!(single.stop, Stop::Converged);
     assert!(single.f > o.f_star + 1e-4, "{} vs {}", single.f, o.f_star);
 }
@@ -173,7 +173,7 @@ fn descents_that_run_off_towards_infinity_are_reported() {
     // out, and some descents never converge
     let p = breast_cancer_like(3);
     let starts = start_points(&unit_cube_x0(3), 12, 3, 1.0);
-    let o = search(&p, &starts, 1e-10, 3).unwrap();
+    let o = search(&p, &starts, 1e-10, 3, &|| false).unwrap();
     let e = &o.evidence;
     assert!(e.converged < 12, "{} of 12 converged", e.converged);
     let lowest = e.lowest_unconverged_f.expect("an unconverged descent");

@@ -23,6 +23,8 @@ pub enum Stop {
     IterationLimit,
     /// No step along the Newton direction decreased `f`.
     NoDescent,
+    /// `stop` said so (a stop request: the search is abandoned).
+    Interrupted,
 }
 
 /// Where a descent ended.
@@ -47,12 +49,15 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Minimizes `f` from `start` until `‖∇f‖ ≤ tolerance`, for at most
-/// `max_iterations` Newton steps.
+/// `max_iterations` Newton steps. `stop` is asked before every
+/// Hessian-vector product, so a stop request ends even a descent at
+/// `d = 10^6` within one product.
 pub fn newton_cg(
     problem: &Problem,
     start: &[f64],
     tolerance: f64,
     max_iterations: usize,
+    stop: &(dyn Fn() -> bool + Sync),
 ) -> Descent {
     let d = problem.dim();
     let mut x = start.to_vec();
@@ -85,6 +90,9 @@ pub fn newton_cg(
         let mut rr = dot(&r, &r);
         let hessian = HessianAt::new(problem, &x);
         for cg_iter in 0..(2 * d).max(20) {
+            if stop() {
+                return end(x, fx, gn, best_gn, iter, Stop::Interrupted);
+            }
             hessian.apply(&q, &mut hq, &mut scratch);
             let curv = dot(&q, &hq);
             if curv <= 1e-14 * dot(&q, &q) {

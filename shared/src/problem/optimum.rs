@@ -206,21 +206,27 @@ pub struct Optimum {
     pub evidence: Evidence,
 }
 
-/// No descent reached the tolerance.
+/// Why the search gave no `x*`.
 #[derive(Debug, Error, Clone, PartialEq)]
-#[error(
-    "the optimum search stopped at ‖∇f‖ = {grad_norm:e} after {iterations} iterations (tolerance {tolerance:e}{}); a looser problem.optimum.tolerance may do",
-    if *starts > 1 { format!(", best of {starts} starts") } else { String::new() }
-)]
-pub struct OptimumError {
-    /// Smallest gradient norm any descent reached.
-    pub grad_norm: f64,
-    /// Iterations of that descent.
-    pub iterations: usize,
-    /// Tolerance asked for.
-    pub tolerance: f64,
-    /// Descents run.
-    pub starts: usize,
+pub enum OptimumError {
+    /// No descent reached the tolerance.
+    #[error(
+        "the optimum search stopped at ‖∇f‖ = {grad_norm:e} after {iterations} iterations (tolerance {tolerance:e}{}); a looser problem.optimum.tolerance may do",
+        if *starts > 1 { format!(", best of {starts} starts") } else { String::new() }
+    )]
+    NotConverged {
+        /// Smallest gradient norm any descent reached.
+        grad_norm: f64,
+        /// Iterations of that descent.
+        iterations: usize,
+        /// Tolerance asked for.
+        tolerance: f64,
+        /// Descents run.
+        starts: usize,
+    },
+    /// A stop request ended the search.
+    #[error("the optimum search was interrupted")]
+    Interrupted,
 }
 
 fn distance(a: &[f64], b: &[f64]) -> f64 {
@@ -319,10 +325,14 @@ pub fn search(
     starts: &[Start],
     tolerance: f64,
     seed: u64,
+    stop: &(dyn Fn() -> bool + Sync),
 ) -> Result<Optimum, OptimumError> {
     let descents = parallel_map(starts.len(), |i| {
-        newton_cg(problem, &starts[i].x, tolerance, MAX_ITERATIONS)
+        newton_cg(problem, &starts[i].x, tolerance, MAX_ITERATIONS, stop)
     });
+    if descents.iter().any(|d| d.stop == Stop::Interrupted) {
+        return Err(OptimumError::Interrupted);
+    }
     let mut groups: Vec<Group> = Vec::new();
     let mut lowest_unconverged_f: Option<f64> = None;
     let mut closest: Option<(f64, usize)> = None;
@@ -372,7 +382,10 @@ pub fn search(
                 curvature.min_eigenvalue,
             );
             if let Some(from) = below {
-                let next = newton_cg(problem, &from, tolerance, MAX_ITERATIONS);
+                let next = newton_cg(problem, &from, tolerance, MAX_ITERATIONS, stop);
+                if next.stop == Stop::Interrupted {
+                    return Err(OptimumError::Interrupted);
+                }
                 let it = iterations + next.iterations;
                 queue.push_back((start, next, it, escapes + 1));
             }
@@ -394,7 +407,7 @@ pub fn search(
         }
     }) else {
         let (grad_norm, iterations) = closest.expect("at least one start");
-        return Err(OptimumError {
+        return Err(OptimumError::NotConverged {
             grad_norm,
             iterations,
             tolerance,
@@ -537,7 +550,7 @@ mod tests {
                 .collect();
             let starts = start_points(&x0, default_starts(p.is_convex(), 3), 1, 1.0);
             assert_eq!(starts.len(), 9);
-            let o = search(&p, &starts, 1e-10, 1).unwrap();
+            let o = search(&p, &starts, 1e-10, 1, &|| false).unwrap();
             assert!(
                 distance(&o.x_star, &deep) < 1e-8,
                 "from {at:?}: {:?}",
@@ -554,7 +567,7 @@ mod tests {
         }
         // one start from the shallow basin stays there: there are two minima
         let x0 = vec![vec![2.3, 0.0]; 3];
-        let o = search(&p, &start_points(&x0, 1, 1, 1.0), 1e-10, 1).unwrap();
+        let o = search(&p, &start_points(&x0, 1, 1, 1.0), 1e-10, 1, &|| false).unwrap();
         assert!(distance(&o.x_star, &shallow) < 1e-8, "{:?}", o.x_star);
         assert_eq!(o.evidence.points.len(), 1);
     }
@@ -569,8 +582,11 @@ mod tests {
             x: saddle.clone(),
         };
         // the gradient there is below the tolerance: Newton-CG stops at once
-        assert_eq!(newton_cg(&p, &saddle, 1e-10, MAX_ITERATIONS).iterations, 0);
-        let o = search(&p, &[start], 1e-10, 1).unwrap();
+        assert_eq!(
+            newton_cg(&p, &saddle, 1e-10, MAX_ITERATIONS, &|| false).iterations,
+            0
+        );
+        let o = search(&p, &[start], 1e-10, 1, &|| false).unwrap();
         let e = &o.evidence;
         assert_eq!(e.points.len(), 2, "{:?}", e.points);
         let at_saddle = e
@@ -618,10 +634,38 @@ mod tests {
     }
 
     #[test]
+    fn a_stop_request_ends_the_search_within_one_product() {
+        let p = two_minima();
+        let asked = std::sync::atomic::AtomicUsize::new(0);
+        // the third question says stop: the search ends there, with no x*
+        let stop = || asked.fetch_add(1, std::sync::atomic::Ordering::SeqCst) >= 2;
+        let e = search(
+            &p,
+            &start_points(&[vec![2.3, 0.0]], 3, 1, 1.0),
+            1e-10,
+            1,
+            &stop,
+        );
+        assert_eq!(e.unwrap_err(), OptimumError::Interrupted);
+        let d = newton_cg(&p, &[2.3, 0.0], 1e-10, MAX_ITERATIONS, &|| true);
+        assert_eq!((d.stop, d.iterations), (Stop::Interrupted, 0));
+    }
+
+    #[test]
     fn no_converged_descent_is_an_error_naming_the_tolerance() {
         let p = two_minima();
-        let e = search(&p, &start_points(&[vec![2.3, 0.0]], 3, 1, 1.0), 1e-300, 1).unwrap_err();
-        assert_eq!(e.starts, 3);
+        let e = search(
+            &p,
+            &start_points(&[vec![2.3, 0.0]], 3, 1, 1.0),
+            1e-300,
+            1,
+            &|| false,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, OptimumError::NotConverged { starts: 3, .. }),
+            "{e:?}"
+        );
         let m = e.to_string();
         assert!(
             m.contains("problem.optimum.tolerance") && m.contains("best of 3 starts"),
