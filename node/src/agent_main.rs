@@ -41,6 +41,9 @@ struct Args {
     /// no gradient and no codec, instead of running the experiments.
     #[arg(long)]
     bench_payload: Option<usize>,
+    /// Run this seed instead of the config's (one of a run's several seeds).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 /// Runs one agent; the process's exit code.
@@ -52,8 +55,12 @@ pub fn main() -> ExitCode {
     let plan = match std::fs::read_to_string(&args.config)
         .map_err(|e| format!("cannot read {}: {e}", args.config.display()))
         .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
-        .and_then(|c| Plan::resolve(c).map_err(|e| e.to_string()))
-    {
+        .and_then(|mut c| {
+            if let Some(s) = args.seed {
+                c.seed = s;
+            }
+            Plan::resolve(c).map_err(|e| e.to_string())
+        }) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("agent {id}: bad config: {e}");

@@ -78,6 +78,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
                 t(choco),
                 if close_final { "yes" } else { "no" }
             ),
+            seeds: Vec::new(),
         });
     }
     for tv in exps
@@ -101,6 +102,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
                 t(tv),
                 t(choco)
             ),
+            seeds: Vec::new(),
         });
         let others: Vec<&ExperimentSummary> = exps
             .iter()
@@ -141,6 +143,7 @@ pub fn assess(exps: &[ExperimentSummary], target: f64) -> Vec<Claim> {
                     beaten.join(", ")
                 )
             },
+            seeds: Vec::new(),
         });
     }
     out

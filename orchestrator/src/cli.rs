@@ -85,6 +85,10 @@ pub struct RunArgs {
     /// Override `seed`.
     #[arg(long, value_parser = whole_number, allow_hyphen_values = true)]
     pub seed: Option<u64>,
+    /// Run every experiment for seeds seed, seed + 1, …, seed + N − 1
+    /// (overrides `[report] seeds`).
+    #[arg(long, value_name = "N", value_parser = seed_count, allow_hyphen_values = true)]
+    pub seeds: Option<u64>,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -151,6 +155,15 @@ pub fn whole_number(s: &str) -> Result<u64, String> {
         .map_err(|_| "expected a whole number (0, 1, 2, …)".to_string())
 }
 
+/// A number of seeds: 1 to [`shared::config::MAX_SEEDS`].
+pub fn seed_count(s: &str) -> Result<u64, String> {
+    let max = shared::config::MAX_SEEDS;
+    match s.trim().parse::<u64>() {
+        Ok(n) if (1..=max).contains(&n) => Ok(n),
+        _ => Err(format!("expected a whole number of seeds from 1 to {max}")),
+    }
+}
+
 /// A factor of 1 or more (a regression threshold).
 pub fn factor(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
@@ -167,6 +180,10 @@ mod tests {
     fn numbers_are_checked() {
         assert_eq!(whole_number("0"), Ok(0));
         assert!(whole_number("-1").is_err());
+        assert_eq!(seed_count("3"), Ok(3));
+        assert!(seed_count("0").is_err());
+        assert!(seed_count("1001").is_err());
+        assert!(seed_count("two").is_err());
         assert_eq!(factor("3"), Ok(3.0));
         assert!(factor("0").is_err());
         assert!(factor("0.5").is_err());

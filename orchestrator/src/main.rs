@@ -13,6 +13,7 @@ mod output;
 mod process;
 mod progress;
 mod report;
+mod seeds;
 mod summary;
 
 use clap::Parser as _;

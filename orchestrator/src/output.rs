@@ -42,6 +42,50 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (if m <= 2 { y + 1 } else { y }, m, d)
 }
 
+/// Where one run of the agents writes in a run folder: every experiment's
+/// files in `<experiment>/`, the agents' logs in `logs/`; for one seed of
+/// several, `<experiment>/seed-<s>/` and `logs/seed-<s>/` (the first
+/// seed's files stay where a single seed's are).
+#[derive(Debug, Clone)]
+pub struct Layout {
+    /// The run folder (its `config.toml` is the one the agents read).
+    pub root: PathBuf,
+    /// The seed of these files, when they are one of several seeds' set apart.
+    pub seed: Option<u64>,
+}
+
+impl Layout {
+    /// Files of a single seed, where they have always been.
+    pub fn single(root: &Path) -> Self {
+        Self {
+            root: root.to_path_buf(),
+            seed: None,
+        }
+    }
+
+    /// The folder of experiment `name`.
+    pub fn experiment(&self, name: &str) -> PathBuf {
+        self.set_apart(self.root.join(name))
+    }
+
+    /// The agents' logs.
+    pub fn logs(&self) -> PathBuf {
+        self.set_apart(self.root.join("logs"))
+    }
+
+    fn set_apart(&self, dir: PathBuf) -> PathBuf {
+        match self.seed {
+            Some(s) => dir.join(seed_folder(s)),
+            None => dir,
+        }
+    }
+}
+
+/// `seed-<s>`: the folder of seed `s` inside an experiment's folder.
+pub fn seed_folder(seed: u64) -> String {
+    format!("seed-{seed}")
+}
+
 /// Streams `trace.csv` of one experiment. Rows are complete lines; the
 /// file is flushed when the writer is finished or dropped.
 #[derive(Debug)]

@@ -103,8 +103,15 @@ fn measure(
         transport,
         bench_payload: Some(payload),
         announce: false,
+        seed: None,
     };
-    let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
+    let o = process::run(
+        &inst,
+        &output::Layout::single(dir),
+        bin,
+        &opts,
+        &crate::progress::Bars::hidden(1),
+    )?;
     if let Some(f) = o.failure {
         return Err(f.context(format!("{topology}/{payload}B/{}", transport.name())));
     }

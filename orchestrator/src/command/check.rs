@@ -18,6 +18,23 @@ pub fn check(path: &Path) -> CmdResult {
         plan.problem.dim,
         plan.rounds()
     );
+    let seeds = plan.seeds();
+    if seeds.end - seeds.start > 1 {
+        for s in seeds.clone().skip(1) {
+            crate::seeds::plan(&plan, s).map_err(|e| {
+                crate::failure::Failure::Usage(anyhow::anyhow!(
+                    "config {}, seed {s}: {e}",
+                    loaded.source
+                ))
+            })?;
+        }
+        say!(
+            "  seeds {} to {}: every experiment runs {} times, once per seed",
+            seeds.start,
+            seeds.end - 1,
+            seeds.end - seeds.start
+        );
+    }
     let o = &plan.problem.optimum;
     match &o.given {
         Some(g) => say!("  x*: given by {}", g.path),

@@ -5,11 +5,11 @@ use crate::claims;
 use crate::cli::{Engine, RunArgs, TransportKind};
 use crate::failure::{CmdResult, Failure};
 use crate::outdir::{self, OutRequest};
-use crate::output::{self, TraceWriter};
+use crate::output::{self, Layout, TraceWriter};
 use crate::progress::Bars;
 use crate::summary::{
-    Claim, ExperimentSummary, GraphSummary, OptimumSummary, Remark, Status, Summary, Verdict,
-    experiment_summary,
+    Claim, ExperimentSummary, GraphSummary, OptimumSummary, Remark, SeedRun, Status, Summary,
+    Verdict, experiment_summary,
 };
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
@@ -95,15 +95,126 @@ fn refuse_unrun_dynamics(plan: &Plan) -> CmdResult {
     }
 }
 
-/// Runs every experiment of `job.plan` and writes the run folder:
-/// `config.toml`, the traces, `summary.json` and the report.
+/// What one seed's run of every experiment gave.
+struct SeedOutcome {
+    experiments: Vec<ExperimentSummary>,
+    engine: Engine,
+    transport: Option<TransportKind>,
+    partial: Option<String>,
+    failure: Option<anyhow::Error>,
+}
+
+/// How a job runs each of its seeds: [`Job`] without its plan.
+struct Runner<'a> {
+    node_bin: Option<&'a Path>,
+    transport: TransportKind,
+    quiet: bool,
+    bars: bool,
+    clean_dead_runs: bool,
+}
+
+/// Runs every experiment of `inst` once, its files where `layout` says.
+fn run_seed(
+    inst: &Instance,
+    layout: &Layout,
+    job: &Runner<'_>,
+    first: bool,
+) -> CmdResult<SeedOutcome> {
+    let names: Vec<String> = inst
+        .plan
+        .experiments
+        .iter()
+        .map(|e| match layout.seed {
+            Some(s) => format!("{} (seed {s})", e.name),
+            None => e.name.clone(),
+        })
+        .collect();
+    let bars = Bars::new(&names, inst.plan.rounds(), !job.bars);
+    Ok(match job.node_bin {
+        None => SeedOutcome {
+            experiments: run_in_process(inst, layout, &bars),
+            engine: Engine::InProcess,
+            transport: None,
+            partial: None,
+            failure: None,
+        },
+        Some(bin) => {
+            if job.clean_dead_runs && first {
+                let removed = crate::command::clean::remove_dead_runs();
+                if !job.quiet {
+                    crate::command::clean::report(&removed);
+                }
+            }
+            let opts = crate::process::spawn::Options {
+                transport: job.transport,
+                bench_payload: None,
+                announce: !job.quiet && first,
+                seed: layout.seed,
+            };
+            let o = crate::process::run(inst, layout, bin, &opts, &bars).map_err(Failure::Run)?;
+            if !o.leftovers.is_empty() && !job.quiet {
+                eprintln!(
+                    "note: removed {} shared-memory files the agents left behind",
+                    o.leftovers.len()
+                );
+            }
+            SeedOutcome {
+                experiments: o.experiments,
+                engine: Engine::Processes,
+                transport: Some(job.transport),
+                partial: o.partial,
+                failure: o.failure,
+            }
+        }
+    })
+}
+
+/// Prints what a reader of the residuals must know about `x*`.
+fn say_remarks(inst: &Instance, quiet: bool, seed: Option<u64>) -> OptimumSummary {
+    let optimum = OptimumSummary::new(&inst.optimum);
+    let which = seed.map_or(String::new(), |s| format!("seed {s}: "));
+    for r in optimum.remarks(inst.optimum.f_star, inst.optimum.grad_norm) {
+        match r {
+            Remark::Warning(w) => eprintln!("warning: {which}{w}"),
+            Remark::Note(n) if !quiet => eprintln!("note: {which}{n}"),
+            Remark::Note(_) => {}
+        }
+    }
+    optimum
+}
+
+fn seed_run(inst: &Instance) -> SeedRun {
+    SeedRun {
+        seed: inst.plan.config.seed,
+        f_star: inst.optimum.f_star,
+        optimum_grad_norm: inst.optimum.grad_norm,
+        initial_residual: inst.initial_residual(),
+        target_residual: inst.target_residual(),
+    }
+}
+
+/// Runs every experiment of `job.plan` (for each of its seeds) and writes
+/// the run folder: `config.toml`, the traces, `summary.json` and the report.
 pub fn execute(job: Job) -> CmdResult {
     let started = Instant::now();
     refuse_unrun_dynamics(&job.plan)?;
+    let seeds: Vec<u64> = job.plan.seeds().collect();
+    // every seed's plan is checked before anything runs
+    for &s in &seeds[1..] {
+        crate::seeds::plan(&job.plan, s)
+            .map_err(|e| Failure::Usage(anyhow::anyhow!("config {}, seed {s}: {e}", job.source)))?;
+    }
     // the folder is claimed before anything runs: a bad one is bad usage
     let out = outdir::prepare(&job.out).map_err(Failure::Usage)?;
     // a stop request from here on is ours to handle, also during set-up
     node::signals::install();
+    let runner = Runner {
+        node_bin: job.node_bin.as_deref(),
+        transport: job.transport,
+        quiet: job.quiet,
+        bars: job.bars,
+        clean_dead_runs: job.clean_dead_runs,
+    };
     let inst = match Instance::new(job.plan) {
         Ok(i) if !node::signals::requested() => i,
         result => {
@@ -115,67 +226,81 @@ pub fn execute(job: Job) -> CmdResult {
             }));
         }
     };
+    let several = seeds.len() > 1;
     // before the run, so a long run does not hide that its x* is doubtful
-    let optimum = OptimumSummary::new(&inst.optimum);
-    for r in optimum.remarks(inst.optimum.f_star, inst.optimum.grad_norm) {
-        match r {
-            Remark::Warning(w) => eprintln!("warning: {w}"),
-            Remark::Note(n) if !job.quiet => eprintln!("note: {n}"),
-            Remark::Note(_) => {}
-        }
-    }
+    let optimum = say_remarks(&inst, job.quiet, several.then_some(seeds[0]));
     output::write_atomic(
         &out.join("config.toml"),
         inst.plan.config.to_toml().as_bytes(),
     )
     .map_err(Failure::Run)?;
-    let names: Vec<String> = inst
-        .plan
-        .experiments
-        .iter()
-        .map(|e| e.name.clone())
-        .collect();
-    let bars = Bars::new(&names, inst.plan.rounds(), !job.bars);
-    let (experiments, engine, transport, partial, failure) = match &job.node_bin {
-        None => (
-            run_in_process(&inst, &out, &bars),
-            Engine::InProcess,
-            None,
-            None,
-            None,
-        ),
-        Some(bin) => {
-            if job.clean_dead_runs {
-                let removed = crate::command::clean::remove_dead_runs();
-                if !job.quiet {
-                    crate::command::clean::report(&removed);
-                }
+    let first = run_seed(&inst, &Layout::single(&out), &runner, true)?;
+    let (engine, transport) = (first.engine, first.transport);
+    let mut partial = first.partial;
+    let mut failure = first.failure;
+    let mut results = vec![crate::seeds::SeedResult {
+        run: seed_run(&inst),
+        claims: claims::assess(&first.experiments, inst.target_residual()),
+        experiments: first.experiments,
+    }];
+    if several {
+        let names: Vec<String> = inst
+            .plan
+            .experiments
+            .iter()
+            .map(|e| e.name.clone())
+            .collect();
+        crate::seeds::copy_first(&out, &names, seeds[0]).map_err(Failure::Run)?;
+        for &s in &seeds[1..] {
+            let stopped = partial.is_some()
+                || failure.is_some()
+                || node::signals::requested()
+                || results[0]
+                    .experiments
+                    .iter()
+                    .any(|e| e.status == Status::Stopped);
+            if stopped {
+                partial.get_or_insert_with(|| {
+                    format!(
+                        "stopped before seed {s} of seeds {}..={}",
+                        seeds[0],
+                        seeds[seeds.len() - 1]
+                    )
+                });
+                break;
             }
-            let opts = crate::process::spawn::Options {
-                transport: job.transport,
-                bench_payload: None,
-                announce: !job.quiet,
+            let plan = crate::seeds::plan(&inst.plan, s)
+                .map_err(|e| Failure::Run(anyhow::anyhow!("seed {s}: {e}")))?;
+            let seed_inst = Instance::new(plan).map_err(|e| {
+                Failure::Run(
+                    anyhow::Error::new(e)
+                        .context(format!("seed {s}: cannot compute the optimum x*")),
+                )
+            })?;
+            say_remarks(&seed_inst, job.quiet, Some(s));
+            let layout = Layout {
+                root: out.clone(),
+                seed: Some(s),
             };
-            let o = crate::process::run(&inst, &out, bin, &opts, &bars).map_err(Failure::Run)?;
-            if !o.leftovers.is_empty() && !job.quiet {
-                eprintln!(
-                    "note: removed {} shared-memory files the agents left behind",
-                    o.leftovers.len()
-                );
-            }
-            (
-                o.experiments,
-                Engine::Processes,
-                Some(job.transport),
-                o.partial,
-                o.failure,
-            )
+            let o = run_seed(&seed_inst, &layout, &runner, false)?;
+            partial = o.partial.map(|p| format!("seed {s}: {p}"));
+            failure = o.failure.map(|f| f.context(format!("seed {s}")));
+            results.push(crate::seeds::SeedResult {
+                run: seed_run(&seed_inst),
+                claims: claims::assess(&o.experiments, seed_inst.target_residual()),
+                experiments: o.experiments,
+            });
         }
+    }
+    let (experiments, claims, seed_runs) = if several {
+        crate::seeds::combine(&results)
+    } else {
+        let r = results.pop().expect("the first seed ran");
+        (r.experiments, r.claims, Vec::new())
     };
-    let target = inst.target_residual();
-    let claims = claims::assess(&experiments, target);
     let mut summary = build_summary(
         &inst,
+        optimum,
         &job.source,
         engine,
         transport,
@@ -183,6 +308,7 @@ pub fn execute(job: Job) -> CmdResult {
         claims,
         started,
     );
+    summary.seeds = seed_runs;
     if partial.is_some() {
         summary.partial = true;
         summary.reason = partial;
@@ -271,10 +397,13 @@ fn apply_overrides(loaded: &mut Loaded, args: &RunArgs) {
     if let Some(s) = args.seed {
         loaded.config.seed = s;
     }
+    if let Some(n) = args.seeds {
+        loaded.config.report.seeds = Some(n);
+    }
 }
 
 /// Runs every experiment in-process, several at once on a multi-core host.
-fn run_in_process(inst: &Instance, out: &Path, bars: &Bars) -> Vec<ExperimentSummary> {
+fn run_in_process(inst: &Instance, layout: &Layout, bars: &Bars) -> Vec<ExperimentSummary> {
     let n = inst.plan.experiments.len();
     let threads = std::thread::available_parallelism()
         .map_or(1, |p| p.get())
@@ -293,7 +422,12 @@ fn run_in_process(inst: &Instance, out: &Path, bars: &Bars) -> Vec<ExperimentSum
                         }
                         mine.push((
                             i,
-                            run_one(inst, i, &out.join(&inst.plan.experiments[i].name), bars),
+                            run_one(
+                                inst,
+                                i,
+                                &layout.experiment(&inst.plan.experiments[i].name),
+                                bars,
+                            ),
                         ));
                     }
                     mine
@@ -373,8 +507,10 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
     )
 }
 
+#[allow(clippy::too_many_arguments)]
 fn build_summary(
     inst: &Instance,
+    optimum: OptimumSummary,
     source: &str,
     engine: Engine,
     transport: Option<TransportKind>,
@@ -406,7 +542,7 @@ fn build_summary(
         x_star: inst.optimum.x_star.clone(),
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
-        optimum: Some(OptimumSummary::new(&inst.optimum)),
+        optimum: Some(optimum),
         network: plan.config.network.clone(),
         target_residual: inst.target_residual(),
         target_relative: plan.config.report.target_residual.relative(),
@@ -414,6 +550,7 @@ fn build_summary(
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,
         claims,
+        seeds: Vec::new(),
     }
 }
 
@@ -426,8 +563,21 @@ fn print_summary(s: &Summary, out: &Path) {
         s.f_star,
         s.optimum_grad_norm
     );
+    let repeated = s.experiments.iter().any(|e| e.stats.is_some());
+    if repeated {
+        // mean ± sd over the seeds; to target over the seeds that reached it
+        say!(
+            "{} seeds ({}): mean ± sd over the seeds; to target: over the seeds that reached it",
+            s.seeds.len(),
+            s.seeds
+                .iter()
+                .map(|r| r.seed.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     say!(
-        "{:<22} {:<10} {:<8} {:>11} {:>11} {:>9} {:>11} {:>8}",
+        "{:<22} {:<10} {:<8} {:>w$} {:>w$} {:>t$} {:>11} {:>8}",
         "experiment",
         "algorithm",
         "comp.",
@@ -435,26 +585,42 @@ fn print_summary(s: &Summary, out: &Path) {
         "R_K=min r_k",
         "to target",
         "bits",
-        "status"
+        "status",
+        w = if repeated { 19 } else { 11 },
+        t = if repeated { 22 } else { 9 },
     );
     for e in &s.experiments {
+        let (fin, min, to) = match &e.stats {
+            Some(st) => (
+                crate::seeds::residual_text(&st.final_residual),
+                crate::seeds::residual_text(&st.min_residual),
+                crate::seeds::reach_text(&st.rounds_to_target, st.seeds),
+            ),
+            None => (
+                format!("{:.3e}", e.final_residual),
+                format!("{:.3e}", e.min_residual),
+                e.rounds_to_target
+                    .map_or("never".to_string(), |r| r.to_string()),
+            ),
+        };
         say!(
-            "{:<22} {:<10} {:<8} {:>11.3e} {:>11.3e} {:>9} {:>11} {:>8}",
+            "{:<22} {:<10} {:<8} {:>w$} {:>w$} {:>t$} {:>11} {:>8}",
             e.name,
             e.algorithm,
             e.compressor,
-            e.final_residual,
-            e.min_residual,
-            e.rounds_to_target
-                .map_or("never".to_string(), |r| r.to_string()),
+            fin,
+            min,
+            to,
             e.bits,
-            e.status
+            e.status,
+            w = if repeated { 19 } else { 11 },
+            t = if repeated { 22 } else { 9 },
         );
     }
     for c in &s.claims {
         let mark = match c.verdict {
-            Verdict::Holds => c.verdict.words().to_string(),
-            _ => c.verdict.words().to_uppercase(),
+            Verdict::Holds => c.verdict_text(),
+            _ => c.verdict_text().to_uppercase(),
         };
         let label = if c.as_printed {
             "as printed"

@@ -49,22 +49,21 @@ pub struct Assembly<'a> {
 }
 
 impl<'a> Assembly<'a> {
-    /// Starts experiment `index`, creating its trace file.
+    /// Starts experiment `index`, creating its trace file in `dir`.
     pub fn new(
         inst: &'a Instance,
         index: usize,
-        out: &Path,
+        dir: &Path,
         bars: crate::progress::Bars,
     ) -> Result<Self> {
         let n = inst.plan.agents();
-        let dir = out.join(&inst.plan.experiments[index].name);
         Ok(Self {
             n,
             d: inst.plan.problem.dim,
             eval: Evaluator::new(&inst.problem, &inst.optimum),
             builder: TraceBuilder::default(),
             progress: Progress::new(inst.target_residual(), inst.plan.rounds()),
-            writer: Some(TraceWriter::create(&dir)?),
+            writer: Some(TraceWriter::create(dir)?),
             pending: BTreeMap::new(),
             spare: Vec::new(),
             start_ns: None,

@@ -39,7 +39,7 @@ pub struct Outcome {
 /// Runs every experiment of `inst` on agent processes.
 pub fn run(
     inst: &Instance,
-    out: &Path,
+    layout: &crate::output::Layout,
     node_bin: &Path,
     opts: &spawn::Options,
     bars: &crate::progress::Bars,
@@ -47,7 +47,7 @@ pub fn run(
     let prefix = names::new_prefix(std::process::id());
     let n = inst.plan.agents();
     let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
-    let watch = write_observer_config(out, &prefix)?;
+    let watch = write_observer_config(&layout.root, &prefix)?;
     if opts.announce && std::io::stderr().is_terminal() {
         eprintln!(
             "watch it with iceoryx2's tools: cd {} && iox2 service list",
@@ -58,7 +58,7 @@ pub fn run(
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
         cleanup::restrict_permissions(&prefix);
         let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
-        supervise(inst, out, node_bin, &prefix, opts, collector, bars)
+        supervise(inst, layout, node_bin, &prefix, opts, collector, bars)
     };
     let leftovers = cleanup::remove_run(&prefix)
         .into_iter()
@@ -150,7 +150,7 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
 
 fn supervise(
     inst: &Instance,
-    out: &Path,
+    layout: &crate::output::Layout,
     node_bin: &Path,
     prefix: &str,
     opts: &spawn::Options,
@@ -161,7 +161,10 @@ fn supervise(
     let plan = &inst.plan;
     let mut st = State {
         asm: (0..plan.experiments.len())
-            .map(|i| Assembly::new(inst, i, out, bars.clone()))
+            .map(|i| {
+                let dir = layout.experiment(&inst.plan.experiments[i].name);
+                Assembly::new(inst, i, &dir, bars.clone())
+            })
             .collect::<Result<_>>()?,
         decoder: Decoder::new(RunShape {
             dim: plan.problem.dim,
@@ -177,11 +180,11 @@ fn supervise(
     };
     let mut agents = Agents::spawn(
         node_bin,
-        &out.join("config.toml"),
+        &layout.root.join("config.toml"),
         prefix,
         opts,
         n,
-        &out.join("logs"),
+        &layout.logs(),
     )?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
@@ -278,7 +281,7 @@ fn supervise(
         .asm
         .iter_mut()
         .enumerate()
-        .map(|(i, a)| finalize(inst, i, a, out))
+        .map(|(i, a)| finalize(inst, i, a, layout))
         .collect::<Result<Vec<_>>>()?;
     if failure.is_some() && partial.is_none() {
         partial = Some("an agent failed".into());
@@ -373,7 +376,7 @@ fn finalize(
     inst: &Instance,
     index: usize,
     a: &mut Assembly<'_>,
-    out: &Path,
+    layout: &crate::output::Layout,
 ) -> Result<ExperimentSummary> {
     a.finish_trace()?;
     let complete = a.complete();
@@ -419,7 +422,7 @@ fn finalize(
         .filter_map(|(i, d)| d.as_ref().map(|(_, s)| (i, s)))
         .collect();
     if !stats.is_empty() {
-        let dir = out.join(&inst.plan.experiments[index].name);
+        let dir = layout.experiment(&inst.plan.experiments[index].name);
         summary.latency = Some(write_latency(&dir, &stats)?);
         let rounds = stats.iter().map(|(_, s)| s.rounds).min().unwrap_or(0);
         summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);

@@ -43,6 +43,9 @@ pub struct Options {
     /// Tell the person at the terminal how to watch the run with
     /// iceoryx2's tools.
     pub announce: bool,
+    /// The seed the agents run, when it is not the config's (one of
+    /// several seeds of a run).
+    pub seed: Option<u64>,
 }
 
 /// The running agents of one run.
@@ -89,6 +92,9 @@ impl Agents {
             cmd.arg0(AGENT_NAME);
             if let Some(b) = opts.bench_payload {
                 cmd.arg("--bench-payload").arg(b.to_string());
+            }
+            if let Some(s) = opts.seed {
+                cmd.arg("--seed").arg(s.to_string());
             }
             let spawned = cmd
                 .arg("--config")

@@ -62,6 +62,8 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         bytes_delivered: None,
         agent_peak_rss_kib: None,
         clock_anomalies: None,
+        seeds: Vec::new(),
+        stats: None,
     }
 }
 
@@ -100,7 +102,9 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
             as_printed: false,
             verdict: Verdict::Mixed,
             evidence: "to R_k < 1: 3 rounds vs 4 rounds <evidence>".into(),
+            seeds: Vec::new(),
         }],
+        seeds: Vec::new(),
     }
 }
 

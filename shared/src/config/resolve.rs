@@ -353,6 +353,9 @@ fn resolve_experiment(
     })
 }
 
+/// Most repeats a run takes (`report.seeds`): each is a whole run.
+pub const MAX_SEEDS: u64 = 1000;
+
 impl Plan {
     /// Validates `config` (paths already absolute) and reads every input
     /// file it names.
@@ -371,6 +374,20 @@ impl Plan {
             Target::Absolute(v) => positive("report.target_residual", v).map(drop)?,
             Target::Relative { relative } => {
                 positive("report.target_residual.relative", relative)?;
+            }
+        }
+        if let Some(n) = c.report.seeds {
+            if !(1..=MAX_SEEDS).contains(&n) {
+                return Err(invalid(
+                    "report.seeds",
+                    format!("must be 1 to {MAX_SEEDS}, got {n}"),
+                ));
+            }
+            if c.seed.checked_add(n - 1).is_none() {
+                return Err(invalid(
+                    "report.seeds",
+                    format!("seed {} + {n} seeds passes the largest seed", c.seed),
+                ));
             }
         }
         if c.runtime.round_timeout_ms == Some(0) {
@@ -590,6 +607,13 @@ impl Plan {
     /// Rounds per experiment.
     pub fn rounds(&self) -> u64 {
         self.config.rounds
+    }
+
+    /// The seeds every experiment runs for: `seed`, `seed + 1`, …,
+    /// `report.seeds` of them (validated not to overflow).
+    pub fn seeds(&self) -> std::ops::Range<u64> {
+        let s = self.config.seed;
+        s..s + self.config.report.seeds.unwrap_or(1)
     }
 
     /// The objective of `agent`: parsed, or generated from its data stream.

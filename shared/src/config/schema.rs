@@ -310,6 +310,10 @@ pub struct ReportConfig {
     /// Residual target of the "rounds / bits to reach" columns.
     #[serde(default = "default_target")]
     pub target_residual: Target,
+    /// Repeats: every experiment runs for seeds `seed .. seed + seeds`
+    /// (absent: once, for `seed`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<u64>,
 }
 
 /// A residual target: `R_k` below a number, or below a fraction of the
@@ -387,6 +391,7 @@ impl Default for ReportConfig {
     fn default() -> Self {
         Self {
             target_residual: default_target(),
+            seeds: None,
         }
     }
 }

@@ -305,6 +305,20 @@ pub(super) fn prepare(path: &Path) -> CmdResult<Sweep> {
         };
         return Err(usage(format!("{e}{more}; nothing was run")));
     }
+    // a point's own seeds would hide in its summary: the sweep's table
+    // and frontier read one figure per point and experiment, and group
+    // over a `seed` grid key instead
+    if let Some(p) = points
+        .iter()
+        .find(|p| p.plan.config.report.seeds.is_some_and(|n| n > 1))
+    {
+        return Err(usage(format!(
+            "grid point {}: report.seeds = {}: a sweep does not repeat its points over seeds; \
+             give it a grid key `seed = [1, 2, 3]` instead (the frontier groups the seeds); nothing was run",
+            p.id,
+            p.plan.config.report.seeds.unwrap_or(1)
+        )));
+    }
     Ok(Sweep {
         source,
         text,

@@ -60,6 +60,7 @@ pub fn summary(experiments: Vec<ExperimentSummary>) -> Summary {
         wall_seconds: 0.2,
         experiments,
         claims: Vec::new(),
+        seeds: Vec::new(),
     }
 }
 
