@@ -9,5 +9,6 @@ mod observe;
 mod optimum;
 mod processes;
 mod report;
+mod seeds;
 mod support;
 mod sweep;

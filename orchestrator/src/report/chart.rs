@@ -53,6 +53,9 @@ pub struct LineStyle {
     /// Thin and pale: the raw series behind a smoothed one of the same
     /// colour.
     pub light: bool,
+    /// A shaded area, not a line: the series is a closed outline (a band
+    /// of spread behind the line of the same colour).
+    pub band: bool,
 }
 
 impl LineStyle {
@@ -62,6 +65,7 @@ impl LineStyle {
             color: PALETTE[i % PALETTE.len()],
             dashed: (i / PALETTE.len()) % 2 == 1,
             light: false,
+            band: false,
         }
     }
 
@@ -73,12 +77,18 @@ impl LineStyle {
         }
     }
 
+    /// The same colour as a translucent shaded area.
+    pub fn band(self) -> Self {
+        Self { band: true, ..self }
+    }
+
     /// Dashed grey, for reference lines.
     pub fn reference() -> Self {
         Self {
             color: REFERENCE,
             dashed: true,
             light: false,
+            band: false,
         }
     }
 }
@@ -688,6 +698,12 @@ fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
         match s.styles.as_slice() {
             _ if pts.is_empty() => {}
             [] => {}
+            [one] if one.band => {
+                chart.draw_series(std::iter::once(Polygon::new(
+                    pts,
+                    one.color.mix(BAND_OPACITY).filled(),
+                )))?;
+            }
             [one] if one.dashed => {
                 chart.draw_series(DashedLineSeries::new(pts, 9, 7, shape(*one, 2)))?;
             }
@@ -792,6 +808,10 @@ fn draw_marker(area: &Area<'_>, at: (i32, i32), style: MarkStyle) -> Result<()> 
     Ok(())
 }
 
+/// Opacity of a band's shade: the lines over it and other bands through
+/// it stay visible.
+const BAND_OPACITY: f64 = 0.16;
+
 /// Length of one stripe of a shared curve, px.
 const STRIPE: f64 = 9.0;
 
@@ -852,6 +872,11 @@ fn draw_legend(
         let style = shape(e.style, 3);
         if let Some(m) = e.mark {
             draw_marker(area, (x + 16, y), m)?;
+        } else if e.style.band {
+            area.draw(&Rectangle::new(
+                [(x, y - 6), (x + 32, y + 6)],
+                e.style.color.mix(BAND_OPACITY).filled(),
+            ))?;
         } else if e.style.dashed {
             area.draw(&PathElement::new(vec![(x, y), (x + 12, y)], style))?;
             area.draw(&PathElement::new(vec![(x + 20, y), (x + 32, y)], style))?;

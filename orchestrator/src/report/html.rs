@@ -198,7 +198,7 @@ fn header(out: &mut String, run: &Run) {
     fact(out, "agents", &s.agents.to_string());
     fact(out, "dimension d", &s.dim.to_string());
     fact(out, "rounds per experiment", &thousands(s.rounds));
-    fact(out, "seed", &s.seed.to_string());
+    fact(out, "seed", &super::seeds::seed_fact(s));
     fact(
         out,
         "graph",
@@ -327,7 +327,7 @@ fn claims(out: &mut String, run: &Run) {
             escape(&c.claim),
             escape(&c.subject),
             verdict_class(c.verdict),
-            escape(c.verdict.words()),
+            escape(&c.verdict_text()),
             escape(&c.evidence)
         );
     }
@@ -371,6 +371,16 @@ fn results(out: &mut String, run: &Run) {
             .map(|m| format!("<div class=\"err\">{}</div>", escape(m)))
             .unwrap_or_default();
         let never = || "never".to_string();
+        // over seeds: mean ± sd, and how many seeds reached the target
+        let [fin, min, rounds, bits, secs] = super::seeds::cells(e).unwrap_or_else(|| {
+            [
+                sci(e.final_residual),
+                sci(e.min_residual),
+                e.rounds_to_target.map_or_else(never, thousands),
+                e.bits_to_target.map_or_else(never, thousands),
+                seconds_to_target(e),
+            ]
+        });
         let _ = write!(
             out,
             "<tr><td class=\"name\"><strong>{}</strong></td><td>{}</td><td>{}</td>\
@@ -382,11 +392,11 @@ fn results(out: &mut String, run: &Run) {
             escape(&e.algorithm),
             escape(&e.compressor),
             escape(e.status.name()),
-            sci(e.final_residual),
-            sci(e.min_residual),
-            e.rounds_to_target.map_or_else(never, thousands),
-            e.bits_to_target.map_or_else(never, thousands),
-            seconds_to_target(e),
+            fin,
+            min,
+            rounds,
+            bits,
+            secs,
             thousands(e.message_bits),
             thousands(e.payload_bytes as u64),
             thousands(e.message_bytes as u64),
@@ -409,6 +419,7 @@ fn results(out: &mut String, run: &Run) {
         out.push_str("</tr>");
     }
     out.push_str("</tbody></table></div>");
+    super::seeds::results_note(out, s);
     let notes: Vec<String> = run
         .experiments
         .iter()

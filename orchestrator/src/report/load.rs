@@ -32,6 +32,9 @@ pub struct Experiment {
     pub latency: Option<LatencyHistograms>,
     /// What was missing or damaged.
     pub notes: Vec<String>,
+    /// For a run over seeds, the smallest and largest seed's values of
+    /// `trace`, which is then the median across the seeds.
+    pub spread: Option<super::seeds::TraceSpread>,
 }
 
 /// Latency histograms of one experiment, ns.
@@ -79,13 +82,17 @@ pub fn load(dir: &Path) -> Result<Run> {
 fn load_experiment(dir: &Path, e: &ExperimentSummary, processes: bool) -> Experiment {
     let folder = dir.join(&e.name);
     let mut notes = Vec::new();
-    let trace = match std::fs::read_to_string(folder.join("trace.csv")) {
+    let mut trace = match std::fs::read_to_string(folder.join("trace.csv")) {
         Ok(text) => parse_trace(&text, &mut notes),
         Err(_) => {
             notes.push("no trace.csv".to_string());
             Vec::new()
         }
     };
+    let spread = super::seeds::load(&folder, e, &mut notes).map(|(median, spread)| {
+        trace = median;
+        spread
+    });
     let latency = if processes {
         match load_latency(&folder) {
             Ok(Some(l)) => Some(l),
@@ -106,6 +113,7 @@ fn load_experiment(dir: &Path, e: &ExperimentSummary, processes: bool) -> Experi
         trace,
         latency,
         notes,
+        spread,
     }
 }
 

@@ -10,6 +10,7 @@ mod html;
 mod load;
 mod percentile_axis;
 mod plots;
+mod seeds;
 pub mod sweep;
 
 pub use load::{Run, load};
@@ -74,9 +75,14 @@ pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
         write_atomic(&path, svg.as_bytes())?;
         written.push(path);
     }
+    let captions: Vec<String> = figures
+        .iter()
+        .map(|(_, caption, _)| seeds::caption(&run.summary, caption))
+        .collect();
     let refs: Vec<html::FigureRef<'_>> = figures
         .iter()
-        .map(|(file, caption, svg)| html::FigureRef { file, caption, svg })
+        .zip(&captions)
+        .map(|((file, _, svg), caption)| html::FigureRef { file, caption, svg })
         .collect();
     let page = html::page(run, &refs);
     let path = dir.join(INDEX);

@@ -178,10 +178,24 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             styles: vec![LineStyle::nth(c.index).lighter()],
         })
         .collect();
+    // a run over seeds: the spread of R_k behind its median
+    let bands: Vec<Series> = run
+        .experiments
+        .iter()
+        .enumerate()
+        .filter_map(|(i, e)| {
+            let outline = super::seeds::band(e, |r| x.of(r), |r| r.min_residual, shown)?;
+            Some(Series {
+                points: outline,
+                styles: vec![LineStyle::nth(i).band()],
+            })
+        })
+        .collect();
     let target = run.summary.target_residual;
     let all_y = series
         .iter()
         .chain(&pale)
+        .chain(&bands)
         .flat_map(|s| s.points.iter().map(|p| p.1));
     let Some(y) = Axis::log(R_DESC, all_y.chain([target])) else {
         let mut lines = vec!["Nothing to draw.".to_string()];
@@ -191,6 +205,7 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
     let all_x = series
         .iter()
         .chain(&pale)
+        .chain(&bands)
         .flat_map(|s| s.points.iter().map(|p| p.0));
     let xa = if log_x {
         Axis::log(&format!("{} (log scale)", x.desc()), all_x)
@@ -232,6 +247,16 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             mark: None,
         });
     }
+    if let Some(n) = run.experiments.iter().find_map(|e| e.spread.as_ref()) {
+        legend.push(LegendEntry {
+            label: format!(
+                "lines: medians over {} seeds; band: their smallest to largest R_k",
+                n.seeds
+            ),
+            style: LineStyle::nth(7).band(),
+            mark: None,
+        });
+    }
     if !pale.is_empty() {
         legend.push(LegendEntry {
             label: "pale: the raw r_k of the same colour".to_string(),
@@ -249,7 +274,8 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             }),
         });
     }
-    let mut all = pale;
+    let mut all = bands;
+    all.extend(pale);
     all.append(&mut series);
     chart::render(&Figure {
         title: x.title().to_string(),

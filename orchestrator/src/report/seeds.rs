@@ -1,0 +1,298 @@
+//! A run repeated over seeds, as the report shows it: every experiment's
+//! curves are the median across its seeds' traces
+//! (`<experiment>/seed-<s>/trace.csv`) at each logged round, with the
+//! smallest and largest seed's value beside it for the band; the results
+//! table gives mean ± sd from `summary.json`'s `stats`.
+
+use super::chart::decimate;
+use super::html::{escape, sci, thousands};
+use super::load::{Experiment, parse_trace};
+use crate::output::seed_folder;
+use crate::summary::{ExperimentSummary, Spread, Summary};
+use shared::metrics::TraceRow;
+use std::path::Path;
+
+/// Column-wise spread of several seeds' traces, row by row.
+#[derive(Debug, Clone)]
+pub struct TraceSpread {
+    /// Seeds with a trace.
+    pub seeds: usize,
+    /// The smallest value of every column at every row.
+    pub min: Vec<TraceRow>,
+    /// The largest.
+    pub max: Vec<TraceRow>,
+}
+
+/// Reads every seed's trace of experiment `e` from `folder` and returns
+/// the median trace and the spread; `None` when `e` has no seeds. What is
+/// missing is noted.
+pub fn load(
+    folder: &Path,
+    e: &ExperimentSummary,
+    notes: &mut Vec<String>,
+) -> Option<(Vec<TraceRow>, TraceSpread)> {
+    if e.seeds.is_empty() {
+        return None;
+    }
+    let mut traces = Vec::new();
+    for s in &e.seeds {
+        let path = folder.join(seed_folder(s.seed)).join("trace.csv");
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let mut mine = Vec::new();
+                let rows = parse_trace(&text, &mut mine);
+                notes.extend(mine.into_iter().map(|n| format!("seed {}: {n}", s.seed)));
+                traces.push(rows);
+            }
+            Err(_) => notes.push(format!("seed {}: no trace.csv", s.seed)),
+        }
+    }
+    let longest = traces.iter().map(Vec::len).max().unwrap_or(0);
+    let short = traces.iter().filter(|t| t.len() < longest).count();
+    if short > 0 {
+        notes.push(format!(
+            "{short} of {} seeds' traces end early: later rows are over the seeds that have them",
+            traces.len()
+        ));
+    }
+    let (median, min, max) = across(&traces);
+    Some((
+        median,
+        TraceSpread {
+            seeds: traces.len(),
+            min,
+            max,
+        },
+    ))
+}
+
+/// The median, smallest and largest of every column at every row index,
+/// over the traces long enough to have that row (non-finite values left
+/// out; a median of an even count is the mean of the middle two, rounded
+/// down for whole-number columns).
+pub fn across(traces: &[Vec<TraceRow>]) -> (Vec<TraceRow>, Vec<TraceRow>, Vec<TraceRow>) {
+    let longest = traces.iter().map(Vec::len).max().unwrap_or(0);
+    let (mut med, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..longest {
+        let rows: Vec<&TraceRow> = traces.iter().filter_map(|t| t.get(i)).collect();
+        let f = |g: fn(&TraceRow) -> f64| {
+            let mut v: Vec<f64> = rows
+                .iter()
+                .map(|r| g(r))
+                .filter(|x| x.is_finite())
+                .collect();
+            v.sort_by(f64::total_cmp);
+            match v.len() {
+                0 => [f64::NAN; 3],
+                n if n % 2 == 1 => [v[n / 2], v[0], v[n - 1]],
+                n => [(v[n / 2 - 1] + v[n / 2]) / 2.0, v[0], v[n - 1]],
+            }
+        };
+        let u = |g: fn(&TraceRow) -> u64| {
+            let mut v: Vec<u64> = rows.iter().map(|r| g(r)).collect();
+            v.sort_unstable();
+            let n = v.len();
+            let m = if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                v[n / 2 - 1] + (v[n / 2] - v[n / 2 - 1]) / 2
+            };
+            [m, v[0], v[n - 1]]
+        };
+        let round = u(|r| r.round);
+        let residual = f(|r| r.residual);
+        let min_residual = f(|r| r.min_residual);
+        let consensus = f(|r| r.consensus_error);
+        let grad = f(|r| r.grad_norm_sq);
+        let sub = f(|r| r.suboptimality);
+        let bits = u(|r| r.bits);
+        let wire = u(|r| r.wire_bytes);
+        let time = f(|r| r.time_s);
+        for (k, out) in [&mut med, &mut lo, &mut hi].into_iter().enumerate() {
+            out.push(TraceRow {
+                round: round[k],
+                residual: residual[k],
+                min_residual: min_residual[k],
+                consensus_error: consensus[k],
+                grad_norm_sq: grad[k],
+                suboptimality: sub[k],
+                bits: bits[k],
+                wire_bytes: wire[k],
+                time_s: time[k],
+            });
+        }
+    }
+    (med, lo, hi)
+}
+
+/// The outline of the band of column `y` of `e` (smallest to largest
+/// seed, at the median row's `x`): along the top, then back along the
+/// bottom; `None` without seeds or with nothing `shown` (`(x, y)` fit the
+/// axes).
+pub fn band(
+    e: &Experiment,
+    x: impl Fn(&TraceRow) -> f64,
+    y: fn(&TraceRow) -> f64,
+    shown: impl Fn(f64, f64) -> bool,
+) -> Option<Vec<(f64, f64)>> {
+    let spread = e.spread.as_ref()?;
+    let mut top = Vec::new();
+    let mut bottom = Vec::new();
+    for ((m, lo), hi) in e.trace.iter().zip(&spread.min).zip(&spread.max) {
+        let (at, a, b) = (x(m), y(lo), y(hi));
+        if shown(at, a) && shown(at, b) {
+            top.push((at, b));
+            bottom.push((at, a));
+        }
+    }
+    if top.is_empty() {
+        return None;
+    }
+    let mut outline = decimate(top);
+    outline.extend(decimate(bottom).into_iter().rev());
+    Some(outline)
+}
+
+/// The seeds of a run: `1` or `1 to 10 (10 seeds)`.
+pub fn seed_fact(s: &Summary) -> String {
+    match (s.seeds.first(), s.seeds.last()) {
+        (Some(a), Some(b)) if s.seeds.len() > 1 => {
+            format!("{} to {} ({} seeds)", a.seed, b.seed, s.seeds.len())
+        }
+        _ => s.seed.to_string(),
+    }
+}
+
+/// What a figure's caption adds for a run over seeds.
+pub fn caption(s: &Summary, caption: &str) -> String {
+    if s.seeds.len() < 2 {
+        return caption.to_string();
+    }
+    format!(
+        "{caption} Over {} seeds: every line is the median across the seeds at each logged round \
+         (the x of the time axis too); the shaded band spans the smallest to the largest seed's R_k \
+         (min–max, not a confidence interval); a dot marks where the median R_k first falls below the \
+         first seed's target; latencies are the first seed's.",
+        s.seeds.len()
+    )
+}
+
+/// The results table's cells for a run over seeds, in its order: final
+/// `r_k`, `R_K`, rounds, bits and seconds to the target.
+pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
+    let st = e.stats.as_ref()?;
+    let res = |s: &Spread| match (s.mean, s.sd) {
+        (Some(m), Some(sd)) => format!("{} ± {}", sci(m), sci(sd)),
+        (Some(m), None) => sci(m),
+        _ => "—".to_string(),
+    };
+    // counts as whole numbers with separators, seconds with four decimals
+    let reach = |s: &Spread, decimals: usize| {
+        let num = |v: f64| {
+            if decimals == 0 {
+                thousands(v.round() as u64)
+            } else {
+                format!("{v:.decimals$}")
+            }
+        };
+        let of = format!("{} of {}", s.n, st.seeds);
+        match (s.mean, s.sd) {
+            (Some(m), Some(sd)) => format!("{} ± {} ({of})", num(m), num(sd)),
+            (Some(m), None) => format!("{} ({of})", num(m)),
+            _ => format!("never ({of})"),
+        }
+    };
+    Some([
+        res(&st.final_residual),
+        res(&st.min_residual),
+        reach(&st.rounds_to_target, 0),
+        reach(&st.bits_to_target, 0),
+        reach(&st.seconds_to_target, 4),
+    ])
+}
+
+/// A paragraph under the results table of a run over seeds: how to read
+/// the spread columns, and every seed's own `R_K` and round to the target.
+pub fn results_note(out: &mut String, s: &Summary) {
+    use std::fmt::Write as _;
+    if s.seeds.len() < 2 {
+        return;
+    }
+    let _ = write!(
+        out,
+        "<p>Over {} seeds: final r<sub>k</sub> and R<sub>K</sub> are mean ± sample standard deviation \
+         over the seeds; the columns to the target are over the seeds that reached it (how many, of how many, \
+         in brackets; a seed that never reached it is left out, not counted as the last round); every seed's \
+         target is its own (a relative target follows its r<sub>0</sub>). Status is the worst seed's; the \
+         other columns are the first seed's.</p>",
+        s.seeds.len()
+    );
+    out.push_str(
+        "<details><summary>Each seed's figures</summary><div class=\"scroll\"><table><thead><tr><th>experiment</th><th>seed</th><th>status</th>\
+         <th class=\"num\">final r<sub>k</sub></th><th class=\"num\">R<sub>K</sub></th>\
+         <th class=\"num\">first round below target</th><th class=\"num\">target</th></tr></thead><tbody>",
+    );
+    for e in &s.experiments {
+        for f in &e.seeds {
+            let target = s
+                .seeds
+                .iter()
+                .find(|r| r.seed == f.seed)
+                .map_or(f64::NAN, |r| r.target_residual);
+            let _ = write!(
+                out,
+                "<tr><td class=\"name\">{}</td><td class=\"num\">{}</td><td><span class=\"{}\">{}</span></td>\
+                 <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
+                escape(&e.name),
+                f.seed,
+                super::html::status_class(f.status),
+                escape(f.status.name()),
+                sci(f.final_residual),
+                sci(f.min_residual),
+                f.rounds_to_target
+                    .map_or_else(|| "never".to_string(), |r| r.to_string()),
+                sci(target)
+            );
+        }
+    }
+    out.push_str("</tbody></table></div></details>");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(round: u64, r: f64, bits: u64) -> TraceRow {
+        TraceRow {
+            round,
+            residual: r,
+            min_residual: r,
+            consensus_error: r,
+            grad_norm_sq: r,
+            suboptimality: r,
+            bits,
+            wire_bytes: bits,
+            time_s: r,
+        }
+    }
+
+    #[test]
+    fn medians_and_extremes_are_taken_per_row() {
+        let a = vec![row(0, 1.0, 10), row(1, 4.0, 20)];
+        let b = vec![row(0, 3.0, 10), row(1, f64::NAN, 30)];
+        let c = vec![row(0, 2.0, 10)];
+        let (med, lo, hi) = across(&[a, b, c]);
+        assert_eq!(med.len(), 2);
+        assert_eq!(
+            (med[0].residual, lo[0].residual, hi[0].residual),
+            (2.0, 1.0, 3.0)
+        );
+        // row 1: two traces have it, one of them NaN there
+        assert_eq!(
+            (med[1].residual, lo[1].residual, hi[1].residual),
+            (4.0, 4.0, 4.0)
+        );
+        assert_eq!((med[1].bits, lo[1].bits, hi[1].bits), (25, 20, 30));
+        assert!(across(&[]).0.is_empty());
+    }
+}
