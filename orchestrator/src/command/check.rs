@@ -7,6 +7,16 @@ use std::path::Path;
 pub fn check(path: &Path) -> CmdResult {
     let loaded = load_config(Some(path))?;
     let plan = resolve(&loaded)?;
+    let seeds = plan.seeds();
+    // every seed's plan must be valid: another seed may draw another graph
+    for s in seeds.clone().skip(1) {
+        crate::seeds::plan(&plan, s).map_err(|e| {
+            crate::failure::Failure::Usage(anyhow::anyhow!(
+                "config {}, seed {s}: {e}",
+                loaded.source
+            ))
+        })?;
+    }
     let s = plan.graph.spectrum();
     say!(
         "{}: ok — {} agents, {} edges (λ₂(L) = {:.4}, mixing gap = {:.4}), d = {}, {} rounds",
@@ -18,16 +28,7 @@ pub fn check(path: &Path) -> CmdResult {
         plan.problem.dim,
         plan.rounds()
     );
-    let seeds = plan.seeds();
     if seeds.end - seeds.start > 1 {
-        for s in seeds.clone().skip(1) {
-            crate::seeds::plan(&plan, s).map_err(|e| {
-                crate::failure::Failure::Usage(anyhow::anyhow!(
-                    "config {}, seed {s}: {e}",
-                    loaded.source
-                ))
-            })?;
-        }
         say!(
             "  seeds {} to {}: every experiment runs {} times, once per seed",
             seeds.start,

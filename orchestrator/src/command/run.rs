@@ -254,29 +254,32 @@ pub fn execute(job: Job) -> CmdResult {
         for &s in &seeds[1..] {
             let stopped = partial.is_some()
                 || failure.is_some()
-                || node::signals::requested()
-                || results[0]
-                    .experiments
-                    .iter()
-                    .any(|e| e.status == Status::Stopped);
+                || results
+                    .last()
+                    .is_some_and(|r| r.experiments.iter().any(|e| e.status == Status::Stopped));
             if stopped {
-                partial.get_or_insert_with(|| {
-                    format!(
-                        "stopped before seed {s} of seeds {}..={}",
-                        seeds[0],
-                        seeds[seeds.len() - 1]
-                    )
-                });
+                // what stopped it is already recorded
                 break;
             }
-            let plan = crate::seeds::plan(&inst.plan, s)
-                .map_err(|e| Failure::Run(anyhow::anyhow!("seed {s}: {e}")))?;
-            let seed_inst = Instance::new(plan).map_err(|e| {
-                Failure::Run(
-                    anyhow::Error::new(e)
-                        .context(format!("seed {s}: cannot compute the optimum x*")),
-                )
-            })?;
+            if node::signals::requested() {
+                partial = Some(format!("interrupted before seed {s}"));
+                break;
+            }
+            // a seed whose x* cannot be found fails the run, keeping the
+            // seeds before it
+            let seed_inst = match crate::seeds::plan(&inst.plan, s)
+                .map_err(anyhow::Error::new)
+                .and_then(|p| {
+                    Instance::new(p)
+                        .map_err(|e| anyhow::Error::new(e).context("cannot compute the optimum x*"))
+                }) {
+                Ok(i) => i,
+                Err(e) => {
+                    partial = Some(format!("seed {s} did not run"));
+                    failure = Some(e.context(format!("seed {s}")));
+                    break;
+                }
+            };
             say_remarks(&seed_inst, job.quiet, Some(s));
             let layout = Layout {
                 root: out.clone(),
