@@ -215,7 +215,7 @@ fn three_seeds_are_three_single_seed_runs() {
 }
 
 #[test]
-fn bad_seed_counts_exit_2_and_one_seed_changes_nothing() {
+fn bad_seed_counts_exit_2_one_seed_changes_nothing_and_the_flag_wins() {
     let s = Scratch::new("seeds-bad");
     let cfg = s.write("tiny.toml", TINY);
     let cfg = cfg.to_str().unwrap();
@@ -267,6 +267,31 @@ fn bad_seed_counts_exit_2_and_one_seed_changes_nothing() {
     assert!(sb.get("seeds").is_none());
     assert!(sb["experiments"][0].get("stats").is_none());
     assert!(!b.join("dsgd").join("seed-7").exists());
+    // `[report] seeds` repeats, and the flag overrides it
+    let two = s.write(
+        "two.toml",
+        &TINY.replace("[report]\n", "[report]\nseeds = 2\n"),
+    );
+    let (c, d) = (s.path().join("config-two"), s.path().join("flag-one"));
+    for (out, extra) in [(&c, None), (&d, Some("1"))] {
+        let mut args = vec!["run", two.to_str().unwrap(), "--engine", "in-process", "-q"];
+        args.extend(["--out", out.to_str().unwrap()]);
+        if let Some(n) = extra {
+            args.extend(["--seeds", n]);
+        }
+        run_ok(&args);
+    }
+    assert_eq!(summary(&c)["experiments"][1]["stats"]["seeds"], 2);
+    assert_eq!(
+        convergence(&c.join("dsgd"), "seed-7"),
+        convergence(&a, "dsgd")
+    );
+    assert_ne!(
+        convergence(&c.join("dsgd"), "seed-8"),
+        convergence(&a, "dsgd")
+    );
+    assert!(summary(&d).get("seeds").is_none());
+    assert_eq!(convergence(&d, "dsgd"), convergence(&a, "dsgd"));
 }
 
 #[test]

@@ -24,8 +24,8 @@ pub struct TraceSpread {
 }
 
 /// Reads every seed's trace of experiment `e` from `folder` and returns
-/// the median trace and the spread; `None` when `e` has no seeds. What is
-/// missing is noted.
+/// the median trace and the spread; `None` when `e` has no seeds or no
+/// seed's trace could be read. What is missing is noted.
 pub fn load(
     folder: &Path,
     e: &ExperimentSummary,
@@ -46,6 +46,11 @@ pub fn load(
             }
             Err(_) => notes.push(format!("seed {}: no trace.csv", s.seed)),
         }
+    }
+    if traces.is_empty() {
+        // nothing to take a median of: the first seed's own trace is drawn
+        notes.push("no seed's trace.csv: the curves are the first seed's".to_string());
+        return None;
     }
     let longest = traces.iter().map(Vec::len).max().unwrap_or(0);
     let short = traces.iter().filter(|t| t.len() < longest).count();
