@@ -7,6 +7,16 @@ use std::path::Path;
 pub fn check(path: &Path) -> CmdResult {
     let loaded = load_config(Some(path))?;
     let plan = resolve(&loaded)?;
+    let seeds = plan.seeds();
+    // every seed's plan must be valid: another seed may draw another graph
+    for s in seeds.clone().skip(1) {
+        crate::seeds::plan(&plan, s).map_err(|e| {
+            crate::failure::Failure::Usage(anyhow::anyhow!(
+                "config {}, seed {s}: {e}",
+                loaded.source
+            ))
+        })?;
+    }
     let s = plan.graph.spectrum();
     say!(
         "{}: ok — {} agents, {} edges (λ₂(L) = {:.4}, mixing gap = {:.4}), d = {}, {} rounds",
@@ -18,6 +28,14 @@ pub fn check(path: &Path) -> CmdResult {
         plan.problem.dim,
         plan.rounds()
     );
+    if seeds.end - seeds.start > 1 {
+        say!(
+            "  seeds {} to {}: every experiment runs {} times, once per seed",
+            seeds.start,
+            seeds.end - 1,
+            seeds.end - seeds.start
+        );
+    }
     let o = &plan.problem.optimum;
     match &o.given {
         Some(g) => say!("  x*: given by {}", g.path),
