@@ -28,7 +28,10 @@ const RUN_FILES: &[&str] = &[
     "summary.json",
     "index.html",
     "x_star.csv",
+    "config.written.toml",
     "config.tmp",
+    "x_star.tmp",
+    "config.written.tmp",
     "summary.tmp",
     "index.tmp",
 ];

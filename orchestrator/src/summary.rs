@@ -10,9 +10,80 @@ use shared::metrics::Progress;
 use shared::problem::{Optimum, PointKind, Source};
 use shared::wire::HEADER_LEN;
 
-/// Parses `summary.json`.
+/// Parses `summary.json`. An `x*` written beside it (`x_star_file`) is
+/// not read: [`read`] reads both.
 pub fn parse(text: &str) -> anyhow::Result<Summary> {
     serde_json::from_str(text).map_err(|e| anyhow::anyhow!("not a cpsgd summary: {e}"))
+}
+
+/// The summary's file name in a run folder.
+pub const SUMMARY_FILE: &str = "summary.json";
+
+/// Where a large `x*` goes, beside the summary: one number per line.
+pub const X_STAR_FILE: &str = "x_star.csv";
+
+/// Largest `d` whose `x*` the summary holds inline; a larger one is
+/// written to [`X_STAR_FILE`] (at d = 10^6 it would be 25 MB of JSON).
+pub const X_STAR_INLINE_MAX: usize = 10_000;
+
+/// Writes `summary.json` into the run folder `dir` and, when `d` is above
+/// [`X_STAR_INLINE_MAX`], `x*` into [`X_STAR_FILE`] beside it (first, so
+/// a summary never names a file not yet written). An `x*` with a
+/// non-finite entry stays inline: the CSV holds only numbers.
+pub fn write(dir: &std::path::Path, summary: &Summary) -> anyhow::Result<()> {
+    let beside =
+        summary.x_star.len() > X_STAR_INLINE_MAX && summary.x_star.iter().all(|v| v.is_finite());
+    let json = if beside {
+        crate::output::write_atomic(
+            &dir.join(X_STAR_FILE),
+            x_star_csv(&summary.x_star).as_bytes(),
+        )?;
+        let mut s = summary.clone();
+        s.x_star = Vec::new();
+        s.x_star_file = Some(X_STAR_FILE.to_string());
+        serde_json::to_string_pretty(&s)
+    } else {
+        serde_json::to_string_pretty(summary)
+    }
+    .expect("a summary serializes");
+    crate::output::write_atomic(&dir.join(SUMMARY_FILE), json.as_bytes())
+}
+
+/// `x*` as [`X_STAR_FILE`] holds it: a comment, then one number per line
+/// in shortest round-trip form (what `problem.x_star_file` reads back).
+pub fn x_star_csv(x: &[f64]) -> String {
+    use std::fmt::Write as _;
+    let mut out = format!("# x*: {} numbers, one per line\n", x.len());
+    for v in x {
+        let _ = writeln!(out, "{v:e}");
+    }
+    out
+}
+
+/// Reads the summary of the run folder `dir`, with its `x*` from the file
+/// it names when it is not inline.
+pub fn read(dir: &std::path::Path) -> anyhow::Result<Summary> {
+    use anyhow::Context as _;
+    let path = dir.join(SUMMARY_FILE);
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let mut summary = parse(&text).with_context(|| format!("{}", path.display()))?;
+    if let Some(name) = summary.x_star_file.clone() {
+        // a bare file name: a summary does not point outside its folder
+        if std::path::Path::new(&name).file_name() != Some(std::ffi::OsStr::new(&name)) {
+            anyhow::bail!(
+                "{}: x_star_file = {name:?} is not a file name in the run folder",
+                path.display()
+            );
+        }
+        let file = dir.join(&name);
+        let text = std::fs::read_to_string(&file).with_context(|| {
+            format!("cannot read {} (x* of {})", file.display(), path.display())
+        })?;
+        summary.x_star = shared::problem::parse_x_star_csv(&text, &name, summary.dim)
+            .with_context(|| format!("{}", file.display()))?;
+    }
+    Ok(summary)
 }
 
 /// `serde_json` writes a NaN or infinite float as `null` (a failed
@@ -166,9 +237,17 @@ pub struct Summary {
     pub seed: u64,
     /// The graph.
     pub graph: GraphSummary,
-    /// `x*`.
-    #[serde(with = "nan_as_null::vec")]
+    /// `x*`; absent from the file when `x_star_file` holds it.
+    #[serde(
+        default,
+        skip_serializing_if = "Vec::is_empty",
+        with = "nan_as_null::vec"
+    )]
     pub x_star: Vec<f64>,
+    /// The file beside the summary that holds `x*` (above
+    /// [`X_STAR_INLINE_MAX`] numbers); absent when `x_star` holds it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_star_file: Option<String>,
     /// `f(x*)`.
     #[serde(with = "nan_as_null")]
     pub f_star: f64,
@@ -199,6 +278,10 @@ pub struct Summary {
     /// The paper's claims checked against this run (paper rows only).
     #[serde(default)]
     pub claims: Vec<Claim>,
+    /// For a grid point of a sweep, the sweep's page relative to this
+    /// folder (`../../index.html`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_page: Option<String>,
 }
 
 impl Summary {
@@ -718,6 +801,67 @@ mod tests {
                 Remark::Warning(t) => format!("warning: {t}"),
             })
             .collect()
+    }
+
+    fn with_x_star(x: Vec<f64>) -> Summary {
+        let mut s: Summary = serde_json::from_value(serde_json::json!({
+            "cpsgd_version": "0", "partial": false, "engine": "in-process",
+            "transport": "none", "config_source": "x", "agents": 2, "dim": x.len(),
+            "rounds": 1, "seed": 1,
+            "graph": { "kind": "ring", "edges": 1, "max_degree": 1,
+                       "laplacian_lambda2": 2.0, "mixing_spectral_gap": 0.5 },
+            "f_star": 0.5, "optimum_grad_norm": 0.0, "target_residual": 1.0,
+            "wall_seconds": 0.0, "experiments": []
+        }))
+        .expect("a summary");
+        s.x_star = x;
+        s
+    }
+
+    #[test]
+    fn a_large_x_star_goes_beside_the_summary_and_reads_back_to_the_bit() {
+        let dir = std::env::temp_dir().join(format!("cpsgd-x-star-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let d = X_STAR_INLINE_MAX + 1;
+        let x: Vec<f64> = (0..d)
+            .map(|i| (i as f64 * 0.37).sin() * 10f64.powi(i as i32 % 40 - 20))
+            .collect();
+        write(&dir, &with_x_star(x.clone())).unwrap();
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).unwrap())
+                .unwrap();
+        assert!(
+            json.get("x_star").is_none(),
+            "x* is not inline above the size"
+        );
+        assert_eq!(json["x_star_file"], X_STAR_FILE);
+        let back = read(&dir).unwrap();
+        assert_eq!(back.x_star.len(), d);
+        assert!(
+            back.x_star
+                .iter()
+                .zip(&x)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+        // what problem.x_star_file accepts
+        let csv = std::fs::read_to_string(dir.join(X_STAR_FILE)).unwrap();
+        assert_eq!(shared::problem::parse_x_star_csv(&csv, "x", d).unwrap(), x);
+        // a damaged file is an error naming it
+        std::fs::write(dir.join(X_STAR_FILE), "1,2\n").unwrap();
+        let err = format!("{:#}", read(&dir).unwrap_err());
+        assert!(err.contains(X_STAR_FILE), "{err}");
+        // small x* stays inline, and no file is written for it
+        std::fs::remove_file(dir.join(X_STAR_FILE)).unwrap();
+        write(&dir, &with_x_star(vec![0.25, -1.5])).unwrap();
+        assert!(!dir.join(X_STAR_FILE).exists());
+        assert_eq!(read(&dir).unwrap().x_star, [0.25, -1.5]);
+        // a summary does not point outside its folder
+        let mut s = with_x_star(vec![1.0]);
+        s.x_star_file = Some("../x.csv".into());
+        std::fs::write(dir.join(SUMMARY_FILE), serde_json::to_string(&s).unwrap()).unwrap();
+        assert!(format!("{:#}", read(&dir).unwrap_err()).contains("not a file name"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

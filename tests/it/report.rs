@@ -40,7 +40,7 @@ eta = 0.05
 
 const NAMES: [&str; 3] = ["cp-top2", "choco-2bit", "dsgd"];
 
-const PLOTS: [&str; 7] = [
+const PLOTS: [&str; 8] = [
     "residual_vs_round.svg",
     "residual_vs_bits.svg",
     "residual_vs_wire_bytes.svg",
@@ -48,6 +48,7 @@ const PLOTS: [&str; 7] = [
     "convergence.svg",
     "latency.svg",
     "bytes_per_round.svg",
+    "phases.svg",
 ];
 
 const TRACE_HEADER: &str =
@@ -279,10 +280,15 @@ fn quiet_runs_print_nothing_and_still_write_the_report() {
 #[test]
 fn cpsgd_report_redraws_byte_identical_files() {
     let s = Scratch::new("report-redraw");
-    let cfg = s.write("small.toml", SMALL);
+    let written = format!("# a comment the page keeps <&>\n{SMALL}");
+    let cfg = s.write("small.toml", &written);
     let out = s.path().join("out");
     let o = run(Some(&cfg), &out, &["--engine", "in-process", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // the config as written sits beside the resolved one, comments kept
+    assert_eq!(read(&out.join("config.written.toml")), written);
+    let html = read(&out.join("index.html"));
+    assert!(html.contains("# a comment the page keeps &lt;&amp;&gt;"));
     assert_report_redraws(&out);
     // and once more over the files it wrote itself
     assert_report_redraws(&out);

@@ -40,7 +40,7 @@ seed = [1, 2]
 
 /// The header README.md documents for this grid.
 const HEADER: &str = "point,experiment.0.eta,graph.agents,seed,experiment,algorithm,compressor,status,\
-final_residual,min_residual,rounds_to_target,bits_to_target,wire_bytes_to_target,bits,wire_bytes,\
+final_residual,min_residual,rounds_to_target,bits_to_target,wire_bytes_to_target,seconds_to_target,bits,wire_bytes,\
 round_time_p50_us,round_time_p99_us,rounds_per_second";
 
 const IDS: [&str; 8] = [
@@ -113,8 +113,8 @@ fn an_eight_point_sweep_writes_runs_csv_frontier_and_page() {
             row[8].parse::<f64>().unwrap() > 0.0,
             "final_residual {row:?}"
         );
-        assert!(row[13].parse::<u64>().unwrap() > 0, "bits {row:?}");
-        assert!(row[15].is_empty(), "no latency in-process");
+        assert!(row[14].parse::<u64>().unwrap() > 0, "bits {row:?}");
+        assert!(row[16].is_empty(), "no latency in-process");
     }
     assert_eq!(&rows[5][1..4], ["0.05", "4", "2"]);
 
@@ -132,6 +132,10 @@ fn an_eight_point_sweep_writes_runs_csv_frontier_and_page() {
         let summary: Value = serde_json::from_str(&read(&run.join("summary.json"))).unwrap();
         assert_eq!(summary["partial"], false);
         assert_eq!(summary["engine"], "in-process");
+        // a point's page leads back to the sweep's, and keeps the file as written
+        assert_eq!(summary["sweep_page"], "../../index.html");
+        assert!(read(&run.join("index.html")).contains("href=\"../../index.html\""));
+        assert_eq!(read(&run.join("config.written.toml")), GRID);
     }
     let agents: Value =
         serde_json::from_str(&read(&out.join("runs").join(IDS[2]).join("summary.json"))).unwrap();
@@ -156,7 +160,57 @@ fn an_eight_point_sweep_writes_runs_csv_frontier_and_page() {
         "seeds are averaged over: {svg_text}"
     );
 
+    for f in ["frontier_wire_bytes.svg", "frontier_seconds.svg"] {
+        let svg = read(&out.join(f));
+        let doc = roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert_eq!(doc.root_element().tag_name().name(), "svg");
+    }
+    assert!(
+        svg.contains("Pareto front"),
+        "the front is drawn: {svg_text}"
+    );
+    assert!(
+        svg.contains("<title>") && svg.contains(" runs)</title>"),
+        "markers have hover text"
+    );
+
     let page = read(&out.join("index.html"));
+    for f in [
+        "sweep.csv",
+        "frontier.svg",
+        "frontier_wire_bytes.svg",
+        "sweep.toml",
+    ] {
+        assert!(
+            page.contains(&format!("href=\"{f}\"")),
+            "the page links {f}"
+        );
+    }
+    // no table of the page names a column twice
+    for head in page.split("<thead>").skip(1) {
+        let head = &head[..head.find("</thead>").unwrap()];
+        let names: Vec<String> = head
+            .split("<th")
+            .skip(1)
+            .map(|c| {
+                let c = &c[c.find('>').unwrap() + 1..c.find("</th>").unwrap()];
+                let mut text = String::new();
+                let mut tag = false;
+                for ch in c.chars() {
+                    match ch {
+                        '<' => tag = true,
+                        '>' => tag = false,
+                        ch if !tag => text.push(ch),
+                        _ => {}
+                    }
+                }
+                text
+            })
+            .collect();
+        for (i, n) in names.iter().enumerate() {
+            assert!(!names[..i].contains(n), "column {n} twice: {names:?}");
+        }
+    }
     for id in IDS {
         assert!(
             page.contains(&format!("href=\"runs/{id}/index.html\"")),

@@ -32,6 +32,8 @@ pub struct Loaded {
     pub name: String,
     /// Where it came from, for messages.
     pub source: String,
+    /// The config's text as written, comments included.
+    pub text: String,
 }
 
 /// Reads and parses a config file, or the embedded paper config.
@@ -44,6 +46,7 @@ pub fn load_config(path: Option<&Path>) -> CmdResult<Loaded> {
             config,
             name: "paper".into(),
             source: "the embedded paper config".into(),
+            text: shared::config::PAPER_CONFIG.to_string(),
         });
     };
     let source = path.display().to_string();
@@ -64,6 +67,7 @@ pub fn load_config(path: Option<&Path>) -> CmdResult<Loaded> {
         config,
         name,
         source,
+        text,
     })
 }
 

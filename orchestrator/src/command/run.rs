@@ -31,6 +31,8 @@ pub fn run(args: RunArgs) -> CmdResult {
     execute(Job {
         plan,
         source: loaded.source,
+        written: Some(loaded.text),
+        sweep_page: None,
         out: match args.out {
             Some(path) => OutRequest::Given {
                 path,
@@ -54,6 +56,12 @@ pub struct Job {
     pub plan: Plan,
     /// Where the config came from (`config_source` of the summary).
     pub source: String,
+    /// The config file as the user wrote it, comments included (for a
+    /// grid point, the sweep file): `config.written.toml`.
+    pub written: Option<String>,
+    /// For a grid point of a sweep, the link from its page to the
+    /// sweep's (`sweep_page` of the summary).
+    pub sweep_page: Option<String>,
     /// Output folder (default: a new `runs/<name>-<UTC time>`).
     pub out: OutRequest,
     /// The agent binary: the process engine; `None`: in-process.
@@ -129,6 +137,10 @@ pub fn execute(job: Job) -> CmdResult {
         inst.plan.config.to_toml().as_bytes(),
     )
     .map_err(Failure::Run)?;
+    if let Some(text) = &job.written {
+        output::write_atomic(&out.join(crate::report::WRITTEN_CONFIG), text.as_bytes())
+            .map_err(Failure::Run)?;
+    }
     let names: Vec<String> = inst
         .plan
         .experiments
@@ -183,6 +195,7 @@ pub fn execute(job: Job) -> CmdResult {
         claims,
         started,
     );
+    summary.sweep_page = job.sweep_page.clone();
     if partial.is_some() {
         summary.partial = true;
         summary.reason = partial;
@@ -205,8 +218,7 @@ pub fn execute(job: Job) -> CmdResult {
             e.error.as_deref().unwrap_or("the residual grows")
         );
     }
-    let json = serde_json::to_string_pretty(&summary).expect("a summary serializes");
-    output::write_atomic(&out.join("summary.json"), json.as_bytes()).map_err(Failure::Run)?;
+    crate::summary::write(&out, &summary).map_err(Failure::Run)?;
     if !job.quiet {
         print_summary(&summary, &out);
     }
@@ -404,6 +416,7 @@ fn build_summary(
             mixing_spectral_gap: s.mixing_spectral_gap,
         },
         x_star: inst.optimum.x_star.clone(),
+        x_star_file: None,
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
         optimum: Some(OptimumSummary::new(&inst.optimum)),
@@ -414,6 +427,7 @@ fn build_summary(
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,
         claims,
+        sweep_page: None,
     }
 }
 

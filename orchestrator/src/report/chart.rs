@@ -91,6 +91,9 @@ pub struct Series {
     /// How it is drawn: one style, or the styles of several experiments
     /// with this very curve, drawn as alternating stripes so each shows.
     pub styles: Vec<LineStyle>,
+    /// What a pointer over the line shows (an SVG `<title>`); empty for
+    /// none.
+    pub hover: String,
 }
 
 /// One legend row.
@@ -124,17 +127,6 @@ pub struct MarkStyle {
     pub shape: Shape,
 }
 
-impl MarkStyle {
-    /// The style of marker `i`: ten colours, then the next shape.
-    pub fn nth(i: usize) -> Self {
-        const SHAPES: [Shape; 3] = [Shape::Circle, Shape::Square, Shape::Triangle];
-        Self {
-            color: PALETTE[i % PALETTE.len()],
-            shape: SHAPES[(i / PALETTE.len()) % SHAPES.len()],
-        }
-    }
-}
-
 /// One point with optional error bars, in data units.
 #[derive(Debug, Clone)]
 pub struct Mark {
@@ -150,6 +142,9 @@ pub struct Mark {
     pub style: MarkStyle,
     /// Short text beside the marker (its legend number); empty for none.
     pub tag: String,
+    /// What a pointer over the marker shows (an SVG `<title>`); empty for
+    /// none.
+    pub hover: String,
 }
 
 /// How an axis labels its ticks.
@@ -602,6 +597,7 @@ pub fn render(fig: &Figure) -> Result<String> {
     };
     let height = TITLE_HEIGHT + panels_h + below + 8;
     let mut svg = String::new();
+    let mut hover = Hover::default();
     {
         let root = SVGBackend::with_string(&mut svg, (WIDTH, height)).into_drawing_area();
         root.fill(&WHITE)?;
@@ -617,13 +613,79 @@ pub fn render(fig: &Figure) -> Result<String> {
         if !fig.panels.is_empty() {
             let areas = charts.split_evenly((1, fig.panels.len()));
             for (p, a) in fig.panels.iter().zip(&areas) {
-                draw_panel(a, p)?;
+                draw_panel(a, p, &mut hover)?;
             }
         }
         draw_legend(&below_area, &fig.legend, cols, col_w, &notes)?;
         root.present()?;
     }
-    Ok(svg)
+    Ok(hover.insert_into(svg))
+}
+
+/// Most points of a hover line: it is only where the pointer is caught.
+const HOVER_POINTS: usize = 400;
+
+/// Invisible shapes over the drawn lines and markers, each with a
+/// `<title>` that a browser shows on hover: the value can be read without
+/// the CSV. Markers come last, so a marker on a line shows its own text.
+#[derive(Default)]
+struct Hover {
+    lines: String,
+    marks: String,
+}
+
+impl Hover {
+    fn line(&mut self, pix: &[(i32, i32)], title: &str) {
+        if title.is_empty() || pix.is_empty() {
+            return;
+        }
+        let stride = pix.len().div_ceil(HOVER_POINTS);
+        let last = pix.len() - 1;
+        let pts: Vec<String> = pix
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % stride == 0 || *i == last)
+            .map(|(_, (x, y))| format!("{x},{y}"))
+            .collect();
+        let _ = std::fmt::Write::write_fmt(
+            &mut self.lines,
+            format_args!(
+                "<polyline points=\"{}\" fill=\"none\" stroke=\"transparent\" stroke-width=\"10\"><title>{}</title></polyline>\n",
+                pts.join(" "),
+                super::html::escape(title)
+            ),
+        );
+    }
+
+    fn mark(&mut self, at: (i32, i32), title: &str) {
+        if title.is_empty() {
+            return;
+        }
+        let _ = std::fmt::Write::write_fmt(
+            &mut self.marks,
+            format_args!(
+                "<circle cx=\"{}\" cy=\"{}\" r=\"8\" fill=\"transparent\"><title>{}</title></circle>\n",
+                at.0,
+                at.1,
+                super::html::escape(title)
+            ),
+        );
+    }
+
+    /// `svg` with the shapes as its last element.
+    fn insert_into(self, mut svg: String) -> String {
+        if self.lines.is_empty() && self.marks.is_empty() {
+            return svg;
+        }
+        let Some(end) = svg.rfind("</svg>") else {
+            return svg;
+        };
+        svg.insert_str(
+            end,
+            &format!("<g class=\"hover\">\n{}{}</g>\n", self.lines, self.marks),
+        );
+        svg
+    }
 }
 
 fn shape(style: LineStyle, width: u32) -> ShapeStyle {
@@ -644,7 +706,7 @@ fn shape(style: LineStyle, width: u32) -> ShapeStyle {
     }
 }
 
-fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
+fn draw_panel(area: &Area<'_>, p: &Panel, hover: &mut Hover) -> Result<()> {
     let mut b = ChartBuilder::on(area);
     b.margin_left(8)
         .margin_right(22)
@@ -685,6 +747,8 @@ fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
             .iter()
             .filter_map(|&(x, y)| Some((p.x.map(x)?, p.y.map(y)?)))
             .collect();
+        let pix: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
+        hover.line(&pix, &s.hover);
         match s.styles.as_slice() {
             _ if pts.is_empty() => {}
             [] => {}
@@ -743,6 +807,7 @@ fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
             }
         }
         let (px, py) = chart.backend_coord(&(x, y));
+        hover.mark((px, py), &m.hover);
         let (bx, by) = area.get_base_pixel();
         draw_marker(area, (px - bx, py - by), m.style)?;
         if !m.tag.is_empty() {

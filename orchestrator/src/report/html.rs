@@ -1,6 +1,7 @@
 //! `index.html`: one self-contained page (inline CSS and SVG, no script,
 //! nothing fetched) with the run's facts, the paper's claims, the results,
-//! the figures and the resolved config.
+//! the equal-budget table, the figures and the config as written and as
+//! resolved.
 
 use super::load::Run;
 use crate::summary::{ExperimentSummary, OptimumSummary, Remark, Status, Verdict};
@@ -98,6 +99,9 @@ figcaption code, p code { font-size: 13px; }
   figure { overflow-x: auto; }
   figure svg { width: 720px; max-width: none; }
 }
+nav.back { margin: 0 0 8px; font-size: 14px; }
+details { margin: 10px 0; }
+details summary { cursor: pointer; color: #2a3a55; }
 pre { background: #f7f8fa; border: 1px solid #e3e6ea; padding: 12px 14px; overflow-x: auto;
   font-size: 13px; line-height: 1.4; }
 "#;
@@ -186,6 +190,14 @@ fn optimum_facts(out: &mut String, o: &OptimumSummary) {
 
 fn header(out: &mut String, run: &Run) {
     let s = &run.summary;
+    // a grid point's page leads back to its sweep (a relative link only)
+    if let Some(link) = s.sweep_page.as_deref().filter(|l| !l.contains(':')) {
+        let _ = write!(
+            out,
+            "<nav class=\"back\"><a href=\"{}\">← the sweep this run is a grid point of</a></nav>",
+            escape(link)
+        );
+    }
     let _ = write!(
         out,
         "<header><h1>cpsgd run report</h1><p class=\"sub\">{} experiments from {}, written by cpsgd {}</p><dl class=\"facts\">",
@@ -445,12 +457,32 @@ fn figures(out: &mut String, figs: &[FigureRef<'_>]) {
 }
 
 fn config(out: &mut String, run: &Run) {
-    out.push_str("<section id=\"config\"><h2>Resolved config</h2>");
+    out.push_str("<section id=\"config\"><h2>Config</h2>");
+    match &run.written {
+        Some(text) => {
+            let _ = write!(
+                out,
+                "<details><summary>The config as written (<code>{}</code>: the file as given, comments \
+                 included; for a grid point of a sweep, the sweep file)</summary><pre>{}</pre></details>",
+                super::WRITTEN_CONFIG,
+                escape(text)
+            );
+        }
+        None => {
+            let _ = write!(
+                out,
+                "<p>The run folder has no <code>{}</code> (the config as written; runs of older versions \
+                 kept only the resolved one).</p>",
+                super::WRITTEN_CONFIG
+            );
+        }
+    }
     match &run.config {
         Some(text) => {
             let _ = write!(
                 out,
-                "<p>The config as run (<code>config.toml</code>: paths absolute, overrides applied).</p><pre>{}</pre>",
+                "<details open><summary>The config as run (<code>config.toml</code>: resolved, paths absolute, \
+                 overrides applied)</summary><pre>{}</pre></details>",
                 escape(text)
             );
         }
@@ -472,6 +504,7 @@ pub fn page(run: &Run, figs: &[FigureRef<'_>]) -> String {
     header(&mut out, run);
     claims(&mut out, run);
     results(&mut out, run);
+    out.push_str(&super::budget::section(run));
     figures(&mut out, figs);
     config(&mut out, run);
     out.push_str("</main></body></html>\n");

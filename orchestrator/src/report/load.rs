@@ -1,11 +1,12 @@
-//! Reads a run folder: `summary.json`, `config.toml`, every experiment's
+//! Reads a run folder: `summary.json` (with `x_star.csv` when it names
+//! it), `config.toml`, `config.written.toml`, every experiment's
 //! `trace.csv` and, for the process engine, its `.hlog` files. Nothing
 //! else is read. Missing or damaged experiment files are noted, not fatal:
 //! a failed experiment still has its row on the page.
 
 use super::hlog;
 use crate::summary::{Engine, ExperimentSummary, Summary};
-use anyhow::{Context as _, Result, bail};
+use anyhow::{Result, bail};
 use hdrhistogram::Histogram;
 use shared::metrics::{TRACE_HEADER, TraceRow};
 use std::path::Path;
@@ -17,6 +18,8 @@ pub struct Run {
     pub summary: Summary,
     /// `config.toml`, when present.
     pub config: Option<String>,
+    /// `config.written.toml`, when present: the config as written.
+    pub written: Option<String>,
     /// One entry per experiment of the summary, in its order.
     pub experiments: Vec<Experiment>,
 }
@@ -51,19 +54,17 @@ impl Run {
 }
 
 /// Reads the run folder `dir`. Fails only when `summary.json` is missing or
-/// is not a summary.
+/// is not a summary, or names an `x*` file that cannot be read.
 pub fn load(dir: &Path) -> Result<Run> {
-    let path = dir.join("summary.json");
-    if !path.is_file() {
+    if !dir.join(crate::summary::SUMMARY_FILE).is_file() {
         bail!(
             "{} is not a run folder: it has no summary.json",
             dir.display()
         );
     }
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let summary = crate::summary::parse(&text).with_context(|| format!("{}", path.display()))?;
+    let summary = crate::summary::read(dir)?;
     let config = std::fs::read_to_string(dir.join("config.toml")).ok();
+    let written = std::fs::read_to_string(dir.join(super::WRITTEN_CONFIG)).ok();
     let experiments = summary
         .experiments
         .iter()
@@ -72,6 +73,7 @@ pub fn load(dir: &Path) -> Result<Run> {
     Ok(Run {
         summary,
         config,
+        written,
         experiments,
     })
 }

@@ -4,11 +4,13 @@
 //! DIR` redraws exactly what `cpsgd run` drew. Output is deterministic:
 //! the same folder gives byte-identical files.
 
+mod budget;
 mod chart;
 mod hlog;
 mod html;
 mod load;
 mod percentile_axis;
+mod phases;
 mod plots;
 pub mod sweep;
 
@@ -22,6 +24,10 @@ use std::path::{Path, PathBuf};
 /// The page, in the run folder.
 pub const INDEX: &str = "index.html";
 
+/// The config as the user wrote it, comments included, in the run folder
+/// (the resolved one is `config.toml`).
+pub const WRITTEN_CONFIG: &str = "config.written.toml";
+
 /// Reads the run folder `dir` and writes every plot and the page into it.
 /// Returns the paths written, `index.html` last.
 pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -31,7 +37,7 @@ pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes every plot of `run` and the page into `dir`; `index.html` last.
 pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
-    let figures: [(&str, &str, String); 7] = [
+    let figures: [(&str, &str, String); 8] = [
         (
             "residual_vs_round.svg",
             "The residual R_k = min over t ≤ k of r_t (log scale, solid) against the round, one colour per experiment: the paper's Fig. 1. The pale line of the same colour is the raw residual r_k, which R_k hides when it grows; a dot marks where R_k first falls below the target.",
@@ -66,6 +72,11 @@ pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
             "latency.svg",
             "Latency percentile distributions, HdrHistogram style, up to 99.99% and then the maximum: round time merged over agents, message latency merged over directed edges; both panels share one latency range.",
             plots::latency(run)?,
+        ),
+        (
+            "phases.svg",
+            "Where an agent's round goes, per experiment: the median of each phase (gradient, encode, wait for the neighbours, decode, step) over every agent and round, stacked, with the median round as a tick (process engine, from phases.hlog). An in-process run times no phase on its own: its bars are the mean modelled round, and the figure says so.",
+            phases::phases(run),
         ),
     ];
     let mut written = Vec::new();

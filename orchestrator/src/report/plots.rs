@@ -6,6 +6,7 @@ use super::chart::{
     self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel, Series, Shape,
     decimate, duplicates, truncate,
 };
+use super::html::sci;
 use super::load::{Experiment, Run};
 use super::percentile_axis;
 use anyhow::Result;
@@ -99,11 +100,39 @@ fn curves(run: &Run, points: impl Fn(&Experiment) -> Vec<(f64, f64)>) -> Vec<Cur
         .collect()
 }
 
+/// One series per curve that has points, styled by its experiment's
+/// index, with the hover text `hover` gives it: the drawing loop of every
+/// figure whose curves need no legend of their own.
+fn series_of(
+    cs: &[Curve<'_>],
+    style: impl Fn(usize) -> LineStyle,
+    hover: impl Fn(&Curve<'_>) -> String,
+) -> Vec<Series> {
+    cs.iter()
+        .filter(|c| !c.points.is_empty())
+        .map(|c| Series {
+            points: c.points.clone(),
+            styles: vec![style(c.index)],
+            hover: hover(c),
+        })
+        .collect()
+}
+
+/// `name: what y at the last point`, the hover text of a curve.
+fn last_point(c: &Curve<'_>, what: &str) -> String {
+    let name = &c.experiment.summary.name;
+    match c.points.last() {
+        Some(&(x, y)) => format!("{name}: {what} = {} at x = {}", sci(y), sci(x)),
+        None => name.clone(),
+    }
+}
+
 /// Series and legend of curves: identical curves share one striped series
 /// and say so in the legend.
 fn series_and_legend(
     curves: &[Curve<'_>],
     missing: &str,
+    what: &str,
 ) -> (Vec<Series>, Vec<LegendEntry>, Vec<String>) {
     let refs: Vec<&[(f64, f64)]> = curves.iter().map(|c| c.points.as_slice()).collect();
     let dups = duplicates(&refs);
@@ -127,6 +156,7 @@ fn series_and_legend(
                     curves[j].experiment.summary.name
                 );
                 series[s].styles.push(style);
+                series[s].hover = format!("{label}; {}", series[s].hover);
                 drawn[k] = Some(s);
             }
             None => {
@@ -134,6 +164,7 @@ fn series_and_legend(
                 series.push(Series {
                     points: pts.clone(),
                     styles: vec![style],
+                    hover: last_point(c, what),
                 });
             }
         }
@@ -167,17 +198,17 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             .filter(|&(a, b)| shown(a, b))
             .collect()
     });
-    let (mut series, mut legend, notes) =
-        series_and_legend(&cs, "no positive, finite R_k to draw on a log axis");
+    let (mut series, mut legend, notes) = series_and_legend(
+        &cs,
+        "no positive, finite R_k to draw on a log axis",
+        "last R_k",
+    );
     // the raw residual first, so the running minimum is drawn over it
-    let pale: Vec<Series> = raw
-        .iter()
-        .filter(|c| !c.points.is_empty())
-        .map(|c| Series {
-            points: c.points.clone(),
-            styles: vec![LineStyle::nth(c.index).lighter()],
-        })
-        .collect();
+    let pale = series_of(
+        &raw,
+        |i| LineStyle::nth(i).lighter(),
+        |c| last_point(c, "raw r_k, last"),
+    );
     let target = run.summary.target_residual;
     let all_y = series
         .iter()
@@ -217,6 +248,15 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
                     shape: Shape::Circle,
                 },
                 tag: String::new(),
+                hover: format!(
+                    "{}: R_k = {} < {} first at round {} ({} = {})",
+                    e.summary.name,
+                    sci(hit.min_residual),
+                    run.summary.target_text(),
+                    hit.round,
+                    x.desc(),
+                    sci(x.of(hit))
+                ),
             });
         }
     }
@@ -284,14 +324,7 @@ pub fn convergence(run: &Run) -> Result<String> {
                 .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
                 .collect()
         });
-        let series: Vec<Series> = cs
-            .iter()
-            .filter(|c| !c.points.is_empty())
-            .map(|c| Series {
-                points: c.points.clone(),
-                styles: vec![LineStyle::nth(c.index)],
-            })
-            .collect();
+        let series = series_of(&cs, LineStyle::nth, |c| last_point(c, ptitle));
         let y = Axis::log(
             desc,
             series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
@@ -327,7 +360,7 @@ pub fn convergence(run: &Run) -> Result<String> {
     let cs = curves(run, |e| {
         e.trace.iter().map(|r| (r.round as f64, 1.0)).collect()
     });
-    let (_, legend, notes) = series_and_legend(&cs, "no trace rows");
+    let (_, legend, notes) = series_and_legend(&cs, "no trace rows", "");
     if panels.is_empty() {
         let mut lines = vec![
             "Nothing to draw: no positive, finite consensus error or gradient norm.".to_string(),
@@ -370,6 +403,7 @@ pub fn bytes_per_round(run: &Run) -> Result<String> {
     let (series, legend, notes) = series_and_legend(
         &cs,
         "a single trace row: no round to take a difference over",
+        "wire bytes per agent in the last round",
     );
     let title = "Wire bytes per agent per round (headers included)";
     if series.is_empty() {
@@ -467,14 +501,13 @@ pub fn latency(run: &Run) -> Result<String> {
         .flat_map(|c| c.points.iter().map(|p| p.1))
         .collect();
     let panel = |title: &str, cs: &[Curve<'_>]| {
-        let series: Vec<Series> = cs
-            .iter()
-            .filter(|c| !c.points.is_empty())
-            .map(|c| Series {
-                points: c.points.clone(),
-                styles: vec![LineStyle::nth(c.index)],
-            })
-            .collect();
+        let series = series_of(cs, LineStyle::nth, |c| {
+            format!(
+                "{}: {title}, largest {} µs",
+                c.experiment.summary.name,
+                sci(c.points.last().map_or(f64::NAN, |p| p.1))
+            )
+        });
         if series.is_empty() {
             return None;
         }

@@ -85,6 +85,8 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
             mixing_spectral_gap: 0.33,
         },
         x_star: vec![0.1, f64::NAN],
+        x_star_file: None,
+        sweep_page: None,
         f_star: 0.6,
         optimum_grad_norm: 1e-12,
         optimum: None,
@@ -142,6 +144,11 @@ fn write_summary(dir: &Path, s: &Summary) {
     let json = serde_json::to_string_pretty(s).unwrap();
     std::fs::write(dir.join("summary.json"), json).unwrap();
     std::fs::write(dir.join("config.toml"), "rounds = 20 # <&>\n").unwrap();
+    std::fs::write(
+        dir.join(WRITTEN_CONFIG),
+        "# as the user wrote it <&>\nrounds = 20\n",
+    )
+    .unwrap();
 }
 
 /// Every edge case in one folder: a normal curve, an identical one, zero,
@@ -196,6 +203,7 @@ fn check_files(paths: &[PathBuf], names: &[String]) {
             "convergence.svg",
             "bytes_per_round.svg",
             "latency.svg",
+            "phases.svg",
             "index.html"
         ]
     );
@@ -226,6 +234,12 @@ fn check_files(paths: &[PathBuf], names: &[String]) {
                 text.contains("rounds = 20 # &lt;&amp;&gt;"),
                 "escaped config"
             );
+            assert!(
+                text.contains("<details><summary>The config as written")
+                    && text.contains("# as the user wrote it &lt;&amp;&gt;"),
+                "the config as written, collapsed"
+            );
+            assert!(text.contains("<section id=\"budget\">"), "equal budgets");
             assert!(text.contains("holds only in part"));
             assert!(text.contains("a tuned row, not in the paper"));
             assert!(text.contains("stopped by &lt;SIGINT&gt;"));
@@ -247,6 +261,23 @@ fn edge_cases_render_without_panicking_and_deterministically() {
     assert!(latency.contains("no latency figures for an in-process run"));
     let round = std::fs::read_to_string(&first[0]).unwrap();
     assert!(round.contains("same-as-A (same curve as A&lt;&amp;&gt;)"));
+    // hover text on the lines and the target markers
+    assert!(
+        round.contains(
+            "<title>same-as-A (same curve as A&lt;&amp;&gt;); A&lt;&amp;&gt;: last R_k = "
+        ),
+        "{round}"
+    );
+    assert!(
+        round.contains("R_k = 9.091e-1 &lt; 1 first at round 10"),
+        "{round}"
+    );
+    let phases = std::fs::read_to_string(&first[7]).unwrap();
+    assert!(phases.contains("no phase is timed on its own"));
+    assert!(
+        phases.contains("<title>A&lt;&amp;&gt;: round, modelled 1000.0 µs</title>"),
+        "{phases}"
+    );
 }
 
 #[test]
@@ -297,7 +328,28 @@ fn process_runs_plot_percentile_distributions_from_hlogs() {
     assert!(latency.contains("round time, all agents"));
     assert!(latency.contains("message latency, all directed edges"));
     assert!(latency.contains("no latency curves for zeros"));
-    let html = std::fs::read_to_string(&paths[7]).unwrap();
+    let phases = std::fs::read_to_string(&paths[7]).unwrap();
+    for p in [
+        "gradient",
+        "encode",
+        "wait",
+        "decode",
+        "step",
+        "median round",
+    ] {
+        assert!(phases.contains(&format!(">{p}</text>")), "legend {p}");
+    }
+    // the first experiment's phases are 1..=200 µs: median 100 µs each
+    assert!(
+        phases.contains("<title>A&lt;&amp;&gt;: wait 100.0 µs</title>"),
+        "{phases}"
+    );
+    assert!(phases.contains("<title>A&lt;&amp;&gt;: median round 100.0 µs</title>"));
+    assert!(
+        phases.contains("no phase times (ok)"),
+        "zeros has no latency"
+    );
+    let html = std::fs::read_to_string(&paths[8]).unwrap();
     assert!(html.contains("round time p99, µs") && html.contains("1234.5"));
     let again = render(&d.0).unwrap();
     assert_eq!(read_all(&paths), read_all(&again));

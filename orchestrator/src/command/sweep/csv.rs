@@ -5,7 +5,7 @@ use super::plan::Sweep;
 use crate::report::sweep::{PointState, PointView};
 
 /// The header of `sweep.csv`, after `point` and the grid keys.
-pub const CSV_COLUMNS: [&str; 14] = [
+pub const CSV_COLUMNS: [&str; 15] = [
     "experiment",
     "algorithm",
     "compressor",
@@ -15,6 +15,7 @@ pub const CSV_COLUMNS: [&str; 14] = [
     "rounds_to_target",
     "bits_to_target",
     "wire_bytes_to_target",
+    "seconds_to_target",
     "bits",
     "wire_bytes",
     "round_time_p50_us",
@@ -80,6 +81,7 @@ pub(super) fn text(sweep: &Sweep, views: &[PointView]) -> String {
                         opt(e.rounds_to_target),
                         opt(e.bits_to_target),
                         opt(e.wire_bytes_to_target),
+                        optf(e.seconds_to_target),
                         e.bits.to_string(),
                         e.wire_bytes.to_string(),
                         optf(lat.map(|l| l.p50_us)),

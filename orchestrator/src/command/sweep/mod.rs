@@ -71,6 +71,8 @@ fn run_point(
     execute(Job {
         plan: point.plan.clone(),
         source: format!("{}, grid point {}", sweep.source, point.id),
+        written: Some(sweep.text.clone()),
+        sweep_page: Some(crate::report::sweep::BACK_LINK.to_string()),
         out: crate::outdir::OutRequest::Given {
             path: dir.to_path_buf(),
             force: false,

@@ -50,6 +50,8 @@ pub fn summary(experiments: Vec<ExperimentSummary>) -> Summary {
             mixing_spectral_gap: 0.3,
         },
         x_star: vec![0.0; 6],
+        x_star_file: None,
+        sweep_page: None,
         f_star: 0.5,
         optimum_grad_norm: 1e-12,
         optimum: None,

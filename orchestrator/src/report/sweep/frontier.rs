@@ -1,8 +1,10 @@
-//! The frontier: configurations grouped over seeds, and `frontier.svg`.
+//! The frontier: configurations grouped over seeds and into compressor
+//! families, and the frontier figures (`frontier.svg` by nominal bits,
+//! and by wire bytes and by seconds).
 
 use super::view::{PointView, SweepView, common_target, target_text};
 use crate::report::chart::{
-    self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel,
+    self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel, Series, Shape,
 };
 use crate::report::html::sci;
 use anyhow::Result;
@@ -37,12 +39,79 @@ impl Spread {
     }
 }
 
+/// What a frontier puts on its horizontal axis: the cost of reaching the
+/// target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cost {
+    /// The paper's nominal bits, all agents.
+    Bits,
+    /// Bytes on the wire, headers included, every broadcast once.
+    WireBytes,
+    /// Seconds from round 0 (measured, or modelled by `[network]`).
+    Seconds,
+}
+
+impl Cost {
+    /// Every cost, in the page's order.
+    pub const ALL: [Cost; 3] = [Cost::Bits, Cost::WireBytes, Cost::Seconds];
+
+    /// The figure's file in the sweep folder.
+    pub fn file(self) -> &'static str {
+        match self {
+            Cost::Bits => super::FRONTIER,
+            Cost::WireBytes => "frontier_wire_bytes.svg",
+            Cost::Seconds => "frontier_seconds.svg",
+        }
+    }
+
+    /// Plain words: `nominal bits`.
+    pub fn words(self) -> &'static str {
+        match self {
+            Cost::Bits => "nominal bits",
+            Cost::WireBytes => "wire bytes",
+            Cost::Seconds => "seconds",
+        }
+    }
+
+    fn axis(self, tt: &str) -> String {
+        match self {
+            Cost::Bits => format!("nominal bits all agents sent until R_k < {tt} (log scale)"),
+            Cost::WireBytes => {
+                format!("wire bytes all agents sent until R_k < {tt}, headers included (log scale)")
+            }
+            Cost::Seconds => format!("seconds from round 0 until R_k < {tt} (log scale)"),
+        }
+    }
+
+    /// The group's spread of this cost over its seeds.
+    pub fn of(self, g: &Group) -> Option<Spread> {
+        match self {
+            Cost::Bits => g.bits,
+            Cost::WireBytes => g.wire_bytes,
+            Cost::Seconds => g.seconds,
+        }
+    }
+
+    fn value(self, v: f64) -> String {
+        match self {
+            Cost::Seconds => format!("{v:.4} s"),
+            _ => crate::report::html::thousands(v.round() as u64),
+        }
+    }
+}
+
 /// One marker of the frontier: a configuration without its seed, and one
 /// of its experiments.
 #[derive(Debug, Clone)]
 pub struct Group {
     /// Legend text.
     pub label: String,
+    /// The compressor label of its first run.
+    pub compressor: String,
+    /// Index of its family in [`families`].
+    pub family: usize,
+    /// The compressor's parameter (`k`, `b`, levels), when it has one.
+    pub param: Option<f64>,
     /// Indexes of its grid points (one per seed).
     pub points: Vec<usize>,
     /// Runs of the experiment (one per seed).
@@ -53,14 +122,34 @@ pub struct Group {
     pub reached: usize,
     /// Nominal bits to the target, over the ok runs that reached it.
     pub bits: Option<Spread>,
+    /// Wire bytes to the target, over the same runs.
+    pub wire_bytes: Option<Spread>,
+    /// Seconds to the target, over those of the same runs that have one.
+    pub seconds: Option<Spread>,
     /// Final `R_k`, over the ok runs.
     pub residual: Option<Spread>,
 }
 
+/// A compressor family of one experiment, the other keys equal: its
+/// groups are joined in order of the compressor's parameter.
+#[derive(Debug, Clone)]
+pub struct Family {
+    /// `CP-SGD-F-C1 · top-k`, with the other varying keys.
+    pub label: String,
+    /// Its groups, by parameter.
+    pub members: Vec<usize>,
+}
+
 /// The frontier groups, in grid order then experiment order.
 pub fn groups(view: &SweepView) -> Vec<Group> {
+    groups_and_families(view).0
+}
+
+fn groups_and_families(view: &SweepView) -> (Vec<Group>, Vec<Family>) {
     let mut keys: Vec<(Vec<usize>, String)> = Vec::new();
     let mut out: Vec<Group> = Vec::new();
+    let mut family_keys: Vec<(String, String, Vec<usize>)> = Vec::new();
+    let mut fams: Vec<Family> = Vec::new();
     for (pi, p) in view.points.iter().enumerate() {
         let config: Vec<usize> = p
             .choice
@@ -69,19 +158,49 @@ pub fn groups(view: &SweepView) -> Vec<Group> {
             .filter(|(_, k)| !k.seed)
             .map(|(c, _)| *c)
             .collect();
+        // the family's other keys: all but the seed and the compressors
+        let others: Vec<usize> = p
+            .choice
+            .iter()
+            .zip(&view.keys)
+            .filter(|(_, k)| !k.seed && !k.key.ends_with("compressor"))
+            .map(|(c, _)| *c)
+            .collect();
         for name in &p.experiments {
             let key = (config.clone(), name.clone());
             let gi = match keys.iter().position(|k| *k == key) {
                 Some(i) => i,
                 None => {
                     keys.push(key);
+                    let compressor = p
+                        .experiment(name)
+                        .map_or_else(|| "?".to_string(), |e| e.compressor.clone());
+                    let (fam, param) = super::pareto::family(&compressor);
+                    let fkey = (name.clone(), fam.clone(), others.clone());
+                    let fi = match family_keys.iter().position(|k| *k == fkey) {
+                        Some(i) => i,
+                        None => {
+                            family_keys.push(fkey);
+                            fams.push(Family {
+                                label: family_label(view, p, name, &fam),
+                                members: Vec::new(),
+                            });
+                            fams.len() - 1
+                        }
+                    };
+                    fams[fi].members.push(out.len());
                     out.push(Group {
                         label: group_label(view, p, name),
+                        compressor,
+                        family: fi,
+                        param,
                         points: Vec::new(),
                         runs: 0,
                         ok: 0,
                         reached: 0,
                         bits: None,
+                        wire_bytes: None,
+                        seconds: None,
                         residual: None,
                     });
                     out.len() - 1
@@ -91,8 +210,8 @@ pub fn groups(view: &SweepView) -> Vec<Group> {
         }
     }
     for (g, (_, name)) in out.iter_mut().zip(&keys) {
-        let mut bits = Vec::new();
-        let mut residual = Vec::new();
+        let (mut bits, mut bytes, mut seconds, mut residual) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         g.runs = g.points.len();
         for &pi in &g.points {
             let Some(e) = view.points[pi].experiment(name) else {
@@ -108,12 +227,23 @@ pub fn groups(view: &SweepView) -> Vec<Group> {
             if let Some(b) = e.bits_to_target {
                 g.reached += 1;
                 bits.push(b as f64);
+                bytes.extend(e.wire_bytes_to_target.map(|b| b as f64));
+                seconds.extend(e.seconds_to_target.filter(|t| t.is_finite()));
             }
         }
         g.bits = Spread::of(&bits);
+        g.wire_bytes = Spread::of(&bytes);
+        g.seconds = Spread::of(&seconds);
         g.residual = Spread::of(&residual);
     }
-    out
+    for f in &mut fams {
+        // by parameter, grid order among equals
+        f.members.sort_by(|&a, &b| {
+            let p = |g: usize| out[g].param.unwrap_or(f64::INFINITY);
+            p(a).total_cmp(&p(b)).then(a.cmp(&b))
+        });
+    }
+    (out, fams)
 }
 
 /// `experiment · compressor · key=value …` over the varying keys but the
@@ -123,12 +253,23 @@ fn group_label(view: &SweepView, p: &PointView, experiment: &str) -> String {
     if let Some(e) = p.experiment(experiment) {
         let _ = write!(label, " · {}", e.compressor);
     }
+    push_keys(&mut label, view, p);
+    label
+}
+
+/// `experiment · family · key=value …`.
+fn family_label(view: &SweepView, p: &PointView, experiment: &str, family: &str) -> String {
+    let mut label = format!("{experiment} · {family}");
+    push_keys(&mut label, view, p);
+    label
+}
+
+fn push_keys(label: &mut String, view: &SweepView, p: &PointView) {
     for (k, &c) in view.keys.iter().zip(&p.choice) {
         if k.varying() && !k.seed && !k.key.ends_with("compressor") {
             let _ = write!(label, " · {}={}", k.short, k.slugs[c]);
         }
     }
-    label
 }
 
 /// Why a group has no marker, for the notes and the page.
@@ -147,58 +288,84 @@ pub(super) fn missing(g: &Group) -> Option<String> {
     }
 }
 
-fn legend_label(n: usize, g: &Group) -> String {
-    let mut s = format!("{n}. {}", g.label);
-    if g.reached < g.runs {
-        let _ = write!(s, " ({} of {} runs reached the target)", g.reached, g.runs);
+/// The marker style of family `f`: its colour and one of three shapes, so
+/// neighbouring families differ in both.
+fn family_style(f: usize) -> MarkStyle {
+    const SHAPES: [Shape; 3] = [Shape::Circle, Shape::Square, Shape::Triangle];
+    MarkStyle {
+        color: LineStyle::nth(f).color,
+        shape: SHAPES[f % SHAPES.len()],
     }
-    chart::truncate(&s, 110)
 }
 
-/// `frontier.svg`: one marker per group that reached the target, at the
-/// mean over seeds, with min–max bars; the others are named in the notes.
-pub fn frontier(view: &SweepView) -> Result<String> {
-    let gs = groups(view);
+/// The Pareto front's line.
+fn front_style() -> LineStyle {
+    LineStyle {
+        color: plotters::style::RGBColor(40, 40, 40),
+        dashed: false,
+        light: false,
+    }
+}
+
+/// A frontier figure: one marker per group that reached the target, at
+/// the mean over seeds of `cost` and of `R_K`, with min–max bars, shaped
+/// and coloured by compressor family; each family joined in order of its
+/// parameter; the Pareto front drawn as a staircase. The groups without
+/// a marker are named in the notes.
+pub fn frontier(view: &SweepView, cost: Cost) -> Result<String> {
+    let (gs, fams) = groups_and_families(view);
     let target = common_target(view);
     let tt = target_text(view);
-    let title = format!("Frontier: bits to reach R_k < {tt} against the R_k reached");
+    let title = format!(
+        "Frontier: {} to reach R_k < {tt} against the R_K reached",
+        cost.words()
+    );
     let mut notes = Vec::new();
     let mut marks = Vec::new();
-    let mut legend = Vec::new();
+    // marker of every group drawn
+    let mut at: Vec<Option<(f64, f64)>> = vec![None; gs.len()];
     for (i, g) in gs.iter().enumerate() {
         let n = i + 1;
-        match (g.bits, g.residual, missing(g)) {
-            (Some(b), Some(r), None) => {
-                let style = MarkStyle::nth(i);
-                marks.push(Mark {
-                    x: b.mean,
-                    y: r.mean,
-                    x_span: (b.n > 1).then_some((b.min, b.max)),
-                    y_span: (r.n > 1).then_some((r.min, r.max)),
-                    style,
-                    tag: n.to_string(),
-                });
-                legend.push(LegendEntry {
-                    label: legend_label(n, g),
-                    style: LineStyle::nth(i),
-                    mark: Some(style),
-                });
-            }
-            (_, _, why) => notes.push(chart::truncate(
-                &format!(
-                    "{n}. {}: {}",
-                    g.label,
-                    why.unwrap_or_else(|| "no positive, finite R_k".into())
-                ),
-                240,
-            )),
+        let why = missing(g).or_else(|| match (cost.of(g), g.residual) {
+            (Some(_), Some(_)) => None,
+            (None, _) if cost == Cost::Seconds => Some("no seconds to the target recorded".into()),
+            _ => Some("no positive, finite R_K".into()),
+        });
+        if let Some(why) = why {
+            notes.push(chart::truncate(&format!("{n}. {}: {why}", g.label), 240));
+            continue;
         }
+        let (Some(c), Some(r)) = (cost.of(g), g.residual) else {
+            continue;
+        };
+        at[i] = Some((c.mean, r.mean));
+        marks.push(Mark {
+            x: c.mean,
+            y: r.mean,
+            x_span: (c.n > 1).then_some((c.min, c.max)),
+            y_span: (r.n > 1).then_some((r.min, r.max)),
+            style: family_style(g.family),
+            tag: n.to_string(),
+            hover: format!(
+                "{n}. {}: {} {}, R_K = {} (mean of {} runs)",
+                g.label,
+                cost.value(c.mean),
+                cost.words(),
+                sci(r.mean),
+                c.n
+            ),
+        });
     }
     if marks.is_empty() {
         let mut lines = vec![
-            format!(
-                "No configuration reached R_k < {tt}, so there is nothing to place on the frontier."
-            ),
+            match cost {
+                Cost::Seconds if gs.iter().any(|g| g.reached > 0) => {
+                    format!("No run that reached R_k < {tt} recorded its seconds to the target.")
+                }
+                _ => format!(
+                    "No configuration reached R_k < {tt}, so there is nothing to place on the frontier."
+                ),
+            },
             String::new(),
         ];
         if gs.is_empty() {
@@ -209,30 +376,81 @@ pub fn frontier(view: &SweepView) -> Result<String> {
     }
     notes.insert(
         0,
-        "Each marker: the mean over the seeds of one configuration; bars: smallest to largest over the seeds.".to_string(),
+        "Each marker: the mean over the seeds of one configuration, numbered as in the table; bars: smallest to largest over the seeds.".to_string(),
     );
+    let mut series = Vec::new();
+    let mut legend = Vec::new();
+    for (fi, f) in fams.iter().enumerate() {
+        let drawn: Vec<usize> = f
+            .members
+            .iter()
+            .copied()
+            .filter(|&g| at[g].is_some())
+            .collect();
+        if drawn.is_empty() {
+            continue;
+        }
+        if drawn.len() > 1 {
+            series.push(Series {
+                points: drawn.iter().filter_map(|&g| at[g]).collect(),
+                styles: vec![LineStyle::nth(fi)],
+                hover: format!("{}, joined in order of the parameter", f.label),
+            });
+        }
+        let members: Vec<String> = drawn
+            .iter()
+            .map(|&g| format!("{} {}", g + 1, gs[g].compressor))
+            .collect();
+        legend.push(LegendEntry {
+            label: chart::truncate(&format!("{}: {}", f.label, members.join(", ")), 110),
+            style: LineStyle::nth(fi),
+            mark: Some(family_style(fi)),
+        });
+    }
+    let drawn: Vec<(usize, (f64, f64))> = (0..gs.len()).filter_map(|g| Some((g, at[g]?))).collect();
+    let pts: Vec<(f64, f64)> = drawn.iter().map(|d| d.1).collect();
+    let front = super::pareto::non_dominated(&pts);
+    let front_pts: Vec<(f64, f64)> = front.iter().map(|&k| pts[k]).collect();
+    let front_names: Vec<String> = front
+        .iter()
+        .map(|&k| (drawn[k].0 + 1).to_string())
+        .collect();
+    if front_pts.len() > 1 {
+        series.insert(
+            0,
+            Series {
+                points: super::pareto::staircase(&front_pts),
+                styles: vec![front_style()],
+                hover: format!("Pareto front: {}", front_names.join(", ")),
+            },
+        );
+    }
+    legend.push(LegendEntry {
+        label: chart::truncate(
+            &format!(
+                "Pareto front ({}): nothing else needs fewer {} and reaches a lower R_K",
+                front_names.join(", "),
+                cost.words()
+            ),
+            110,
+        ),
+        style: front_style(),
+        mark: None,
+    });
+    let spans = |m: &Mark, x: bool| {
+        let (v, s) = if x { (m.x, m.x_span) } else { (m.y, m.y_span) };
+        [v, s.map_or(v, |s| s.0), s.map_or(v, |s| s.1)]
+    };
     let x = Axis::log_with_margin(
-        &format!("nominal bits all agents sent until R_k < {tt} (log scale)"),
-        marks.iter().flat_map(|m| {
-            [
-                m.x,
-                m.x_span.map_or(m.x, |s| s.0),
-                m.x_span.map_or(m.x, |s| s.1),
-            ]
-        }),
+        &cost.axis(&tt),
+        marks.iter().flat_map(|m| spans(m, true)),
         0.08,
     );
     // the target bounds the markers from above (a run that reached it
     // ends below it): the axis reaches it, without a margin above
     let y = Axis::log_with_margin(
         "R_K = min over k of r_k = Σ_i ‖x_i,k − x*‖²  (log scale)",
-        marks.iter().flat_map(|m| {
-            [
-                m.y,
-                m.y_span.map_or(m.y, |s| s.0),
-                m.y_span.map_or(m.y, |s| s.1),
-            ]
-        }),
+        marks.iter().flat_map(|m| spans(m, false)),
         0.08,
     )
     .map(|a| match target {
@@ -260,7 +478,7 @@ pub fn frontier(view: &SweepView) -> Result<String> {
             title: String::new(),
             x,
             y,
-            series: Vec::new(),
+            series,
             hlines,
             marks,
         }],
@@ -293,7 +511,7 @@ mod tests {
         assert_eq!((g[1].runs, g[1].ok, g[1].reached), (2, 1, 0));
         assert!(g[1].bits.is_none());
         assert!(missing(&g[1]).unwrap().contains("never reached"));
-        let svg = frontier(&v).unwrap();
+        let svg = frontier(&v, Cost::Bits).unwrap();
         let doc = svg_ok(&svg);
         let text: String = doc
             .descendants()
@@ -311,16 +529,16 @@ mod tests {
             vec![0, 0],
             vec![exp("a", "ok", 0.5, Some(10_000))],
         )]);
-        svg_ok(&frontier(&one).unwrap());
+        svg_ok(&frontier(&one, Cost::Bits).unwrap());
         let none = view(vec![point(
             "0",
             vec![0, 0],
             vec![exp("a", "ok", 3.0, None)],
         )]);
-        let svg = frontier(&none).unwrap();
+        let svg = frontier(&none, Cost::Bits).unwrap();
         svg_ok(&svg);
         assert!(svg.contains("nothing to place"), "{svg}");
         let empty = view(Vec::new());
-        svg_ok(&frontier(&empty).unwrap());
+        svg_ok(&frontier(&empty, Cost::Bits).unwrap());
     }
 }

@@ -1,8 +1,7 @@
 //! The sweep's `index.html`: its facts, the frontier with its table, the
 //! grid, one row per point and experiment, the failures and the files.
 
-use super::FRONTIER;
-use super::frontier::{Spread, groups, missing};
+use super::frontier::{Cost, Spread, groups, missing};
 use super::view::{PointState, PointView, SweepView, target_text};
 use crate::report::html::{CSS, escape, fact, inline_svg, sci, status_class, thousands};
 use std::fmt::Write as _;
@@ -77,7 +76,7 @@ fn grid(out: &mut String, view: &SweepView) {
         "<section id=\"grid\"><h2>Grid</h2><p>The grid is the Cartesian product of these values, \
          the first key varying slowest. The frontier averages over <code>seed</code>.</p>\
          <div class=\"scroll\"><table><thead><tr><th>key</th><th>short name</th>\
-         <th class=\"num\">values</th><th>values</th></tr></thead><tbody>",
+         <th class=\"num\">how many</th><th>values</th></tr></thead><tbody>",
     );
     if view.keys.is_empty() {
         out.push_str(
@@ -115,23 +114,43 @@ fn spread_cell(s: Option<Spread>, f: impl Fn(f64) -> String) -> String {
     }
 }
 
-fn frontier_section(out: &mut String, view: &SweepView, svg: &str) {
+fn frontier_section(out: &mut String, view: &SweepView, svgs: &[(Cost, String)]) {
     let tt = escape(&target_text(view));
-    let _ = write!(
-        out,
-        "<section id=\"frontier\"><h2>Frontier</h2><figure>{}<figcaption>Nominal bits sent until \
-         R<sub>k</sub>&nbsp;&lt;&nbsp;{tt} (log scale) against the R<sub>K</sub> = min r<sub>k</sub> (log scale); \
-         one marker per configuration and experiment, the mean over seeds, bars from the smallest \
-         to the largest seed. Lower left is better. <code>{FRONTIER}</code></figcaption></figure>",
-        inline_svg(svg)
-    );
+    let gs = groups(view);
+    out.push_str("<section id=\"frontier\"><h2>Frontier</h2>");
+    for (cost, svg) in svgs {
+        // seconds are known only when the runs measured or modelled time
+        if *cost == Cost::Seconds && gs.iter().all(|g| g.seconds.is_none()) {
+            continue;
+        }
+        let _ = write!(
+            out,
+            "<figure id=\"{}\">{}<figcaption>{} until R<sub>k</sub>&nbsp;&lt;&nbsp;{tt} (log scale) against \
+             R<sub>K</sub> = min r<sub>k</sub> (log scale): one marker per configuration and experiment, the mean \
+             over seeds, bars from the smallest to the largest seed; marker shape and colour name the compressor \
+             family, whose configurations are joined in order of their parameter (k, b); the black staircase is \
+             the Pareto front, the configurations no other beats on both axes. Lower left is better. \
+             <a href=\"{1}\"><code>{1}</code></a></figcaption></figure>",
+            escape(cost.file().trim_end_matches(".svg")),
+            inline_svg(svg),
+            match cost {
+                Cost::Bits => "Nominal bits all agents sent",
+                Cost::WireBytes =>
+                    "Wire bytes all agents sent (headers included, every broadcast once)",
+                Cost::Seconds =>
+                    "Seconds from round 0 (measured by the process engine, modelled by [network])",
+            },
+        );
+    }
     out.push_str(
         "<div class=\"scroll\"><table><thead><tr><th class=\"num\">#</th><th>configuration</th>\
          <th class=\"num\">runs</th><th class=\"num\">ok</th><th class=\"num\">reached the target</th>\
-         <th class=\"num\">bits to the target: mean (min – max)</th>\
+         <th class=\"num\">nominal bits to the target: mean (min – max)</th>\
+         <th class=\"num\">wire bytes to the target: mean (min – max)</th>\
+         <th class=\"num\">seconds to the target: mean (min – max)</th>\
          <th class=\"num\">R<sub>K</sub> = min r<sub>k</sub>: mean (min – max)</th><th>points</th></tr></thead><tbody>",
     );
-    for (i, g) in groups(view).iter().enumerate() {
+    for (i, g) in gs.iter().enumerate() {
         let links: Vec<String> = g
             .points
             .iter()
@@ -143,13 +162,16 @@ fn frontier_section(out: &mut String, view: &SweepView, svg: &str) {
         let _ = write!(
             out,
             "<tr><td class=\"num\">{}</td><td>{}{note}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"point\">{}</td></tr>",
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td><td class=\"point\">{}</td></tr>",
             i + 1,
             escape(&g.label),
             g.runs,
             g.ok,
             g.reached,
             spread_cell(g.bits, |v| thousands(v.round() as u64)),
+            spread_cell(g.wire_bytes, |v| thousands(v.round() as u64)),
+            spread_cell(g.seconds, |v| format!("{v:.4}")),
             spread_cell(g.residual, sci),
             links.join("<br>")
         );
@@ -165,9 +187,16 @@ fn point_link(p: &PointView) -> String {
     }
 }
 
+/// The columns of the grid points table after the point and its keys.
+const POINT_COLUMNS: [&str; 3] = ["experiment", "compressor", "status"];
+
 fn points(out: &mut String, view: &SweepView) {
+    // a key whose short name is a column of its own (`compressor`) is
+    // shown by that column, per experiment, and not twice
     let varying: Vec<usize> = (0..view.keys.len())
-        .filter(|&i| view.keys[i].varying())
+        .filter(|&i| {
+            view.keys[i].varying() && !POINT_COLUMNS.contains(&view.keys[i].short.as_str())
+        })
         .collect();
     let tt = escape(&target_text(view));
     out.push_str(
@@ -212,7 +241,7 @@ fn points(out: &mut String, view: &SweepView) {
             );
         }
         if p.experiments.is_empty() {
-            out.push_str("<td colspan=\"7\">no experiments</td></tr>");
+            out.push_str("<td colspan=\"8\">no experiments</td></tr>");
             continue;
         }
         for (j, name) in p.experiments.iter().enumerate() {
@@ -226,7 +255,7 @@ fn points(out: &mut String, view: &SweepView) {
                     let _ = write!(
                         out,
                         "<td class=\"name\"><strong>{}</strong></td><td>{}</td><td><span class=\"{class}\">{}</span></td>\
-                         <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
+                         <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
                         escape(name),
                         escape(&e.compressor),
                         escape(e.status.name()),
@@ -234,6 +263,11 @@ fn points(out: &mut String, view: &SweepView) {
                         e.rounds_to_target.map_or_else(never, thousands),
                         e.bits_to_target.map_or_else(never, thousands),
                         e.wire_bytes_to_target.map_or_else(never, thousands),
+                        match (e.rounds_to_target, e.seconds_to_target) {
+                            (None, _) => never(),
+                            (Some(_), Some(t)) => format!("{t:.4}"),
+                            (Some(_), None) => "—".to_string(),
+                        },
                     );
                 }
                 None => {
@@ -245,7 +279,7 @@ fn points(out: &mut String, view: &SweepView) {
                     let _ = write!(
                         out,
                         "<td class=\"name\"><strong>{}</strong></td><td>—</td><td><span class=\"status-bad\">{status}</span></td>\
-                         <td class=\"num\">—</td><td class=\"num\">—</td><td class=\"num\">—</td><td class=\"num\">—</td></tr>",
+                         <td class=\"num\">—</td><td class=\"num\">—</td><td class=\"num\">—</td><td class=\"num\">—</td><td class=\"num\">—</td></tr>",
                         escape(name)
                     );
                 }
@@ -284,19 +318,25 @@ fn failures(out: &mut String, view: &SweepView) {
 }
 
 fn files(out: &mut String) {
+    let link = |f: &str| format!("<a href=\"{0}\"><code>{0}</code></a>", escape(f));
     let _ = write!(
         out,
         "<section id=\"files\"><h2>Files</h2><ul class=\"notes\">\
-         <li><code>sweep.csv</code>: one row per grid point and experiment (header documented in README.md)</li>\
-         <li><code>{FRONTIER}</code>: the frontier plot above</li>\
-         <li><code>sweep.toml</code>: the sweep file as run</li>\
-         <li><code>runs/&lt;point&gt;/</code>: each point's run folder, as <code>cpsgd run</code> writes it</li>\
-         </ul></section>"
+         <li>{}: one row per grid point and experiment (header documented in README.md)</li>\
+         <li>{}, {}, {}: the frontier figures above, by nominal bits, wire bytes and seconds</li>\
+         <li>{}: the sweep file as run</li>\
+         <li><a href=\"runs/\"><code>runs/&lt;point&gt;/</code></a>: each point's run folder, as <code>cpsgd run</code> writes it</li>\
+         </ul></section>",
+        link("sweep.csv"),
+        link(Cost::Bits.file()),
+        link(Cost::WireBytes.file()),
+        link(Cost::Seconds.file()),
+        link("sweep.toml"),
     );
 }
 
 /// The sweep page.
-pub fn page(view: &SweepView, frontier_svg: &str) -> String {
+pub fn page(view: &SweepView, frontier_svgs: &[(Cost, String)]) -> String {
     let mut out = String::new();
     let _ = write!(
         out,
@@ -306,7 +346,7 @@ pub fn page(view: &SweepView, frontier_svg: &str) -> String {
         escape(&view.source)
     );
     header(&mut out, view);
-    frontier_section(&mut out, view, frontier_svg);
+    frontier_section(&mut out, view, frontier_svgs);
     grid(&mut out, view);
     points(&mut out, view);
     failures(&mut out, view);
@@ -328,7 +368,12 @@ mod tests {
             vec![0, 0],
             vec![exp("a", "ok", 0.5, Some(10_000))],
         )]);
-        let page = page(&one, &frontier(&one).unwrap());
+        let svgs: Vec<(Cost, String)> = Cost::ALL
+            .iter()
+            .map(|&c| (c, frontier(&one, c).unwrap()))
+            .collect();
+        let page = page(&one, &svgs);
+        assert!(page.contains("href=\"sweep.csv\""), "the files are linked");
         assert!(page.contains("href=\"runs/0/index.html\""));
         assert!(!page.contains("http"), "the page fetches nothing");
     }
