@@ -76,7 +76,8 @@ pub fn budgets(spent: impl Iterator<Item = u64>) -> Vec<u64> {
     out
 }
 
-/// The section of the page; empty when no experiment has a trace.
+/// The section of the page: one table per kind of budget; empty when no
+/// finished experiment spent anything.
 pub fn section(run: &Run) -> String {
     let finished = || {
         run.experiments
@@ -94,34 +95,42 @@ pub fn section(run: &Run) -> String {
     }
     let mut out = String::from(
         "<section id=\"budget\"><h2>At equal budgets</h2><p>R<sub>K</sub> = min r<sub>k</sub> each experiment had \
-         reached once all agents together had sent the budget, at its last logged round within it (the round in \
-         brackets); the lowest of each column in bold. The budgets are 1/100, 1/10 and all of the least that any \
-         finished experiment sent, so every finished experiment has a value; — for one that stopped before.</p>\
-         <div class=\"scroll\"><table><thead><tr><th>experiment</th>",
+         reached once all agents together had sent the budget, at its last logged round within it (the round \
+         below); the lowest of each column in bold. The budgets are 1/100, 1/10 and all of the least that any \
+         finished experiment sent, so every finished experiment has a value; — for one that stopped before.</p>",
     );
     for (spend, bs) in &plans {
-        for b in bs {
-            let _ = write!(
-                out,
-                "<th class=\"num\">{} {}</th>",
-                thousands(*b),
-                spend.words()
-            );
-        }
+        table(&mut out, run, *spend, bs);
+    }
+    out.push_str("</section>");
+    out
+}
+
+fn table(out: &mut String, run: &Run, spend: Spend, budgets: &[u64]) {
+    let _ = write!(
+        out,
+        "<div class=\"scroll\"><table><thead><tr><th>experiment</th>"
+    );
+    for b in budgets {
+        let _ = write!(
+            out,
+            "<th class=\"num\">{} {}</th>",
+            thousands(*b),
+            spend.words()
+        );
     }
     out.push_str("</tr></thead><tbody>");
     let cells: Vec<Vec<Option<(f64, u64)>>> = run
         .experiments
         .iter()
         .map(|e| {
-            plans
+            budgets
                 .iter()
-                .flat_map(|(s, bs)| bs.iter().map(|&b| at_budget(&e.trace, *s, b)))
+                .map(|&b| at_budget(&e.trace, spend, b))
                 .collect()
         })
         .collect();
-    let columns = cells.first().map_or(0, Vec::len);
-    let best: Vec<f64> = (0..columns)
+    let best: Vec<f64> = (0..budgets.len())
         .map(|c| {
             cells
                 .iter()
@@ -148,7 +157,7 @@ pub fn section(run: &Run) -> String {
                     };
                     let _ = write!(
                         out,
-                        "<td class=\"num\">{v} <span class=\"err\">(round {})</span></td>",
+                        "<td class=\"num\">{v}<div class=\"err\">round {}</div></td>",
                         thousands(*round)
                     );
                 }
@@ -157,8 +166,7 @@ pub fn section(run: &Run) -> String {
         }
         out.push_str("</tr>");
     }
-    out.push_str("</tbody></table></div></section>");
-    out
+    out.push_str("</tbody></table></div>");
 }
 
 #[cfg(test)]

@@ -269,6 +269,58 @@ impl Axis {
         })
     }
 
+    /// Like [`Axis::log_with_margin`], but when the values span little
+    /// more than a decade the ends snap to a whole multiple of a power of
+    /// ten (4e4, 9e4) rather than to whole decades, so close values spread
+    /// over the width; labelled ticks at 1, 2 and 5 times each power, or
+    /// at every multiple when those are fewer than three, light lines at
+    /// every multiple.
+    pub fn log_narrow(desc: &str, values: impl Iterator<Item = f64>, margin: f64) -> Option<Self> {
+        let values: Vec<f64> = values.filter(|v| v.is_finite() && *v > 0.0).collect();
+        let logs: Vec<f64> = values.iter().map(|v| v.log10()).collect();
+        let a = logs.iter().copied().fold(f64::INFINITY, f64::min);
+        let b = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if logs.is_empty() || b - a + 2.0 * margin > 1.2 {
+            return Self::log_with_margin(desc, values.into_iter(), margin);
+        }
+        const EPS: f64 = 1e-9;
+        // the multiple of the decade at or below (above) 10^v
+        let down = |v: f64| {
+            let d = v.floor();
+            let m = (10f64.powf(v - d) + EPS).floor().clamp(1.0, 9.0);
+            d + m.log10()
+        };
+        let up = |v: f64| {
+            let d = v.floor();
+            let m = (10f64.powf(v - d) - EPS).ceil().clamp(1.0, 10.0);
+            d + m.log10()
+        };
+        let (lo, hi) = (down(a - margin), up(b + margin));
+        let within = |t: f64| t >= lo - EPS && t <= hi + EPS;
+        let decades = lo.floor() as i64..=hi.ceil() as i64;
+        let multiples = |ms: &'static [u8]| -> Vec<f64> {
+            decades
+                .clone()
+                .flat_map(|d| ms.iter().map(move |&m| d as f64 + f64::from(m).log10()))
+                .filter(|&t| within(t))
+                .collect()
+        };
+        let every = multiples(&[1, 2, 3, 4, 5, 6, 7, 8, 9]);
+        let mut ticks = multiples(&[1, 2, 5]);
+        if ticks.len() < 3 {
+            ticks = every.clone();
+        }
+        Some(Self {
+            desc: desc.to_string(),
+            log: true,
+            lo,
+            hi,
+            ticks,
+            minor: every,
+            format: Format::Log,
+        })
+    }
+
     /// This log axis, widened to whole decades holding `v` too (no
     /// margin); unchanged when `v` cannot be shown.
     pub fn reaching(mut self, v: f64) -> Self {
@@ -968,6 +1020,21 @@ mod tests {
         );
         let exact = Axis::log("r", [1.0, 100.0].into_iter()).unwrap();
         assert_eq!((exact.lo, exact.hi), (0.0, 2.0));
+    }
+
+    #[test]
+    fn narrow_log_axes_snap_to_multiples_of_a_power_of_ten() {
+        let a = Axis::log_narrow("x", [52_000.0, 81_000.0].into_iter(), 0.02).unwrap();
+        assert!((a.lo - 4e4f64.log10()).abs() < 1e-12, "{}", a.lo);
+        assert!((a.hi - 9e4f64.log10()).abs() < 1e-12, "{}", a.hi);
+        let labels: Vec<String> = a.ticks.iter().map(|&t| log_label(10f64.powf(t))).collect();
+        assert_eq!(labels, ["4e4", "5e4", "6e4", "7e4", "8e4", "9e4"]);
+        let b = Axis::log_narrow("x", [1.5e4, 8.1e4].into_iter(), 0.02).unwrap();
+        let labels: Vec<String> = b.ticks.iter().map(|&t| log_label(10f64.powf(t))).collect();
+        assert_eq!(labels, ["1e4", "2e4", "5e4"]);
+        // a wide span keeps whole decades
+        let w = Axis::log_narrow("x", [10.0, 1e4].into_iter(), 0.02).unwrap();
+        assert_eq!((w.lo, w.hi), (0.0, 5.0));
     }
 
     #[test]

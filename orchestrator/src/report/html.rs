@@ -66,6 +66,7 @@ td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; }
 td.num { white-space: nowrap; }
 tbody tr:nth-child(even) td { background: #fafbfc; }
 .scroll { overflow-x: auto; }
+.scroll + .scroll { margin-top: 16px; }
 .verdict { display: inline-block; padding: 1px 8px; border-radius: 10px; font-weight: 600;
   white-space: nowrap; }
 .holds { background: #dff1e3; color: #1c5e2b; }
@@ -200,8 +201,11 @@ fn header(out: &mut String, run: &Run) {
     }
     let _ = write!(
         out,
-        "<header><h1>cpsgd run report</h1><p class=\"sub\">{} experiments from {}, written by cpsgd {}</p><dl class=\"facts\">",
-        s.experiments.len(),
+        "<header><h1>cpsgd run report</h1><p class=\"sub\">{} from {}, written by cpsgd {}</p><dl class=\"facts\">",
+        match s.experiments.len() {
+            1 => "1 experiment".to_string(),
+            n => format!("{n} experiments"),
+        },
         escape(&s.config_source),
         escape(&s.cpsgd_version)
     );

@@ -30,7 +30,7 @@ const ROW_H: i32 = 34;
 const BAR_H: i32 = 20;
 const LABEL_W: i32 = 230;
 const RIGHT: i32 = 30;
-const AXIS_H: i32 = 56;
+const AXIS_H: i32 = 76;
 const LINE_H: i32 = 22;
 const FONT: &str = "sans-serif";
 
@@ -124,11 +124,18 @@ pub fn phases(run: &Run) -> String {
     let height = legend_y + (legend_rows + notes.len() as i32) * LINE_H + 16;
     let width = WIDTH as i32;
     let (x0, x1) = (LABEL_W, width - RIGHT);
-    let ticks = if hi > 0.0 {
-        linear_ticks(0.0, hi * 1.05)
+    // ticks up to the first at or past the longest bar, which ends the axis
+    let mut ticks = if hi > 0.0 {
+        linear_ticks(0.0, hi)
     } else {
         Vec::new()
     };
+    if let [.., a, b] = ticks[..] {
+        let step = b - a;
+        while step > 0.0 && ticks.last().is_some_and(|&t| t < hi) {
+            ticks.push(ticks[ticks.len() - 1] + step);
+        }
+    }
     let top = ticks
         .last()
         .copied()

@@ -441,7 +441,7 @@ pub fn frontier(view: &SweepView, cost: Cost) -> Result<String> {
         let (v, s) = if x { (m.x, m.x_span) } else { (m.y, m.y_span) };
         [v, s.map_or(v, |s| s.0), s.map_or(v, |s| s.1)]
     };
-    let x = Axis::log_with_margin(
+    let x = Axis::log_narrow(
         &cost.axis(&tt),
         marks.iter().flat_map(|m| spans(m, true)),
         0.08,

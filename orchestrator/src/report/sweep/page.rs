@@ -130,7 +130,7 @@ fn frontier_section(out: &mut String, view: &SweepView, svgs: &[(Cost, String)])
              over seeds, bars from the smallest to the largest seed; marker shape and colour name the compressor \
              family, whose configurations are joined in order of their parameter (k, b); the black staircase is \
              the Pareto front, the configurations no other beats on both axes. Lower left is better. \
-             <a href=\"{1}\"><code>{1}</code></a></figcaption></figure>",
+             <a href=\"{file}\"><code>{file}</code></a></figcaption></figure>",
             escape(cost.file().trim_end_matches(".svg")),
             inline_svg(svg),
             match cost {
@@ -138,8 +138,9 @@ fn frontier_section(out: &mut String, view: &SweepView, svgs: &[(Cost, String)])
                 Cost::WireBytes =>
                     "Wire bytes all agents sent (headers included, every broadcast once)",
                 Cost::Seconds =>
-                    "Seconds from round 0 (measured by the process engine, modelled by [network])",
+                    "Seconds from round 0 (process engine: measured; in-process: the modelled clock, the measured computation plus [network]'s links when set)",
             },
+            file = escape(cost.file()),
         );
     }
     out.push_str(
@@ -219,7 +220,7 @@ fn points(out: &mut String, view: &SweepView) {
          <th class=\"num\">R<sub>K</sub> = min r<sub>k</sub></th>\
          <th class=\"num\">first round with R<sub>k</sub>&nbsp;&lt;&nbsp;{tt}</th>\
          <th class=\"num\">bits sent by then</th><th class=\"num\">wire bytes by then</th>\
-         </tr></thead><tbody>"
+         <th class=\"num\">seconds by then</th></tr></thead><tbody>"
     );
     for p in &view.points {
         let rows = p.experiments.len().max(1);
@@ -374,6 +375,17 @@ mod tests {
             .collect();
         let page = page(&one, &svgs);
         assert!(page.contains("href=\"sweep.csv\""), "the files are linked");
+        // every table's header has a cell for each cell of its first row
+        for table in page.split("<table>").skip(1) {
+            let head = &table[..table.find("</thead>").unwrap()];
+            let body = &table[table.find("<tbody>").unwrap()..];
+            let first = &body[..body.find("</tr>").unwrap()];
+            assert_eq!(
+                head.matches("<th>").count() + head.matches("<th ").count(),
+                first.matches("<td>").count() + first.matches("<td ").count(),
+                "{head}\n{first}"
+            );
+        }
         assert!(page.contains("href=\"runs/0/index.html\""));
         assert!(!page.contains("http"), "the page fetches nothing");
     }
