@@ -35,6 +35,16 @@ impl ResidualAxis {
         }
     }
 
+    /// The unit of a hover text: `round`, `nominal bits`, `wire bytes`, `s`.
+    fn short(self) -> &'static str {
+        match self {
+            ResidualAxis::Round => "round",
+            ResidualAxis::Bits => "nominal bits",
+            ResidualAxis::WireBytes => "wire bytes",
+            ResidualAxis::Time => "s",
+        }
+    }
+
     fn desc(self) -> &'static str {
         match self {
             ResidualAxis::Round => "round k",
@@ -118,11 +128,22 @@ fn series_of(
         .collect()
 }
 
-/// `name: what y at the last point`, the hover text of a curve.
-fn last_point(c: &Curve<'_>, what: &str) -> String {
+/// `name: what = y at <x> x` of the last point, the hover text of a
+/// curve; `x` is `round`, `nominal bits`, `wire bytes` or `s`.
+fn last_point(c: &Curve<'_>, what: &str, x: &str) -> String {
     let name = &c.experiment.summary.name;
     match c.points.last() {
-        Some(&(x, y)) => format!("{name}: {what} = {} at x = {}", sci(y), sci(x)),
+        Some(&(px, py)) => {
+            let at = if px.fract() == 0.0 && (0.0..1e15).contains(&px) {
+                super::html::thousands(px as u64)
+            } else {
+                sci(px)
+            };
+            match x {
+                "s" => format!("{name}: {what} = {} at {at} s", sci(py)),
+                _ => format!("{name}: {what} = {} at {x} {at}", sci(py)),
+            }
+        }
         None => name.clone(),
     }
 }
@@ -133,6 +154,7 @@ fn series_and_legend(
     curves: &[Curve<'_>],
     missing: &str,
     what: &str,
+    x: &str,
 ) -> (Vec<Series>, Vec<LegendEntry>, Vec<String>) {
     let refs: Vec<&[(f64, f64)]> = curves.iter().map(|c| c.points.as_slice()).collect();
     let dups = duplicates(&refs);
@@ -164,7 +186,7 @@ fn series_and_legend(
                 series.push(Series {
                     points: pts.clone(),
                     styles: vec![style],
-                    hover: last_point(c, what),
+                    hover: last_point(c, what, x),
                 });
             }
         }
@@ -202,12 +224,13 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
         &cs,
         "no positive, finite R_k to draw on a log axis",
         "last R_k",
+        x.short(),
     );
     // the raw residual first, so the running minimum is drawn over it
     let pale = series_of(
         &raw,
         |i| LineStyle::nth(i).lighter(),
-        |c| last_point(c, "raw r_k, last"),
+        |c| last_point(c, "raw r_k, last", x.short()),
     );
     let target = run.summary.target_residual;
     let all_y = series
@@ -249,13 +272,13 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
                 },
                 tag: String::new(),
                 hover: format!(
-                    "{}: R_k = {} < {} first at round {} ({} = {})",
+                    "{}: R_k = {} < {} first at round {} ({} {})",
                     e.summary.name,
                     sci(hit.min_residual),
                     run.summary.target_text(),
                     hit.round,
-                    x.desc(),
-                    sci(x.of(hit))
+                    sci(x.of(hit)),
+                    x.short()
                 ),
             });
         }
@@ -324,7 +347,7 @@ pub fn convergence(run: &Run) -> Result<String> {
                 .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
                 .collect()
         });
-        let series = series_of(&cs, LineStyle::nth, |c| last_point(c, ptitle));
+        let series = series_of(&cs, LineStyle::nth, |c| last_point(c, ptitle, "round"));
         let y = Axis::log(
             desc,
             series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
@@ -360,7 +383,7 @@ pub fn convergence(run: &Run) -> Result<String> {
     let cs = curves(run, |e| {
         e.trace.iter().map(|r| (r.round as f64, 1.0)).collect()
     });
-    let (_, legend, notes) = series_and_legend(&cs, "no trace rows", "");
+    let (_, legend, notes) = series_and_legend(&cs, "no trace rows", "", "round");
     if panels.is_empty() {
         let mut lines = vec![
             "Nothing to draw: no positive, finite consensus error or gradient norm.".to_string(),
@@ -404,6 +427,7 @@ pub fn bytes_per_round(run: &Run) -> Result<String> {
         &cs,
         "a single trace row: no round to take a difference over",
         "wire bytes per agent in the last round",
+        "round",
     );
     let title = "Wire bytes per agent per round (headers included)";
     if series.is_empty() {
