@@ -248,14 +248,28 @@ fn check_v2_header(b: &[u8]) -> Result<(), TelemetryError> {
     };
     let ok =
         u32_at(12) == Some(SIGFIG as u32) && u64_at(16) == Some(1) && u64_at(24) == Some(MAX_NS);
-    if ok {
-        Ok(())
-    } else {
-        Err(TelemetryError::Record(
+    if !ok {
+        return Err(TelemetryError::Record(
             "a histogram header with other bounds".into(),
-        ))
+        ));
     }
+    // the deserializer zero-fills a buffer of the declared payload length
+    // before it reads: a declared 4 GiB would be allocated and touched
+    let declared = u32_at(4).map(|n| n as usize);
+    if declared != Some(b.len().saturating_sub(V2_HEADER_LEN)) {
+        return Err(TelemetryError::Record(format!(
+            "a histogram whose header declares a payload of {} bytes in {} bytes",
+            declared.unwrap_or(0),
+            b.len().saturating_sub(V2_HEADER_LEN)
+        )));
+    }
+    Ok(())
 }
+
+/// Bytes of a V2 histogram header: cookie, payload length, normalizing
+/// offset, significant digits, lowest and highest values, and the
+/// integer-to-double ratio.
+const V2_HEADER_LEN: usize = 40;
 
 struct Reader<'a> {
     b: &'a [u8],
@@ -315,6 +329,28 @@ mod tests {
         let mut long = buf.clone();
         long.push(0);
         assert!(AgentStats::decode(&long, &[2, 5]).is_err());
+    }
+
+    #[test]
+    fn a_histogram_declaring_more_payload_than_it_holds_is_rejected_before_it_is_built() {
+        let mut buf = Vec::new();
+        sample().encode(&mut buf);
+        // the first histogram's V2 cookie, then its big-endian payload length
+        let at = buf
+            .windows(3)
+            .position(|w| w == [0x1c, 0x84, 0x93])
+            .expect("a V2 cookie")
+            + 4;
+        for declared in [u32::MAX, 0] {
+            let mut bad = buf.clone();
+            bad[at..at + 4].copy_from_slice(&declared.to_be_bytes());
+            let e = AgentStats::decode(&bad, &[2, 5]).unwrap_err();
+            assert!(
+                e.to_string()
+                    .contains(&format!("declares a payload of {declared} bytes")),
+                "{e}"
+            );
+        }
     }
 
     #[test]
