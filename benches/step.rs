@@ -80,6 +80,7 @@ impl<'a> Stepper<'a> {
             oracle: plan.problem.oracle,
             seed: 1,
             wire: plan.config.wire_float,
+            changing_graph: false,
         })
         .expect("agent")
     }

@@ -224,6 +224,7 @@ pub fn wire_header(data: &[u8]) {
         codec: c.id(),
         payload_len: c.payload_len(),
         wire: c.wire_float(),
+        recipient: h.recipient(),
     };
     match h.check(&want, payload.len()) {
         Ok(()) => {

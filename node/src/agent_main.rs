@@ -145,7 +145,8 @@ fn run(
         IoxTelemetry::open(&node, plan.agents(), crate::telemetry::max_sample_len(d))?;
     let result = match kind {
         TransportKind::Iceoryx2 => {
-            let ports = IoxPorts::open(&node, &plan.graph, id, max_payload)?;
+            let buffer = crate::transport::names::outbox_buffer(plan);
+            let ports = IoxPorts::open(&node, &plan.graph, id, max_payload, buffer)?;
             let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
             let mut transport = ports.transport(wait, plan.agents() > cores)?;
             drive(plan, id, bench, fault, &mut transport, &mut telemetry)

@@ -86,15 +86,17 @@ pub fn run<T: Transport>(
             msg_bytes,
             aborted: &[],
             timeout: round_timeout(plan, slowest, msg_bytes),
+            changing: false,
         };
         got.fill(false);
-        let want = |sender: usize| Expected {
-            sender: sender as u32,
+        let want = |slot: usize| Expected {
+            sender: nb[slot] as u32,
             experiment: 0,
             round: t,
             codec: CodecId::Identity,
             payload_len: payload,
             wire: WireFloat::F32,
+            recipient: None,
         };
         let check = |slot: usize, p: &[u8]| {
             let b = pattern(t, nb[slot]);

@@ -21,9 +21,10 @@ use crate::runtime::{NodeError, stopped};
 use crate::signals;
 use crate::stats::AgentStats;
 use crate::transport::Transport;
+use shared::compress::FORMAT_VERSION;
 use shared::config::Plan;
 use shared::links::Incoming;
-use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
+use shared::wire::{Expected, HEADER_LEN, MAGIC, MessageHeader, ProtocolError};
 use std::cmp::Ordering;
 use std::time::{Duration, Instant};
 
@@ -65,6 +66,10 @@ pub struct Round<'a> {
     pub aborted: &'a [bool],
     /// The deadline of the whole round.
     pub timeout: Duration,
+    /// The graph changes from round to round: a neighbour's messages that
+    /// are not for this agent (sent while the edge was down, or to another
+    /// neighbour alone) are dropped.
+    pub changing: bool,
 }
 
 /// How a round's wait ended.
@@ -115,8 +120,13 @@ fn classify(
         };
     }
     let exp = h.experiment as usize;
-    if exp < e && r.aborted.get(exp) == Some(&true) && h.sender == sender as u32 {
-        // left in the queue by an aborted experiment
+    let left = r.aborted.get(exp) == Some(&true) || r.changing;
+    if exp < e && left && h.sender == sender as u32 {
+        // left in the queue by an aborted experiment, or on a changing
+        // graph by any earlier one (this agent took all that was its own)
+        return Seen::Stale;
+    }
+    if r.changing && exp == e && not_for(h, r.agent, want) {
         return Seen::Stale;
     }
     if let Err(err) = h.check(want, payload.len()) {
@@ -134,9 +144,28 @@ fn classify(
     }
 }
 
+/// On a changing graph: whether `h`, a well-formed message of the current
+/// experiment from the expected sender, is one the sender meant for other
+/// neighbours. Ours for this round comes before anything of a later
+/// round, so a later round is never dropped (it fails the check).
+fn not_for(h: MessageHeader, agent: usize, want: &Expected) -> bool {
+    if h.magic != MAGIC || h.version != FORMAT_VERSION || h.sender != want.sender {
+        return false;
+    }
+    let mine = Some(agent as u32);
+    match h.recipient() {
+        Some(_) if h.recipient() != mine => h.round <= want.round,
+        // ours, or a shared one for this round where ours is its own
+        Some(_) => false,
+        None => h.round < want.round || (h.round == want.round && want.recipient == mine),
+    }
+}
+
 /// Waits for every neighbour's round-`r.round` message; `got` (one flag
-/// per slot, all false) marks the slots taken. `want` says what the
-/// message of a sender must be; `take(slot, payload)` uses it. With
+/// per slot) marks the slots taken, and comes in with the slots not to
+/// wait for (edges down this round) already marked. `want(slot)` says
+/// what the message of that slot's sender must be; `take(slot, payload)`
+/// uses it. With
 /// `links`, the round completes at the latest modelled arrival.
 pub fn gather<T: Transport>(
     transport: &mut T,
@@ -149,7 +178,7 @@ pub fn gather<T: Transport>(
 ) -> Result<Gathered, NodeError> {
     let nb = r.neighbors;
     let deg = nb.len();
-    let mut have = 0;
+    let mut have = got.iter().filter(|&&g| g).count();
     let mut decode_ns = 0;
     let mut last_ns = now_ns();
     let mut arrival_ns = 0;
@@ -161,7 +190,7 @@ pub fn gather<T: Transport>(
                 continue;
             }
             let sender = nb[slot];
-            let expected = want(sender);
+            let expected = want(slot);
             loop {
                 let seen = transport.receive(slot, |h, payload| {
                     classify(h, payload, sender, r, &expected, |p| take(slot, p))

@@ -15,6 +15,7 @@ use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
 use crate::transport::{Transport, TransportError};
 use shared::algorithm::{Agent, AgentSetup, StepError};
 use shared::config::Plan;
+use shared::dynamics::RoundGraph;
 use shared::links::Incoming;
 use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
 use std::time::Duration;
@@ -95,6 +96,12 @@ pub fn run<T: Transport>(
     let mut scratch = Vec::new();
     let mut aborted = vec![false; plan.experiments.len()];
     let mut got = vec![false; nb.len()];
+    // a changing graph: this round's edges, whom each message is for, and
+    // what each neighbour's message to this agent is
+    let changing = plan.changing_graph();
+    let mut round_graph = RoundGraph::new();
+    let mut to = vec![false; nb.len()];
+    let mut recipient: Vec<Option<u32>> = vec![None; nb.len()];
     let mut slowest = Duration::ZERO;
     let rounds = plan.rounds();
     let log_every = plan.config.log_every;
@@ -109,6 +116,7 @@ pub fn run<T: Transport>(
             oracle: plan.problem.oracle,
             seed: plan.config.seed,
             wire: plan.config.wire_float,
+            changing_graph: plan.changing_graph().is_some(),
         })
         .map_err(NodeError::Setup)?;
         stats.reset();
@@ -116,13 +124,14 @@ pub fn run<T: Transport>(
         let msg_bytes = (HEADER_LEN + len) as u64;
         let nominal = agent.nominal_bits();
         let (codec, wire) = (agent.codec(), agent.wire_float());
-        let want = move |sender: usize, round: u64| Expected {
+        let want = move |sender: usize, round: u64, recipient: Option<u32>| Expected {
             sender: sender as u32,
             experiment: e as u32,
             round,
             codec,
             payload_len: len,
             wire,
+            recipient,
         };
         let (mut bits, mut wire_bytes) = (0u64, 0u64);
         let mut incoming = plan
@@ -153,20 +162,33 @@ pub fn run<T: Transport>(
                 return Err(stopped());
             }
             let t0 = now_ns();
+            if let Some(d) = changing {
+                round_graph.derive(&plan.graph, d, t);
+                agent.enter_round(&round_graph);
+            }
             agent.compute_gradient();
             let t1 = now_ns();
             let header = MessageHeader::new(id as u32, e as u32, t, codec, wire, len, 0);
-            if let Err(err) = transport.send(header, len, |buf| agent.encode(buf))? {
-                divergence = Some(err);
-                send_abort(transport, id, e, t, codec)?;
-                status = Status::Diverged;
-                break;
-            }
+            let sent = match changing {
+                None => transport
+                    .send(header, len, |buf| agent.encode(buf))?
+                    .map(|()| 1),
+                Some(_) => send_round(transport, &mut agent, header, &mut to)?,
+            };
+            let sent = match sent {
+                Ok(k) => k,
+                Err(err) => {
+                    divergence = Some(err);
+                    send_abort(transport, id, e, t, codec)?;
+                    status = Status::Diverged;
+                    break;
+                }
+            };
             let t2 = now_ns();
-            bits += nominal;
-            wire_bytes += msg_bytes;
-            stats.messages_published += 1;
-            stats.bytes_published += msg_bytes;
+            bits += nominal * sent;
+            wire_bytes += msg_bytes * sent;
+            stats.messages_published += sent;
+            stats.bytes_published += msg_bytes * sent;
             let round = Round {
                 agent: id,
                 neighbors: &nb,
@@ -175,15 +197,20 @@ pub fn run<T: Transport>(
                 msg_bytes,
                 aborted: &aborted,
                 timeout: round_timeout(plan, slowest, msg_bytes),
+                changing: changing.is_some(),
             };
-            got.fill(false);
+            for (s, g) in got.iter_mut().enumerate() {
+                // a down edge: nothing to wait for
+                *g = !agent.edge_up(s);
+                recipient[s] = (!agent.receives_shared(s)).then_some(id as u32);
+            }
             let g = gather(
                 transport,
                 &round,
                 incoming.as_mut(),
                 &mut got,
                 &mut stats,
-                |sender| want(sender, t),
+                |slot| want(nb[slot], t, recipient[slot]),
                 |slot, payload| agent.absorb(slot, payload).map_err(ProtocolError::Decode),
             )?;
             let (last_ns, decode_ns) = match g {
@@ -244,6 +271,40 @@ pub fn run<T: Transport>(
     transport.finish(startup)?;
     sink.send(head(kind::FINISHED, plan.experiments.len()), 0, &mut |_| {})?;
     Ok(())
+}
+
+/// Sends round `header.round`'s messages on a changing graph: the shared
+/// one to the neighbours whose edge uses it, then one of its own to each
+/// split edge that is up; returns how many were sent. `to` is scratch,
+/// one flag per slot.
+fn send_round<T: Transport>(
+    transport: &mut T,
+    agent: &mut Agent,
+    header: MessageHeader,
+    to: &mut [bool],
+) -> Result<Result<u64, StepError>, NodeError> {
+    let len = agent.payload_len();
+    let mut sent = 0;
+    if agent.sends_shared() {
+        for (s, t) in to.iter_mut().enumerate() {
+            *t = agent.edge_up(s) && agent.receives_shared(s);
+        }
+        if let Err(e) = transport.send_to(header, len, to, |buf| agent.encode(buf))? {
+            return Ok(Err(e));
+        }
+        sent += 1;
+    }
+    for k in 0..agent.edge_targets().len() {
+        let s = agent.edge_targets()[k];
+        to.fill(false);
+        to[s] = true;
+        let h = header.to_one(agent.neighbor(s) as u32);
+        if let Err(e) = transport.send_to(h, len, to, |buf| agent.encode_edge(s, buf))? {
+            return Ok(Err(e));
+        }
+        sent += 1;
+    }
+    Ok(Ok(sent))
 }
 
 fn send_abort<T: Transport>(

@@ -159,7 +159,9 @@ fn iceoryx2_round_loop_does_not_allocate() {
                     let (plan, cfg) = (&plan, &cfg);
                     s.spawn(move || {
                         let node = iox::node(cfg, &format!("agent{id}")).unwrap();
-                        let ports = IoxPorts::open(&node, &plan.graph, id, payload).unwrap();
+                        let buffer = names::outbox_buffer(plan);
+                        let ports =
+                            IoxPorts::open(&node, &plan.graph, id, payload, buffer).unwrap();
                         let mut t = ports.transport(wait, false).unwrap();
                         let mut rec = recorder(dim);
                         runtime::run(plan, id, &mut t, &mut rec).unwrap();

@@ -284,7 +284,7 @@ pub struct ExperimentSummary {
     /// `time_s` of the last round (null in summaries of older versions).
     #[serde(with = "nan_as_null", default = "nan")]
     pub time_s: f64,
-    /// Traffic per link, on a modelled network.
+    /// Traffic per link, on a modelled network whose graph is fixed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub links: Option<LinkFigures>,
     /// Wall time, s.
@@ -480,17 +480,24 @@ pub fn experiment_summary(
         wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
         seconds_to_target: progress.hit.map(|h| h.time_s).filter(|t| t.is_finite()),
         time_s: last.map_or(f64::NAN, |r| r.time_s),
-        links: inst.plan.network.as_ref().and_then(|net| {
-            let rounds = last.map_or(0, |r| r.round);
-            let bytes = (codec.payload_len() + HEADER_LEN) as u64;
-            LinkFigures::new(
-                net,
-                &inst.plan.graph,
-                bytes,
-                rounds,
-                last.map_or(0.0, |r| r.time_s),
-            )
-        }),
+        // the figures assume every edge carries one message per round: not
+        // on a graph that changes
+        links: inst
+            .plan
+            .network
+            .as_ref()
+            .filter(|_| inst.plan.changing_graph().is_none())
+            .and_then(|net| {
+                let rounds = last.map_or(0, |r| r.round);
+                let bytes = (codec.payload_len() + HEADER_LEN) as u64;
+                LinkFigures::new(
+                    net,
+                    &inst.plan.graph,
+                    bytes,
+                    rounds,
+                    last.map_or(0.0, |r| r.time_s),
+                )
+            }),
         wall_seconds,
         rounds_per_second: None,
         latency: None,

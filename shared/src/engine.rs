@@ -4,6 +4,7 @@
 
 use crate::algorithm::{Agent, AgentSetup, StepError};
 use crate::config::Plan;
+use crate::dynamics::RoundGraph;
 use crate::links::{Compute, SenderLinks};
 use crate::metrics::{Evaluator, TraceBuilder, TraceRow};
 use crate::problem::{Optimum, OptimumError, Problem, default_starts, given, search, start_points};
@@ -86,6 +87,7 @@ impl Instance {
                     oracle: plan.problem.oracle,
                     seed: plan.config.seed,
                     wire: plan.config.wire_float,
+                    changing_graph: plan.changing_graph().is_some(),
                 })
                 .map_err(EngineError::Setup)
             })
@@ -187,31 +189,35 @@ impl Clock {
     }
 
     /// Agent `j` encoded its round-`t` message of `bytes` after starting
-    /// its gradient at real time `t0`.
-    fn sent(&mut self, j: usize, t: u64, t0: u64, bytes: u64) {
-        let compute = self.fixed.unwrap_or_else(|| self.took(t0));
-        let s = self.start[j] + compute;
-        self.sent[j] = s;
+    /// its gradient at real time `t0`, for the neighbours whose slot
+    /// `to` admits.
+    fn sent(&mut self, j: usize, t: u64, t0: u64, bytes: u64, to: impl Fn(usize) -> bool) {
+        let s = self.computed(j, t0);
         match &mut self.links {
             Some(links) => {
                 let (latest, receivers) = (&mut self.latest, &self.receivers[j]);
-                links[j].send(
-                    t,
-                    s,
-                    bytes,
-                    |_| true,
-                    |k, d| {
-                        let i = receivers[k];
-                        latest[i] = latest[i].max(d.arrival_ns);
-                    },
-                );
+                links[j].send(t, s, bytes, to, |k, d| {
+                    let i = receivers[k];
+                    latest[i] = latest[i].max(d.arrival_ns);
+                });
             }
             None => {
-                for &i in &self.receivers[j] {
-                    self.latest[i] = self.latest[i].max(s);
+                for (k, &i) in self.receivers[j].iter().enumerate() {
+                    if to(k) {
+                        self.latest[i] = self.latest[i].max(s);
+                    }
                 }
             }
         }
+    }
+
+    /// Agent `j` is done computing its round (gradient and encodes,
+    /// started at real `t0`); returns that time.
+    fn computed(&mut self, j: usize, t0: u64) -> u64 {
+        let compute = self.fixed.unwrap_or_else(|| self.took(t0));
+        let s = self.start[j] + compute;
+        self.sent[j] = s;
+        s
     }
 
     /// Agent `i` decoded its neighbours' messages, starting at real `t0`.
@@ -254,6 +260,42 @@ pub fn run_experiment(
     let graph = &inst.plan.graph;
     let mut payloads: Vec<Vec<u8>> = agents.iter().map(|a| vec![0u8; a.payload_len()]).collect();
     let mut headers = vec![MessageHeader::default(); n];
+    let changing = inst.plan.changing_graph();
+    // a changing graph: each agent's messages to single neighbours (per
+    // slot) and, per slot, the neighbour's slot of this agent
+    let mut edge_payloads: Vec<Vec<(MessageHeader, Vec<u8>)>> = agents
+        .iter()
+        .enumerate()
+        .map(|(i, a)| match changing {
+            Some(_) => graph
+                .neighbors(i)
+                .iter()
+                .map(|&j| {
+                    let h = MessageHeader::new(
+                        i as u32,
+                        index as u32,
+                        0,
+                        a.codec(),
+                        a.wire_float(),
+                        a.payload_len(),
+                        0,
+                    );
+                    (h.to_one(j as u32), vec![0u8; a.payload_len()])
+                })
+                .collect(),
+            None => Vec::new(),
+        })
+        .collect();
+    let back: Vec<Vec<usize>> = (0..n)
+        .map(|i| {
+            graph
+                .neighbors(i)
+                .iter()
+                .map(|&j| graph.neighbors(j).partition_point(|&k| k < i))
+                .collect()
+        })
+        .collect();
+    let mut round_graph = RoundGraph::new();
     let round_bits: u64 = agents.iter().map(|a| a.nominal_bits()).sum();
     let round_wire: u64 = agents
         .iter()
@@ -273,11 +315,37 @@ pub fn run_experiment(
     let experiment = index as u32;
     let mut clock = Clock::new(inst, index);
     for t in 0..inst.plan.rounds() {
+        // a fixed graph sends one message per agent and round
+        let (mut bits, mut wire) = (round_bits, round_wire);
+        if let Some(d) = changing {
+            round_graph.derive(graph, d, t);
+            (bits, wire) = (0, 0);
+        }
         for (i, a) in agents.iter_mut().enumerate() {
             let t0 = clock.now();
+            a.enter_round(&round_graph);
             a.compute_gradient();
-            a.encode(&mut payloads[i])?;
-            clock.sent(i, t, t0, (HEADER_LEN + payloads[i].len()) as u64);
+            let msg = (HEADER_LEN + payloads[i].len()) as u64;
+            if a.sends_shared() {
+                a.encode(&mut payloads[i])?;
+                let a = &*a;
+                clock.sent(i, t, t0, msg, |s| a.edge_up(s) && a.receives_shared(s));
+                if changing.is_some() {
+                    bits += a.nominal_bits();
+                    wire += msg;
+                }
+            }
+            for k in 0..a.edge_targets().len() {
+                let s = a.edge_targets()[k];
+                a.encode_edge(s, &mut edge_payloads[i][s].1)?;
+                edge_payloads[i][s].0.round = t;
+                clock.sent(i, t, t0, msg, |r| r == s);
+                bits += a.nominal_bits();
+                wire += msg;
+            }
+            if !a.sends_shared() && a.edge_targets().is_empty() {
+                clock.computed(i, t0);
+            }
             headers[i] = MessageHeader::new(
                 i as u32,
                 experiment,
@@ -291,6 +359,17 @@ pub fn run_experiment(
         for (i, a) in agents.iter_mut().enumerate() {
             let t0 = clock.now();
             for (slot, &j) in graph.neighbors(i).iter().enumerate() {
+                if !a.edge_up(slot) {
+                    continue;
+                }
+                let shared = a.receives_shared(slot);
+                let (header, payload) = match shared {
+                    true => (&headers[j], &payloads[j]),
+                    false => {
+                        let (h, p) = &edge_payloads[j][back[i][slot]];
+                        (h, p)
+                    }
+                };
                 let want = Expected {
                     sender: j as u32,
                     experiment,
@@ -298,6 +377,7 @@ pub fn run_experiment(
                     codec: a.codec(),
                     payload_len: a.payload_len(),
                     wire: a.wire_float(),
+                    recipient: (!shared).then_some(i as u32),
                 };
                 let protocol = |source| EngineError::Protocol {
                     receiver: i,
@@ -305,10 +385,8 @@ pub fn run_experiment(
                     round: t,
                     source,
                 };
-                headers[j]
-                    .check(&want, payloads[j].len())
-                    .map_err(protocol)?;
-                a.absorb(slot, &payloads[j])
+                header.check(&want, payload.len()).map_err(protocol)?;
+                a.absorb(slot, payload)
                     .map_err(|e| protocol(ProtocolError::Decode(e)))?;
             }
             clock.decoded(i, t0);
@@ -318,7 +396,7 @@ pub fn run_experiment(
             a.finish_round()?;
             clock.stepped(i, t0);
         }
-        trace.count(round_bits, round_wire);
+        trace.count(bits, wire);
         trace.time_s = clock.round_end_s();
         if inst.logs_round(t + 1) {
             let (row, flow) = emit(t + 1, &agents, &mut trace);

@@ -19,6 +19,15 @@ pub const FLAG_F64: u32 = 1;
 /// the next experiment.
 pub const FLAG_ABORT: u32 = 2;
 
+/// Header flag: the payload is for one neighbour alone, the agent
+/// `flags >> RECIPIENT_SHIFT` (on a graph that changes, an edge that has
+/// split off: see `algorithm::edges`). Without it a message is for every
+/// neighbour the sender has an edge to in that round.
+pub const FLAG_ONE: u32 = 4;
+
+/// Where [`FLAG_ONE`]'s recipient sits in `flags` (agents are below 4096).
+pub const RECIPIENT_SHIFT: u32 = 8;
+
 /// Fixed header of every message. `#[repr(C)]`, 40 bytes, no padding.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -39,7 +48,7 @@ pub struct MessageHeader {
     pub send_time_ns: u64,
     /// Payload length in bytes.
     pub payload_len: u32,
-    /// [`FLAG_F64`] or 0.
+    /// [`FLAG_F64`] or 0, with [`FLAG_ONE`] and its recipient.
     pub flags: u32,
 }
 
@@ -100,6 +109,9 @@ pub struct Expected {
     pub payload_len: usize,
     /// Float width.
     pub wire: WireFloat,
+    /// `Some(agent)`: a message for this agent alone ([`FLAG_ONE`]);
+    /// `None`: the sender's message for every neighbour.
+    pub recipient: Option<u32>,
 }
 
 impl MessageHeader {
@@ -139,6 +151,17 @@ impl MessageHeader {
             payload_len: 0,
             flags: FLAG_ABORT,
         }
+    }
+
+    /// The same message for `recipient` alone ([`FLAG_ONE`]).
+    pub fn to_one(mut self, recipient: u32) -> Self {
+        self.flags |= FLAG_ONE | (recipient << RECIPIENT_SHIFT);
+        self
+    }
+
+    /// The agent a [`FLAG_ONE`] message is for.
+    pub fn recipient(&self) -> Option<u32> {
+        (self.flags & FLAG_ONE != 0).then_some(self.flags >> RECIPIENT_SHIFT)
     }
 
     /// Whether this is an abort notice (magic and version checked).
@@ -207,9 +230,13 @@ impl MessageHeader {
                 got: self.codec,
             });
         }
-        if self.flags != flags_of(want.wire) {
+        let flags = match want.recipient {
+            None => flags_of(want.wire),
+            Some(r) => flags_of(want.wire) | FLAG_ONE | (r << RECIPIENT_SHIFT),
+        };
+        if self.flags != flags {
             return Err(ProtocolError::Flags {
-                expected: flags_of(want.wire),
+                expected: flags,
                 got: self.flags,
             });
         }
@@ -258,6 +285,7 @@ mod tests {
             codec: CodecId::TopK,
             payload_len: 9,
             wire: WireFloat::F32,
+            recipient: None,
         }
     }
 
@@ -324,5 +352,25 @@ mod tests {
             bad.check(&want(), 9),
             Err(ProtocolError::Flags { .. })
         ));
+    }
+
+    #[test]
+    fn a_message_for_one_neighbour_names_it_and_is_checked() {
+        let h = MessageHeader::new(3, 1, 7, CodecId::TopK, WireFloat::F64, 9, 0);
+        let one = h.to_one(4095);
+        assert_eq!((h.recipient(), one.recipient()), (None, Some(4095)));
+        let mut w = want();
+        w.wire = WireFloat::F64;
+        h.check(&w, 9).unwrap();
+        // shared where one was expected, one where shared was, another one
+        assert!(matches!(one.check(&w, 9), Err(ProtocolError::Flags { .. })));
+        w.recipient = Some(4095);
+        one.check(&w, 9).unwrap();
+        assert!(matches!(h.check(&w, 9), Err(ProtocolError::Flags { .. })));
+        assert!(matches!(
+            h.to_one(4).check(&w, 9),
+            Err(ProtocolError::Flags { .. })
+        ));
+        assert_eq!(MessageHeader::from_bytes(&one.to_bytes()).unwrap(), one);
     }
 }

@@ -2,6 +2,7 @@
 
 mod bad_input;
 mod cli;
+mod dynamics;
 mod failures;
 mod first_use;
 mod links;

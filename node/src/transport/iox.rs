@@ -133,6 +133,7 @@ fn outbox_service(
     node: &Node<ipc::Service>,
     graph: &Graph,
     i: usize,
+    buffer: usize,
 ) -> Result<Outbox, TransportError> {
     let deg = graph.degree(i);
     node.service_builder(
@@ -143,14 +144,15 @@ fn outbox_service(
     .max_publishers(1)
     .max_subscribers(deg + names::OBSERVERS)
     .max_nodes(deg + 1 + names::OBSERVERS)
-    .subscriber_max_buffer_size(names::OUTBOX_BUFFER)
+    .subscriber_max_buffer_size(buffer)
     .subscriber_max_borrowed_samples(2)
     .history_size(0)
     // Safe overflow is what lets an observer that stops reading never
     // stall the publisher (it loses its own oldest samples instead). A
-    // neighbour never overflows: it holds at most rounds k and k+1 of
-    // OUTBOX_BUFFER = 4, and a message lost anyway would fail the round
-    // check of the next one, never go unnoticed.
+    // neighbour never overflows: on a fixed graph it holds at most rounds
+    // k and k+1 of OUTBOX_BUFFER = 4 (on a changing one, see
+    // names::CHANGING_ROUNDS), and a message lost anyway would fail the
+    // round check of the next one, never go unnoticed.
     .enable_safe_overflow(true)
     .open_or_create()
     .map_err(|e| TransportError::new(&format!("cannot open the outbox of agent {i}"), e))
@@ -210,15 +212,17 @@ impl std::fmt::Debug for IoxPorts {
 
 impl IoxPorts {
     /// Opens agent `id`'s outbox (for messages of at most `max_payload`
-    /// bytes), its subscriptions to every neighbour, and the wake-ups.
+    /// bytes; subscribers hold `buffer` of them, [`names::outbox_buffer`]),
+    /// its subscriptions to every neighbour, and the wake-ups.
     pub fn open(
         node: &Node<ipc::Service>,
         graph: &Graph,
         id: usize,
         max_payload: usize,
+        buffer: usize,
     ) -> Result<Self, TransportError> {
         let neighbors = graph.neighbors(id).to_vec();
-        let outbox = outbox_service(node, graph, id)?;
+        let outbox = outbox_service(node, graph, id, buffer)?;
         let publisher = outbox
             .publisher_builder()
             .initial_max_slice_len(max_payload.max(1))
@@ -236,10 +240,10 @@ impl IoxPorts {
         let mut notifiers = Vec::with_capacity(neighbors.len());
         let mut wake_nb = Vec::with_capacity(neighbors.len());
         for &j in &neighbors {
-            let svc = outbox_service(node, graph, j)?;
+            let svc = outbox_service(node, graph, j, buffer)?;
             subscribers.push(
                 svc.subscriber_builder()
-                    .buffer_size(names::OUTBOX_BUFFER)
+                    .buffer_size(buffer)
                     .create()
                     .map_err(|e| {
                         TransportError::new(&format!("cannot subscribe to agent {j}"), e)

@@ -63,6 +63,21 @@ pub trait Transport {
         fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
     ) -> Result<Result<(), E>, TransportError>;
 
+    /// [`Transport::send`] for the neighbours whose slot `to` marks (a
+    /// graph that changes). A transport that can address a neighbour sends
+    /// to those alone; the default publishes to every neighbour, and the
+    /// others drop what is not theirs (the header names who it is for).
+    fn send_to<E>(
+        &mut self,
+        header: MessageHeader,
+        len: usize,
+        to: &[bool],
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        let _ = to;
+        self.send(header, len, fill)
+    }
+
     /// Hands the next message from neighbour `slot`, if one has arrived, to
     /// `f`, straight from the transport's buffer (for iceoryx2 the shared
     /// memory sample itself); the bytes are released when `f` returns.
@@ -95,6 +110,15 @@ impl<T: Transport + ?Sized> Transport for &mut T {
         fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
     ) -> Result<Result<(), E>, TransportError> {
         (**self).send(header, len, fill)
+    }
+    fn send_to<E>(
+        &mut self,
+        header: MessageHeader,
+        len: usize,
+        to: &[bool],
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        (**self).send_to(header, len, to, fill)
     }
     fn receive<R>(
         &mut self,

@@ -18,6 +18,27 @@ pub const TELEMETRY: &str = "cpsgd/telemetry";
 /// queued at once (a neighbour is at most one round ahead), plus margin.
 pub const OUTBOX_BUFFER: usize = 4;
 
+/// Rounds of a neighbour's messages a subscriber holds on a graph that
+/// changes. There a neighbour may run several rounds ahead (its next
+/// rounds need other agents, not this one), and the queue also holds what
+/// it sent to others (publishing is to every subscriber). A neighbour
+/// further ahead than this would make the queue drop the oldest message,
+/// which then fails the round check, loudly.
+pub const CHANGING_ROUNDS: usize = 16;
+
+/// The subscriber buffer of every outbox of `plan`: [`OUTBOX_BUFFER`] on a
+/// fixed graph; on a changing one [`CHANGING_ROUNDS`] rounds of up to one
+/// message per edge of the busiest agent plus its shared one.
+pub fn outbox_buffer(plan: &shared::config::Plan) -> usize {
+    match plan.changing_graph() {
+        None => OUTBOX_BUFFER,
+        Some(_) => {
+            let busiest = (0..plan.agents()).map(|i| plan.graph.degree(i)).max();
+            OUTBOX_BUFFER.max(CHANGING_ROUNDS * (1 + busiest.unwrap_or(0)))
+        }
+    }
+}
+
 /// Outside subscribers an outbox has room for (iceoryx2's own tools, such
 /// as `iox2 service hz`), beyond the agent's neighbours.
 pub const OBSERVERS: usize = 1;

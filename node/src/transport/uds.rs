@@ -190,6 +190,52 @@ impl UdsTransport {
     }
 }
 
+impl UdsTransport {
+    /// Writes one message to the neighbours `to` marks (`None`: all).
+    fn publish<E>(
+        &mut self,
+        mut header: MessageHeader,
+        len: usize,
+        to: Option<&[bool]>,
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        // the previous message must be out first; read meanwhile, so a
+        // neighbour blocked on writing to us can go on
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !self.flush()? {
+            if Instant::now() > deadline || crate::signals::requested() {
+                return Err(TransportError(
+                    "a neighbour does not read its socket".into(),
+                ));
+            }
+            for slot in 0..self.links.len() {
+                self.fill(slot)?;
+            }
+            self.poll(&[], true, Duration::from_millis(10))?;
+        }
+        let n = HEADER_LEN + len;
+        if n > self.max_msg {
+            return Err(TransportError(format!(
+                "message of {n} bytes exceeds {}",
+                self.max_msg
+            )));
+        }
+        if let Err(e) = fill(&mut self.out[HEADER_LEN..n]) {
+            return Ok(Err(e));
+        }
+        header.send_time_ns = clock::now_ns();
+        self.out[..HEADER_LEN].copy_from_slice(&header.to_bytes());
+        self.out_len = n;
+        for (slot, l) in self.links.iter_mut().enumerate() {
+            // a neighbour not addressed counts as written already
+            let skip = to.is_some_and(|to| !to[slot]);
+            l.as_mut().expect("connected").written = if skip { n } else { 0 };
+        }
+        self.flush()?;
+        Ok(Ok(()))
+    }
+}
+
 impl Drop for UdsTransport {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
@@ -280,42 +326,21 @@ impl Transport for UdsTransport {
 
     fn send<E>(
         &mut self,
-        mut header: MessageHeader,
+        header: MessageHeader,
         len: usize,
         fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
     ) -> Result<Result<(), E>, TransportError> {
-        // the previous message must be out first; read meanwhile, so a
-        // neighbour blocked on writing to us can go on
-        let deadline = Instant::now() + Duration::from_secs(60);
-        while !self.flush()? {
-            if Instant::now() > deadline || crate::signals::requested() {
-                return Err(TransportError(
-                    "a neighbour does not read its socket".into(),
-                ));
-            }
-            for slot in 0..self.links.len() {
-                self.fill(slot)?;
-            }
-            self.poll(&[], true, Duration::from_millis(10))?;
-        }
-        let n = HEADER_LEN + len;
-        if n > self.max_msg {
-            return Err(TransportError(format!(
-                "message of {n} bytes exceeds {}",
-                self.max_msg
-            )));
-        }
-        if let Err(e) = fill(&mut self.out[HEADER_LEN..n]) {
-            return Ok(Err(e));
-        }
-        header.send_time_ns = clock::now_ns();
-        self.out[..HEADER_LEN].copy_from_slice(&header.to_bytes());
-        self.out_len = n;
-        for l in self.links.iter_mut().flatten() {
-            l.written = 0;
-        }
-        self.flush()?;
-        Ok(Ok(()))
+        self.publish(header, len, None, fill)
+    }
+
+    fn send_to<E>(
+        &mut self,
+        header: MessageHeader,
+        len: usize,
+        to: &[bool],
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        self.publish(header, len, Some(to), fill)
     }
 
     fn receive<R>(

@@ -68,19 +68,23 @@ pub struct Job {
     pub clean_dead_runs: bool,
 }
 
-/// The engines do not run a changing network yet (the config and the
-/// per-round derivation in `shared::dynamics` are done): such a config is
-/// refused, naming its key, rather than run on the static graph under its
-/// name.
-fn refuse_unrun_dynamics(plan: &Plan) -> CmdResult {
+/// What of a changing network the engines do not run yet is refused,
+/// naming its key, rather than run as something else under its name.
+/// Both engines run a changing graph (`graph.time_varying`,
+/// `dynamics.link_down`); the process engine models its links then only
+/// point to point (a shared uplink or a broadcast medium depends on
+/// messages a receiver never sees).
+fn refuse_unrun_dynamics(plan: &Plan, processes: bool) -> CmdResult {
     let c = &plan.config;
     let dynamics = c.dynamics.as_ref();
-    let key = if c.graph.time_varying.is_some() {
-        Some("graph.time_varying".to_string())
-    } else if dynamics.is_some_and(|d| !d.straggler.is_empty()) {
+    let shared_medium = plan
+        .network
+        .as_ref()
+        .is_some_and(|n| n.medium != shared::links::Medium::PointToPoint);
+    let key = if dynamics.is_some_and(|d| !d.straggler.is_empty()) {
         Some("dynamics.straggler".to_string())
-    } else if dynamics.is_some_and(|d| !d.link_down.is_empty()) {
-        Some("dynamics.link_down".to_string())
+    } else if processes && shared_medium && plan.changing_graph().is_some() {
+        Some("network.medium".to_string())
     } else {
         c.experiments
             .iter()
@@ -88,8 +92,11 @@ fn refuse_unrun_dynamics(plan: &Plan) -> CmdResult {
             .map(|i| format!("experiment[{i}].trigger"))
     };
     match key {
+        Some(key) if key == "network.medium" => Err(Failure::Usage(anyhow::anyhow!(
+            "{key}: the process engine runs a changing graph on point-to-point links only; `--engine in-process` runs this one"
+        ))),
         Some(key) => Err(Failure::Usage(anyhow::anyhow!(
-            "{key}: valid, but the engines do not run a changing network yet; `cpsgd check` accepts it"
+            "{key}: valid, but the engines do not run it yet; `cpsgd check` accepts it"
         ))),
         None => Ok(()),
     }
@@ -99,7 +106,7 @@ fn refuse_unrun_dynamics(plan: &Plan) -> CmdResult {
 /// `config.toml`, the traces, `summary.json` and the report.
 pub fn execute(job: Job) -> CmdResult {
     let started = Instant::now();
-    refuse_unrun_dynamics(&job.plan)?;
+    refuse_unrun_dynamics(&job.plan, job.node_bin.is_some())?;
     // the folder is claimed before anything runs: a bad one is bad usage
     let out = outdir::prepare(&job.out).map_err(Failure::Usage)?;
     // a stop request from here on is ours to handle, also during set-up

@@ -3,6 +3,7 @@
 //! iterates arrive through the experiment's compressor (identity by default).
 
 use super::Rule;
+use super::edges::RoundView;
 use crate::schedule::Schedule;
 
 #[derive(Debug)]
@@ -47,6 +48,33 @@ impl Rule for Dsgd {
         for (y, w) in self.x_nb.iter().zip(&self.w) {
             for (xs, v) in x.iter_mut().zip(y) {
                 *xs += w * v;
+            }
+        }
+        for (xs, gs) in x.iter_mut().zip(g) {
+            *xs -= eta * gs;
+        }
+        None
+    }
+
+    fn step_round(
+        &mut self,
+        t: u64,
+        x: &mut [f64],
+        g: &[f64],
+        round: &RoundView,
+    ) -> Option<&'static str> {
+        let eta = self.eta.at(t);
+        // an agent without an edge this round sent nothing and takes a
+        // plain local step
+        if round.up_slots().next().is_some() {
+            for (xs, o) in x.iter_mut().zip(&self.x_own) {
+                *xs = round.self_weight * o;
+            }
+            for s in round.up_slots() {
+                let w = round.weights[s];
+                for (xs, v) in x.iter_mut().zip(&self.x_nb[s]) {
+                    *xs += w * v;
+                }
             }
         }
         for (xs, gs) in x.iter_mut().zip(g) {

@@ -13,17 +13,28 @@
 //!    slots in neighbour order.
 //!
 //! No clock, no I/O, no sleeping: both engines drive exactly this code.
+//!
+//! On a graph that changes ([`crate::dynamics`]), [`Agent::enter_round`]
+//! comes first with the round's graph: the agent then sends only to the
+//! neighbours it has an edge to this round ([`Agent::sends_shared`],
+//! [`Agent::edge_targets`]), absorbs only theirs, and steps with that
+//! round's weights or Laplacian (see [`edges`] for the per-edge copies of
+//! CP-SGD and Choco-SGD). Without [`AgentSetup::changing_graph`] none of
+//! this runs and the step is the static one, to the bit.
 
 mod choco;
 mod cpsgd;
 mod dsgd;
+pub mod edges;
 mod pdsgd;
 
 use crate::compress::{CodecId, Compressor, CompressorSpec, DecodeError, EncodeError, WireFloat};
+use crate::dynamics::RoundGraph;
 use crate::graph::Graph;
 use crate::problem::{LocalProblem, Oracle, OracleKind};
 use crate::rng::{self, Purpose, Rng};
 use crate::schedule::Schedule;
+use edges::RoundView;
 use std::sync::Arc;
 use thiserror::Error;
 
@@ -115,6 +126,29 @@ trait Rule: Send + std::fmt::Debug {
     fn absorb(&mut self, t: u64, slot: usize, q: &[f64]);
     /// `x_t → x_{t+1}`; returns the name of a non-finite state, if any.
     fn step(&mut self, t: u64, x: &mut [f64], g: &[f64]) -> Option<&'static str>;
+
+    /// Whether its messages are increments against a reference both ends
+    /// track (CP-SGD's `x^c`, Choco's `x̂`): then an edge that misses a
+    /// round keeps its own copies ([`edges`]).
+    fn per_edge(&self) -> bool {
+        false
+    }
+    /// Edge `slot` misses its first round: its own copy of the agent's
+    /// reference starts as the shared one, before this round's update.
+    fn split(&mut self, _slot: usize) {}
+    /// The vector to compress for split edge `slot`, after
+    /// [`Rule::message`] of the same round.
+    fn edge_message(&mut self, _t: u64, _slot: usize, _x: &[f64], _out: &mut [f64]) {}
+    /// Fold in the agent's own decoded message on split edge `slot`.
+    fn absorb_own_edge(&mut self, _t: u64, _slot: usize, _q: &[f64]) {}
+    /// `x_t → x_{t+1}` with round `round`'s edges and weights.
+    fn step_round(
+        &mut self,
+        t: u64,
+        x: &mut [f64],
+        g: &[f64],
+        round: &RoundView,
+    ) -> Option<&'static str>;
 }
 
 /// One agent of one experiment.
@@ -131,6 +165,10 @@ pub struct Agent {
     work: Vec<f64>,
     q: Vec<f64>,
     t: u64,
+    /// Sorted neighbours of the base graph.
+    neighbors: Vec<usize>,
+    /// `Some` on a graph that changes.
+    round: Option<edges::RoundState>,
 }
 
 /// Inputs to build one agent.
@@ -152,6 +190,9 @@ pub struct AgentSetup<'a> {
     pub seed: u64,
     /// Float width on the wire.
     pub wire: WireFloat,
+    /// The graph changes from round to round ([`crate::dynamics`]): the
+    /// engine calls [`Agent::enter_round`] every round.
+    pub changing_graph: bool,
 }
 
 fn vecs(count: usize, d: usize) -> Vec<Vec<f64>> {
@@ -176,6 +217,7 @@ impl Agent {
             AlgorithmKind::CpSgd => Box::new(cpsgd::CpSgd::new(
                 d,
                 nb.len(),
+                s.changing_graph,
                 p.eta,
                 need(p.gamma, "gamma")?,
                 need(p.omega, "omega")?,
@@ -197,6 +239,7 @@ impl Agent {
             AlgorithmKind::ChocoSgd => Box::new(choco::Choco::new(
                 d,
                 weights,
+                s.changing_graph,
                 p.eta,
                 need(p.gamma, "gamma")?,
             )),
@@ -204,6 +247,9 @@ impl Agent {
         if s.x0.len() != d {
             return Err(format!("x0 has dimension {}, expected {d}", s.x0.len()));
         }
+        let round = s
+            .changing_graph
+            .then(|| edges::RoundState::new(s.graph.neighbors(s.id), rule.per_edge()));
         Ok(Self {
             id: s.id,
             rule,
@@ -216,12 +262,19 @@ impl Agent {
             work: vec![0.0; d],
             q: vec![0.0; d],
             t: 0,
+            neighbors: s.graph.neighbors(s.id).to_vec(),
+            round,
         })
     }
 
     /// Agent index.
     pub fn id(&self) -> usize {
         self.id
+    }
+
+    /// Neighbour `slot` (of the base graph).
+    pub fn neighbor(&self, slot: usize) -> usize {
+        self.neighbors[slot]
     }
 
     /// The round the agent is in: it holds `x_t`.
@@ -259,11 +312,78 @@ impl Agent {
         self.oracle.sample(&self.local, &self.x, &mut self.g);
     }
 
+    /// Phase 0 on a graph that changes: round `t`'s graph. The edges that
+    /// are down this round are neither sent to nor absorbed from; an edge
+    /// of CP-SGD or Choco-SGD that misses its first round splits off.
+    /// Without [`AgentSetup::changing_graph`] it does nothing.
+    pub fn enter_round(&mut self, graph: &RoundGraph) {
+        if let Some(r) = &mut self.round {
+            r.enter(self.id, graph, &mut *self.rule);
+        }
+    }
+
+    /// Whether this round sends the one shared message (encoded by
+    /// [`Agent::encode`]): always on a fixed graph; on a changing one when
+    /// an edge that uses it is up.
+    pub fn sends_shared(&self) -> bool {
+        self.round.as_ref().is_none_or(|r| r.sends_shared())
+    }
+
+    /// Whether this round's message from neighbour `slot` is its shared
+    /// one (else one it encoded for this agent alone).
+    pub fn receives_shared(&self, slot: usize) -> bool {
+        self.round.as_ref().is_none_or(|r| !r.split(slot))
+    }
+
+    /// Whether the edge to neighbour `slot` is up this round (always on a
+    /// fixed graph).
+    pub fn edge_up(&self, slot: usize) -> bool {
+        self.round.as_ref().is_none_or(|r| r.up(slot))
+    }
+
+    /// The slots this round sends a message of their own to (split edges
+    /// that are up), in slot order; empty on a fixed graph.
+    pub fn edge_targets(&self) -> &[usize] {
+        self.round.as_ref().map_or(&[], |r| r.edge_targets())
+    }
+
     /// Phase 2: writes this round's payload into `out` (exactly
     /// [`Agent::payload_len`] bytes), then absorbs it itself.
     pub fn encode(&mut self, out: &mut [u8]) -> Result<(), StepError> {
+        self.prepare_message();
+        self.encode_work(out)?;
+        self.rule.absorb_own(self.t, &self.q);
+        Ok(())
+    }
+
+    /// Phase 2 for split edge `slot` (one of [`Agent::edge_targets`]),
+    /// after [`Agent::encode`] if [`Agent::sends_shared`]: the message of
+    /// that neighbour alone, against the edge's own reference.
+    pub fn encode_edge(&mut self, slot: usize, out: &mut [u8]) -> Result<(), StepError> {
+        self.prepare_message();
+        self.rule
+            .edge_message(self.t, slot, &self.x, &mut self.work);
+        self.encode_work(out)?;
+        self.rule.absorb_own_edge(self.t, slot, &self.q);
+        Ok(())
+    }
+
+    /// [`Rule::message`], once per round (a changing graph may send no
+    /// shared message, yet Choco's edge messages need its half step).
+    fn prepare_message(&mut self) {
+        match &mut self.round {
+            None => self.rule.message(self.t, &self.x, &self.g, &mut self.work),
+            Some(r) if !r.prepared => {
+                r.prepared = true;
+                self.rule.message(self.t, &self.x, &self.g, &mut self.work);
+            }
+            Some(_) => {}
+        }
+    }
+
+    /// Compresses `work` into `out`, then decodes `out` into `q`.
+    fn encode_work(&mut self, out: &mut [u8]) -> Result<(), StepError> {
         let (agent, round) = (self.id, self.t);
-        self.rule.message(self.t, &self.x, &self.g, &mut self.work);
         self.compressor
             .encode(&self.work, &mut self.compressor_rng, out)
             .map_err(|e| match e {
@@ -280,9 +400,7 @@ impl Agent {
                 agent,
                 round,
                 source,
-            })?;
-        self.rule.absorb_own(self.t, &self.q);
-        Ok(())
+            })
     }
 
     /// Phase 3: decodes neighbour `slot`'s round-`t` payload and folds it
@@ -295,7 +413,20 @@ impl Agent {
 
     /// Phase 4: the update to `x_{t+1}`.
     pub fn finish_round(&mut self) -> Result<(), StepError> {
-        if let Some(what) = self.rule.step(self.t, &mut self.x, &self.g) {
+        if self.round.is_some() {
+            // an agent that sent nothing still needs the round's message
+            // (Choco-SGD's half step)
+            self.prepare_message();
+        }
+        let bad = match &mut self.round {
+            None => self.rule.step(self.t, &mut self.x, &self.g),
+            Some(r) => {
+                r.prepared = false;
+                self.rule
+                    .step_round(self.t, &mut self.x, &self.g, &r.view())
+            }
+        };
+        if let Some(what) = bad {
             return Err(StepError::Diverged {
                 agent: self.id,
                 round: self.t + 1,

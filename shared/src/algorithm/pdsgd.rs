@@ -1,6 +1,7 @@
 //! Primal–dual SGD without compression (Yi et al.), eqs.
 //! (iterationxp)–(iterationv): every agent sends `x` itself.
 
+use super::edges::RoundView;
 use super::{Rule, all_finite, laplacian_row, primal_dual_update};
 use crate::schedule::Schedule;
 
@@ -50,6 +51,25 @@ impl Rule for PdSgd {
 
     fn step(&mut self, t: u64, x: &mut [f64], g: &[f64]) -> Option<&'static str> {
         laplacian_row(&mut self.lap, &self.x_own, &self.x_nb);
+        let (eta, gamma, omega) = (self.eta.at(t), self.gamma.at(t), self.omega.at(t));
+        primal_dual_update(x, &mut self.v, &self.lap, g, eta, gamma, omega);
+        (!all_finite(&self.v)).then_some("the dual variable v")
+    }
+
+    fn step_round(
+        &mut self,
+        t: u64,
+        x: &mut [f64],
+        g: &[f64],
+        round: &RoundView,
+    ) -> Option<&'static str> {
+        // edge-wise over this round's edges (none: no consensus term)
+        self.lap.fill(0.0);
+        for s in round.up_slots() {
+            for ((l, o), y) in self.lap.iter_mut().zip(&self.x_own).zip(&self.x_nb[s]) {
+                *l += o - y;
+            }
+        }
         let (eta, gamma, omega) = (self.eta.at(t), self.gamma.at(t), self.omega.at(t));
         primal_dual_update(x, &mut self.v, &self.lap, g, eta, gamma, omega);
         (!all_finite(&self.v)).then_some("the dual variable v")

@@ -587,6 +587,12 @@ impl Plan {
         self.graph.len()
     }
 
+    /// The dynamics when the graph changes from round to round (a
+    /// time-varying topology or an outage), else `None`.
+    pub fn changing_graph(&self) -> Option<&crate::dynamics::Dynamics> {
+        self.dynamics.as_ref().filter(|d| d.changes_graph())
+    }
+
     /// Rounds per experiment.
     pub fn rounds(&self) -> u64 {
         self.config.rounds
