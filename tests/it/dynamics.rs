@@ -47,34 +47,39 @@ fn a_changing_graph_gives_the_same_trajectory_in_both_engines() {
     let s = Scratch::new("dynamics-equiv");
     let outage = "[[dynamics.link_down]]\nbetween = [1, 2]\nrounds = [5, 15]\n\n\
                   [[dynamics.link_down]]\nbetween = [0, 4]\nrounds = [3, 40]\nevery = 4\n";
-    for (tag, graph, extra) in [
+    // Unix sockets where a transport-specific path matters: recipients
+    // only (one-peer), and outages with random edges
+    for (tag, graph, extra, transports) in [
         (
             "one-peer",
             "kind = \"hypercube\"\nagents = 8\ntime_varying = \"one-peer-hypercube\"",
             "",
+            &["iceoryx2", "uds"][..],
         ),
         (
             "matching",
             "kind = \"paper\"\ntime_varying = \"random-matching\"",
             "",
+            &["iceoryx2"][..],
         ),
         (
             "edges",
             "kind = \"ring\"\nagents = 5\ntime_varying = { edge_probability = 0.6 }",
             outage,
+            &["iceoryx2", "uds"][..],
         ),
-        ("outage", "kind = \"ring\"\nagents = 5", outage),
-        // links gate rounds, never the math: the same trajectory again
+        // outages alone, on modelled links: links gate rounds, never the math
         (
             "links",
             "kind = \"ring\"\nagents = 5",
             &format!("{outage}\n[network]\nlatency_us = 50\nbandwidth_mbps = 100\n"),
+            &["iceoryx2"][..],
         ),
     ] {
         let cfg = s.write(&format!("{tag}.toml"), &config(graph, extra, 40));
         let i = s.path().join(format!("{tag}-i"));
         run(&cfg, &i, &["--engine", "in-process"]);
-        for transport in ["iceoryx2", "uds"] {
+        for transport in transports {
             let p = s.path().join(format!("{tag}-{transport}"));
             run(
                 &cfg,
