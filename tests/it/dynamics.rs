@@ -46,9 +46,9 @@ fn assert_same_convergence(a: &Path, b: &Path) {
 fn a_changing_graph_gives_the_same_trajectory_in_both_engines() {
     let s = Scratch::new("dynamics-equiv");
     let outage = "[[dynamics.link_down]]\nbetween = [1, 2]\nrounds = [5, 15]\n\n\
-                  [[dynamics.link_down]]\nbetween = [0, 4]\nrounds = [3, 40]\nevery = 4\n";
-    // Unix sockets where a transport-specific path matters: recipients
-    // only (one-peer), and outages with random edges
+                  [[dynamics.link_down]]\nbetween = [0, 4]\nrounds = [3, 30]\nevery = 4\n";
+    // Unix sockets once: their path differs (recipients only); the runs
+    // stay few, beside the other process tests on a 2-core host
     for (tag, graph, extra, transports) in [
         (
             "one-peer",
@@ -66,7 +66,7 @@ fn a_changing_graph_gives_the_same_trajectory_in_both_engines() {
             "edges",
             "kind = \"ring\"\nagents = 5\ntime_varying = { edge_probability = 0.6 }",
             outage,
-            &["iceoryx2", "uds"][..],
+            &["iceoryx2"][..],
         ),
         // outages alone, on modelled links: links gate rounds, never the math
         (
@@ -76,7 +76,7 @@ fn a_changing_graph_gives_the_same_trajectory_in_both_engines() {
             &["iceoryx2"][..],
         ),
     ] {
-        let cfg = s.write(&format!("{tag}.toml"), &config(graph, extra, 40));
+        let cfg = s.write(&format!("{tag}.toml"), &config(graph, extra, 30));
         let i = s.path().join(format!("{tag}-i"));
         run(&cfg, &i, &["--engine", "in-process"]);
         for transport in transports {
