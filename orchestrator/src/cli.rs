@@ -21,9 +21,10 @@ pub struct Cli {
 pub enum Command {
     /// Run the experiments of a config (default: the paper's experiment).
     Run(RunArgs),
-    /// Validate a config and print what it would run.
+    /// Validate a config, or a sweep file and every grid point, and print
+    /// what it would run.
     Check {
-        /// The config file.
+        /// The config or sweep file.
         config: PathBuf,
     },
     /// Run a config over a grid of overrides, resumably, and draw the

@@ -228,13 +228,17 @@ fn every_shipped_config_checks_clean() {
     for f in std::fs::read_dir(&dir).unwrap() {
         let f = f.unwrap().path();
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
-        // sweep files are checked by the sweep tests
-        if !name.ends_with(".toml") || name.starts_with("sweep") {
+        if !name.ends_with(".toml") {
             continue;
         }
+        // a sweep file is checked point by point
         let o = run_cpsgd(&["check", f.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&o.stderr).into_owned();
         assert_eq!(o.status.code(), Some(0), "{name}: {err}");
+        let out = String::from_utf8_lossy(&o.stdout).into_owned();
+        if name.starts_with("sweep") {
+            assert!(out.contains("grid points"), "{name}: {out}");
+        }
         assert!(!err.contains("warning"), "{name}: {err}");
         checked += 1;
     }

@@ -325,6 +325,13 @@ fn bad_sweep_input_exits_2_naming_key_and_point_and_writes_nothing() {
             assert!(err.contains(n), "{name}: stderr lacks {n:?}: {err}");
         }
         assert!(!out.exists(), "{name}: nothing is written");
+        // `cpsgd check` finds the same fault without running anything
+        let o = run_cpsgd(&["check", file.to_str().unwrap()]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "check {name}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "check {name}: stderr lacks {n:?}: {err}");
+        }
     }
 }
 

@@ -5,6 +5,10 @@ use crate::failure::CmdResult;
 use std::path::Path;
 
 pub fn check(path: &Path) -> CmdResult {
+    // a sweep file is checked as `cpsgd sweep` would check it
+    if std::fs::read_to_string(path).is_ok_and(|t| super::sweep::is_sweep_file(&t)) {
+        return super::sweep::check(path);
+    }
     let loaded = load_config(Some(path))?;
     let plan = resolve(&loaded)?;
     let seeds = plan.seeds();

@@ -86,6 +86,34 @@ fn run_point(
     .map_err(|f| one_line(&format!("{:#}", f.error())))
 }
 
+/// True when `text` is a sweep file rather than a config: it has a `grid`
+/// or a `base`, keys that no config has.
+pub fn is_sweep_file(text: &str) -> bool {
+    toml::from_str::<toml::Table>(text)
+        .is_ok_and(|t| t.contains_key("grid") || t.contains_key("base"))
+}
+
+/// `cpsgd check` of a sweep file: every grid point built and validated,
+/// as `cpsgd sweep` does before it runs anything, and nothing run.
+pub fn check(path: &Path) -> CmdResult {
+    let sweep = prepare(path)?;
+    let experiments: usize = sweep.points.iter().map(|p| p.experiments.len()).sum();
+    say!(
+        "{}: ok — a sweep of {} on {} grid points, {experiments} experiment runs",
+        sweep.source,
+        sweep.base,
+        sweep.points.len()
+    );
+    for k in &sweep.keys {
+        let values: Vec<String> = k.values.iter().map(value_text).collect();
+        say!("  {:<28} {}", k.text, values.join(", "));
+    }
+    if let Some(w) = sweep.points.iter().find_map(|p| p.plan.optimum_warning()) {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
+}
+
 /// `cpsgd sweep`.
 pub fn sweep(args: SweepArgs) -> CmdResult {
     let sweep = prepare(&args.sweep)?;
