@@ -198,6 +198,11 @@ fn three_seeds_are_three_single_seed_runs() {
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("4 to 6 (3 seeds)"));
     assert!(html.contains(" ± ") && html.contains(" of 3)"));
+    // the spread sits under the mean, so the table fits the page
+    assert!(
+        html.contains("<br><span class=\"spread\">± "),
+        "the spread under the mean"
+    );
     assert!(html.contains("median across the seeds"));
     let svg = std::fs::read_to_string(out.join("residual_vs_round.svg")).unwrap();
     roxmltree::Document::parse(&svg).expect("the SVG parses");

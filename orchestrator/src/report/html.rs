@@ -64,6 +64,7 @@ th, td { padding: 6px 8px; border-bottom: 1px solid #e3e6ea; text-align: left; v
 th { background: #f0f2f5; font-weight: 600; }
 td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; }
 td.num { white-space: nowrap; }
+.spread { color: #5a6270; font-size: 12px; }
 tbody tr:nth-child(even) td { background: #fafbfc; }
 .scroll { overflow-x: auto; }
 .scroll + .scroll { margin-top: 16px; }
@@ -357,6 +358,8 @@ fn results(out: &mut String, run: &Run) {
         .iter()
         .any(|e| e.latency.is_some() || e.rounds_per_second.is_some());
     let target = escape(&s.target_text());
+    // two tables, convergence then messages, so that neither is wider
+    // than the page
     let _ = write!(
         out,
         "<section id=\"results\"><h2>Results</h2><div class=\"scroll\"><table><thead><tr>\
@@ -365,20 +368,8 @@ fn results(out: &mut String, run: &Run) {
          <th class=\"num\" title=\"the running minimum at the last round\">R<sub>K</sub> = min r<sub>k</sub></th>\
          <th class=\"num\">first round with R<sub>k</sub>&nbsp;&lt;&nbsp;{target}</th>\
          <th class=\"num\">bits sent by then</th>\
-         <th class=\"num\">seconds by then</th>\
-         <th class=\"num\" title=\"the paper's count per message\">nominal bits per message</th>\
-         <th class=\"num\">payload bytes per message</th>\
-         <th class=\"num\" title=\"payload and the 40-byte header\">wire bytes per message</th>\
-         <th class=\"num\" title=\"every broadcast counted once\">wire bytes sent (per broadcast)</th>\
-         <th class=\"num\" title=\"every broadcast counted once per receiving neighbour\">wire bytes delivered (per directed edge)</th>"
+         <th class=\"num\">seconds by then</th></tr></thead><tbody>"
     );
-    if timed {
-        out.push_str(
-            "<th class=\"num\">round time p50, µs</th><th class=\"num\">round time p99, µs</th>\
-             <th class=\"num\">rounds/s</th>",
-        );
-    }
-    out.push_str("</tr></thead><tbody>");
     for e in &s.experiments {
         let status_class = status_class(e.status);
         let error = e
@@ -402,8 +393,7 @@ fn results(out: &mut String, run: &Run) {
             "<tr><td class=\"name\"><strong>{}</strong></td><td>{}</td><td>{}</td>\
              <td><span class=\"{status_class}\">{}</span>{error}</td>\
              <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>",
+             <td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
             escape(&e.name),
             escape(&e.algorithm),
             escape(&e.compressor),
@@ -413,6 +403,30 @@ fn results(out: &mut String, run: &Run) {
             rounds,
             bits,
             secs,
+        );
+    }
+    out.push_str(
+        "</tbody></table></div><div class=\"scroll\"><table><thead><tr><th>experiment</th>\
+         <th class=\"num\" title=\"the paper's count per message\">nominal bits per message</th>\
+         <th class=\"num\">payload bytes per message</th>\
+         <th class=\"num\" title=\"payload and the 40-byte header\">wire bytes per message</th>\
+         <th class=\"num\" title=\"every broadcast counted once\">wire bytes sent (per broadcast)</th>\
+         <th class=\"num\" title=\"every broadcast counted once per receiving neighbour\">wire bytes delivered (per directed edge)</th>",
+    );
+    if timed {
+        out.push_str(
+            "<th class=\"num\">round time p50, µs</th><th class=\"num\">round time p99, µs</th>\
+             <th class=\"num\">rounds/s</th>",
+        );
+    }
+    out.push_str("</tr></thead><tbody>");
+    for e in &s.experiments {
+        let _ = write!(
+            out,
+            "<tr><td class=\"name\"><strong>{}</strong></td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td>",
+            escape(&e.name),
             thousands(e.message_bits),
             thousands(e.payload_bytes as u64),
             thousands(e.message_bytes as u64),

@@ -183,11 +183,14 @@ pub fn caption(s: &Summary, caption: &str) -> String {
 }
 
 /// The results table's cells for a run over seeds, in its order: final
-/// `r_k`, `R_K`, rounds, bits and seconds to the target.
+/// `r_k`, `R_K`, rounds, bits and seconds to the target, as HTML: the mean,
+/// and under it, smaller, `± sd` and how many seeds reached the target
+/// (one line each would make the table wider than the page).
 pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
     let st = e.stats.as_ref()?;
+    let under = |text: String| format!("<br><span class=\"spread\">{text}</span>");
     let res = |s: &Spread| match (s.mean, s.sd) {
-        (Some(m), Some(sd)) => format!("{} ± {}", sci(m), sci(sd)),
+        (Some(m), Some(sd)) => format!("{}{}", sci(m), under(format!("± {}", sci(sd)))),
         (Some(m), None) => sci(m),
         _ => "—".to_string(),
     };
@@ -202,9 +205,9 @@ pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
         };
         let of = format!("{} of {}", s.n, st.seeds);
         match (s.mean, s.sd) {
-            (Some(m), Some(sd)) => format!("{} ± {} ({of})", num(m), num(sd)),
-            (Some(m), None) => format!("{} ({of})", num(m)),
-            _ => format!("never ({of})"),
+            (Some(m), Some(sd)) => format!("{}{}", num(m), under(format!("± {} ({of})", num(sd)))),
+            (Some(m), None) => format!("{}{}", num(m), under(format!("({of})"))),
+            _ => format!("never{}", under(format!("({of})"))),
         }
     };
     Some([
