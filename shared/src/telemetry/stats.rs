@@ -263,6 +263,42 @@ fn check_v2_header(b: &[u8]) -> Result<(), TelemetryError> {
             b.len().saturating_sub(V2_HEADER_LEN)
         )));
     }
+    check_v2_counts(&b[V2_HEADER_LEN..])
+}
+
+/// Checks a V2 payload's counts before the deserializer reads them. They
+/// are zigzag-coded LEB128 varints of at most 9 bytes, the 9th taken whole;
+/// a negative one is a run of zeros. The deserializer negates that run
+/// without a check, so the one code that decodes to `i64::MIN` (`u64::MAX`)
+/// would overflow, a panic wherever overflow checks are on.
+fn check_v2_counts(payload: &[u8]) -> Result<(), TelemetryError> {
+    let mut i = 0;
+    while i < payload.len() {
+        let mut value = 0u64;
+        let mut k = 0;
+        loop {
+            // a varint cut short is the deserializer's error to report
+            let Some(&byte) = payload.get(i + k) else {
+                return Ok(());
+            };
+            if k == 8 {
+                value |= u64::from(byte) << 56;
+                k += 1;
+                break;
+            }
+            value |= u64::from(byte & 0x7f) << (7 * k);
+            k += 1;
+            if byte & 0x80 == 0 {
+                break;
+            }
+        }
+        if value == u64::MAX {
+            return Err(TelemetryError::Record(
+                "a histogram whose counts hold a run of zeros out of range".into(),
+            ));
+        }
+        i += k;
+    }
     Ok(())
 }
 
@@ -351,6 +387,41 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    #[test]
+    fn a_zero_run_that_would_overflow_the_deserializer_is_rejected() {
+        let mut buf = Vec::new();
+        sample().encode(&mut buf);
+        let at = buf
+            .windows(3)
+            .position(|w| w == [0x1c, 0x84, 0x93])
+            .expect("a V2 cookie");
+        let payload_len = u32::from_be_bytes(buf[at + 4..at + 8].try_into().unwrap()) as usize;
+        let start = at + V2_HEADER_LEN;
+        assert!(check_v2_counts(&buf[start..start + payload_len]).is_ok());
+        // the payload's first count becomes the 9-byte code of u64::MAX
+        // (zigzag i64::MIN), and the declared length follows
+        let mut bad = buf[..start].to_vec();
+        bad.extend_from_slice(&[0xff; 9]);
+        bad.extend_from_slice(&buf[start + 1..]);
+        // the V2 header's payload length and the record's own length of
+        // the histogram (u64, little endian, before the cookie) grow by 8
+        let grown = (payload_len + 8) as u32;
+        bad[at + 4..at + 8].copy_from_slice(&grown.to_be_bytes());
+        let framed = u64::from_le_bytes(bad[at - 8..at].try_into().unwrap()) + 8;
+        bad[at - 8..at].copy_from_slice(&framed.to_le_bytes());
+        let e = AgentStats::decode(&bad, &[2, 5]).unwrap_err();
+        assert!(e.to_string().contains("run of zeros out of range"), "{e}");
+        // the largest code below it is a valid zero run, not this error
+        let mut near = [0xff; 9];
+        near[0] = 0xfd;
+        assert!(check_v2_counts(&near).is_ok());
+        assert!(check_v2_counts(&[0xff; 9]).is_err());
+        assert!(
+            check_v2_counts(&[0x80, 0x80]).is_ok(),
+            "cut short: not ours"
+        );
     }
 
     #[test]
