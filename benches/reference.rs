@@ -1,0 +1,228 @@
+//! The bridge to the numpy reference (`numpy/cpsgd_reference.py`): writes
+//! an instance (data, initial points, graph, optimum, one CP-SGD
+//! experiment) as JSON and runs the script on it.
+//!
+//! The interpreter is `$CPSGD_PYTHON`, else `python3`; it needs the numpy
+//! of `numpy/requirements.txt`. A missing interpreter or numpy is an error
+//! that says how to install it, never a silent skip.
+
+use serde_json::{Value, json};
+use shared::algorithm::AlgorithmKind;
+use shared::compress::WireFloat;
+use shared::engine::Instance;
+use shared::problem::{Loss, OracleKind};
+use shared::schedule::Schedule;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The `format` field the script expects.
+pub const INSTANCE_FORMAT: &str = "cpsgd-numpy-instance-1";
+
+/// The reference script.
+pub fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("numpy/cpsgd_reference.py")
+}
+
+/// The requirements file CI installs.
+pub fn requirements() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("numpy/requirements.txt")
+}
+
+/// The Python interpreter: `$CPSGD_PYTHON`, else `python3`.
+pub fn python() -> String {
+    std::env::var("CPSGD_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+fn schedule(s: Schedule) -> Value {
+    json!({ "scale": s.scale, "power": s.power })
+}
+
+/// Experiment `index` of `inst` as an instance document.
+pub fn instance_json(inst: &Instance, index: usize) -> Result<Value, String> {
+    let plan = &inst.plan;
+    let spec = &plan.experiments[index];
+    if spec.kind != AlgorithmKind::CpSgd {
+        return Err(format!(
+            "{}: the numpy reference implements cp-sgd, not {}",
+            spec.name,
+            spec.kind.name()
+        ));
+    }
+    let need = |v: Option<Schedule>, key: &str| {
+        v.map(schedule)
+            .ok_or_else(|| format!("{}: {key} is not set", spec.name))
+    };
+    let OracleKind::Gaussian { variance, mean } = plan.problem.oracle else {
+        return Err("the numpy reference has the Gaussian oracle only".into());
+    };
+    let locals = &inst.problem.locals;
+    let loss = match locals[0].loss {
+        Loss::Logistic => "logistic",
+        Loss::Squared => "squared",
+        Loss::Quadratic => "quadratic",
+    };
+    let features: Vec<Vec<&[f64]>> = locals
+        .iter()
+        .map(|p| {
+            if p.dim == 0 || p.features.is_empty() {
+                Vec::new()
+            } else {
+                p.features.chunks_exact(p.dim).collect()
+            }
+        })
+        .collect();
+    let neighbors: Vec<&[usize]> = (0..plan.agents())
+        .map(|i| plan.graph.neighbors(i))
+        .collect();
+    Ok(json!({
+        "format": INSTANCE_FORMAT,
+        "loss": loss,
+        "lambda": locals[0].lambda,
+        "alpha": locals[0].alpha,
+        "dim": locals[0].dim,
+        "features": features,
+        "targets": locals.iter().map(|p| &p.targets).collect::<Vec<_>>(),
+        "x0": inst.x0,
+        "neighbors": neighbors,
+        "x_star": inst.optimum.x_star,
+        "f_star": inst.optimum.f_star,
+        "oracle": { "kind": "gaussian", "variance": variance, "mean": mean },
+        "wire_float": match plan.config.wire_float {
+            WireFloat::F32 => "f32",
+            WireFloat::F64 => "f64",
+        },
+        "rounds": plan.rounds(),
+        "log_every": plan.config.log_every,
+        "experiment": {
+            "name": spec.name,
+            "algorithm": spec.kind.name(),
+            "compressor": spec.compressor,
+            "eta": schedule(spec.params.eta),
+            "gamma": need(spec.params.gamma, "gamma")?,
+            "omega": need(spec.params.omega, "omega")?,
+            "alpha_x": need(spec.params.alpha_x, "alpha_x")?,
+        },
+    }))
+}
+
+/// Writes experiment `index` of `inst` to `path` (floats in shortest
+/// round-trip form, so the script reads the very same numbers).
+pub fn write_instance(inst: &Instance, index: usize, path: &Path) -> Result<(), String> {
+    let doc = instance_json(inst, index)?;
+    std::fs::write(path, doc.to_string()).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Runs the script with `args`; its stdout, or an error with its stderr
+/// and, when numpy is missing, how to install it.
+pub fn run_script(args: &[&str]) -> Result<String, String> {
+    let py = python();
+    let out = Command::new(&py)
+        .arg(script())
+        .args(args)
+        .output()
+        .map_err(|e| {
+            format!(
+                "cannot start {py:?} ({e}): the numpy reference needs Python 3 with \
+                 `pip install -r {}` (or set CPSGD_PYTHON)",
+                requirements().display()
+            )
+        })?;
+    if out.status.success() {
+        return String::from_utf8(out.stdout).map_err(|e| e.to_string());
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let hint = if stderr.contains("No module named 'numpy'") {
+        format!(
+            "\nnumpy is missing: `{py} -m pip install -r {}` (or set CPSGD_PYTHON)",
+            requirements().display()
+        )
+    } else {
+        String::new()
+    };
+    Err(format!(
+        "{py} {} {}: {}\n{stderr}{hint}",
+        script().display(),
+        args.join(" "),
+        out.status
+    ))
+}
+
+/// One row of the script's `trace` output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceRow {
+    /// Round `k`.
+    pub round: u64,
+    /// `Σ_i ‖x_i − x*‖²`.
+    pub residual: f64,
+    /// `(1/n) Σ_i ‖x_i − x̄‖²`.
+    pub consensus_error: f64,
+    /// `‖∇f(x̄)‖²`.
+    pub grad_norm_sq: f64,
+    /// `f(x̄) − f*`.
+    pub suboptimality: f64,
+}
+
+/// The reference's trace of experiment `index`, every logged round;
+/// `dir` holds the instance and trace files.
+pub fn reference_trace(
+    inst: &Instance,
+    index: usize,
+    dir: &Path,
+) -> Result<Vec<ReferenceRow>, String> {
+    let name = &inst.plan.experiments[index].name;
+    let instance = dir.join(format!("{name}.json"));
+    let trace = dir.join(format!("{name}.csv"));
+    write_instance(inst, index, &instance)?;
+    run_script(&[
+        "trace",
+        &instance.to_string_lossy(),
+        &trace.to_string_lossy(),
+    ])?;
+    let text = std::fs::read_to_string(&trace).map_err(|e| format!("{}: {e}", trace.display()))?;
+    text.lines()
+        .skip(1)
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let num = |i: usize| -> Result<f64, String> {
+                f.get(i)
+                    .and_then(|s| s.parse().ok())
+                    .ok_or_else(|| format!("{}: bad line {line:?}", trace.display()))
+            };
+            Ok(ReferenceRow {
+                round: num(0)? as u64,
+                residual: num(1)?,
+                consensus_error: num(2)?,
+                grad_norm_sq: num(3)?,
+                suboptimality: num(4)?,
+            })
+        })
+        .collect()
+}
+
+/// Microseconds per round of `repeat` timed numpy runs of `rounds` rounds
+/// (residual only), and the numpy version.
+pub fn reference_timing(
+    inst: &Instance,
+    index: usize,
+    dir: &Path,
+    rounds: u64,
+    repeat: usize,
+) -> Result<(Vec<f64>, String), String> {
+    let instance = dir.join("timing-instance.json");
+    write_instance(inst, index, &instance)?;
+    let out = run_script(&[
+        "time",
+        &instance.to_string_lossy(),
+        "--rounds",
+        &rounds.to_string(),
+        "--repeat",
+        &repeat.to_string(),
+    ])?;
+    let v: Value = serde_json::from_str(out.trim()).map_err(|e| format!("{e}: {out}"))?;
+    let us = v["us_per_round"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_f64).collect::<Vec<_>>())
+        .filter(|a| a.len() == repeat)
+        .ok_or_else(|| format!("unexpected output {out}"))?;
+    Ok((us, v["numpy"].as_str().unwrap_or("?").to_string()))
+}

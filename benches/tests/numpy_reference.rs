@@ -1,0 +1,176 @@
+//! The in-process engine against the numpy reference of CP-SGD
+//! (`numpy/cpsgd_reference.py`, written from the paper's equations): with
+//! exact gradients and deterministic compressors both compute the same
+//! trajectory, so every metric of every round agrees to rounding.
+//!
+//! Needs Python 3 with `numpy/requirements.txt` installed (`$CPSGD_PYTHON`
+//! or `python3`); without it the test fails and says how to install it.
+
+use benches::reference::{ReferenceRow, reference_trace};
+use shared::config::{Config, Plan};
+use shared::engine::{Instance, run_experiment};
+use shared::metrics::TraceRow;
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+
+/// The paper's problem and graph with exact gradients: the F row with
+/// Top-2 and with no compression, and the tuned time-varying row.
+fn config(wire: &str) -> String {
+    format!(
+        r#"
+rounds = 400
+seed = 3
+wire_float = "{wire}"
+log_every = 1
+
+[problem]
+kind = "logistic-nonconvex"
+dim = 10
+samples_per_agent = 200
+lambda = 0.001
+alpha = 1.0
+noise_variance = 0.0
+
+[graph]
+kind = "paper"
+
+[[experiment]]
+name = "F-top2"
+algorithm = "cp-sgd"
+compressor = {{ kind = "top-k", k = 2 }}
+gamma = 4.0
+omega = 0.5
+eta = 0.05
+alpha_x = 0.2
+
+[[experiment]]
+name = "F-identity"
+algorithm = "cp-sgd"
+compressor = {{ kind = "identity" }}
+gamma = 4.0
+omega = 0.5
+eta = 0.05
+alpha_x = 0.2
+
+[[experiment]]
+name = "T-tuned-top3"
+algorithm = "cp-sgd"
+compressor = {{ kind = "top-k", k = 3 }}
+gamma = {{ scale = 2.0, power = 0.25 }}
+omega = {{ scale = 0.25, power = 0.25 }}
+eta = {{ scale = 0.1, power = -0.25 }}
+alpha_x = 0.2
+"#
+    )
+}
+
+/// Largest relative difference allowed in any metric of any round.
+const TOLERANCE: f64 = 1e-10;
+
+type Column = fn(&TraceRow, &ReferenceRow, f64) -> (f64, f64);
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        let p =
+            std::env::temp_dir().join(format!("cpsgd-numpy-{tag}-{}-{nanos}", std::process::id()));
+        std::fs::create_dir_all(&p).expect("temp dir");
+        Self(p)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn engine_trace(inst: &Instance, index: usize) -> Vec<TraceRow> {
+    let mut rows = Vec::new();
+    run_experiment(inst, index, &mut |row| {
+        rows.push(*row);
+        ControlFlow::Continue(())
+    })
+    .expect("the experiment runs");
+    rows
+}
+
+/// Largest `|a − b| / max(|a|, |b|)` of one column, and its round.
+fn worst(
+    rows: &[(TraceRow, ReferenceRow)],
+    col: impl Fn(&TraceRow, &ReferenceRow) -> (f64, f64),
+) -> (f64, u64) {
+    rows.iter()
+        .map(|(r, p)| {
+            let (a, b) = col(r, p);
+            let scale = a.abs().max(b.abs());
+            let rel = if scale == 0.0 {
+                0.0
+            } else {
+                (a - b).abs() / scale
+            };
+            (rel, r.round)
+        })
+        .fold((0.0, 0), |m, x| if x.0 > m.0 { x } else { m })
+}
+
+fn check(wire: &str) {
+    let plan = Plan::resolve(Config::parse(&config(wire)).expect("config")).expect("plan");
+    let inst = Instance::new(plan).expect("optimum");
+    let dir = TempDir::new(wire);
+    for (index, spec) in inst.plan.experiments.iter().enumerate() {
+        let ours = engine_trace(&inst, index);
+        let theirs = reference_trace(&inst, index, &dir.0).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(ours.len(), 401, "{}: rows", spec.name);
+        assert_eq!(theirs.len(), ours.len(), "{}: numpy rows", spec.name);
+        let pairs: Vec<(TraceRow, ReferenceRow)> = ours.into_iter().zip(theirs).collect();
+        for (r, p) in &pairs {
+            assert_eq!(r.round, p.round, "{}: round numbers", spec.name);
+        }
+        // the run must go somewhere: from R_0 well down, not stay put
+        let (first, last) = (pairs[0].0.residual, pairs[pairs.len() - 1].0.residual);
+        assert!(
+            last < 1e-2 * first,
+            "{}: residual {first} -> {last}",
+            spec.name
+        );
+        // f(x̄) rather than f(x̄) − f*: the difference cancels digits
+        let f_star = inst.optimum.f_star;
+        let columns: [(&str, Column); 4] = [
+            ("residual", |r, p, _| (r.residual, p.residual)),
+            ("consensus_error", |r, p, _| {
+                (r.consensus_error, p.consensus_error)
+            }),
+            ("grad_norm_sq", |r, p, _| (r.grad_norm_sq, p.grad_norm_sq)),
+            ("f(xbar)", |r, p, f| {
+                (r.suboptimality + f, p.suboptimality + f)
+            }),
+        ];
+        for (name, col) in columns {
+            let (rel, round) = worst(&pairs, |r, p| col(r, p, f_star));
+            eprintln!(
+                "{wire} {}: {name} max relative difference {rel:.2e} (round {round})",
+                spec.name
+            );
+            assert!(
+                rel <= TOLERANCE,
+                "{wire} {}: {name} differs from numpy by {rel:.2e} (relative) in round {round}, more than {TOLERANCE:e}",
+                spec.name
+            );
+        }
+    }
+}
+
+#[test]
+fn engine_matches_numpy_with_f32_wire() {
+    check("f32");
+}
+
+#[test]
+fn engine_matches_numpy_with_f64_wire() {
+    check("f64");
+}
