@@ -61,14 +61,16 @@ pub fn instance_json(inst: &Instance, index: usize) -> Result<Value, String> {
         Loss::Squared => "squared",
         Loss::Quadratic => "quadratic",
     };
-    let features: Vec<Vec<&[f64]>> = locals
+    let features: Vec<Vec<Vec<f64>>> = locals
         .iter()
         .map(|p| {
-            if p.dim == 0 || p.features.is_empty() {
-                Vec::new()
-            } else {
-                p.features.chunks_exact(p.dim).collect()
+            if p.loss == Loss::Quadratic {
+                return Vec::new();
             }
+            p.feature_rows()
+                .chunks_exact(p.dim)
+                .map(<[f64]>::to_vec)
+                .collect()
         })
         .collect();
     let neighbors: Vec<&[usize]> = (0..plan.agents())

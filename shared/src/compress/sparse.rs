@@ -134,6 +134,8 @@ fn rank(a: &(u64, u32), b: &(u64, u32)) -> std::cmp::Ordering {
 const RADIX_SHIFT: u32 = 48;
 const RADIX_BUCKETS: usize = 1 << (64 - RADIX_SHIFT - 1);
 const SMALL_D: usize = 4096;
+/// Up to this k, small inputs keep the k best in a sorted array.
+const SMALL_K: usize = 8;
 
 impl TopK {
     /// Top-k on `R^d`; `1 <= k <= d` (validated by the config).
@@ -163,6 +165,9 @@ impl TopK {
             return;
         }
         self.idx.clear();
+        if x.len() <= SMALL_D && k <= SMALL_K {
+            return self.select_few(x);
+        }
         if x.len() <= SMALL_D {
             self.cands.clear();
             self.cands
@@ -225,6 +230,31 @@ impl TopK {
 }
 
 impl TopK {
+    /// [`TopK::select`] for `k ≤ SMALL_K`: one scan keeping the `k` best
+    /// so far in rank order (O(d) compares for typical inputs, no
+    /// allocation); the same set as the general selection.
+    fn select_few(&mut self, x: &[f64]) {
+        let k = self.fmt.k;
+        let mut best = [(0u64, 0u32); SMALL_K];
+        let mut len = 0;
+        for (i, &v) in x.iter().enumerate() {
+            let kv = key(v);
+            // a later index ranks below an equal key, so equal is not better
+            if len == k && kv <= best[k - 1].0 {
+                continue;
+            }
+            let mut p = len.min(k - 1);
+            while p > 0 && best[p - 1].0 < kv {
+                best[p] = best[p - 1];
+                p -= 1;
+            }
+            best[p] = (kv, i as u32);
+            len = (len + 1).min(k);
+        }
+        self.idx.extend(best[..k].iter().map(|c| c.1));
+        self.idx.sort_unstable();
+    }
+
     /// One pass for sparse selections: a strided sample estimates a
     /// threshold that about 1.3 k magnitudes exceed; a branch-free pass
     /// collects those candidates, and only they are selected exactly. If

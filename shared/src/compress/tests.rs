@@ -57,6 +57,26 @@ fn top_k_keeps_the_k_largest_with_ties_to_lower_index() {
 }
 
 #[test]
+fn top_k_small_path_matches_naive_selection_with_ties() {
+    // d ≤ 4096 and k ≤ 8: the insertion path; values drawn from a few
+    // magnitudes, so most keys tie
+    for (d, seed) in [(1, 1), (3, 2), (10, 3), (64, 4), (4096, 5)] {
+        let x: Vec<f64> = gaussian(d, seed)
+            .iter()
+            .map(|v| (v * 2.0).round() * 0.5)
+            .collect();
+        for k in 1..=d.min(9) {
+            let mut c = TopK::new(d, k, WireFloat::F64);
+            let y = compress(&mut c, &x, &mut rng::stream(0, 0, Purpose::Compressor));
+            let want = naive_top_k(&x, k);
+            let kept: Vec<usize> = want.iter().copied().filter(|&i| x[i] != 0.0).collect();
+            let got: Vec<usize> = (0..d).filter(|&i| y[i] != 0.0).collect();
+            assert_eq!(got, kept, "d={d} k={k}");
+        }
+    }
+}
+
+#[test]
 fn top_k_radix_path_matches_naive_selection() {
     // d above the small-input threshold, with many exact ties
     for (d, k, seed) in [(10_000, 100, 1), (20_000, 1, 2), (5_000, 4_999, 3)] {

@@ -914,14 +914,9 @@ impl Plan {
                 let locals = parsed
                     .into_iter()
                     .map(|(_, x)| {
-                        Arc::new(LocalProblem {
-                            loss,
-                            lambda,
-                            alpha,
-                            dim: d,
-                            features: x.features,
-                            targets: x.targets,
-                        })
+                        Arc::new(LocalProblem::new(
+                            loss, lambda, alpha, d, x.features, x.targets,
+                        ))
                     })
                     .collect();
                 (DataSource::Files(locals), d, min_m)
@@ -1088,14 +1083,8 @@ pub fn synthetic(
     let mut r = rng::stream(seed, agent as u64, Purpose::Data);
     if loss == Loss::Quadratic {
         // the agent's centre c_i ~ N(0, I_d)
-        return LocalProblem {
-            loss,
-            lambda,
-            alpha,
-            dim,
-            features: Vec::new(),
-            targets: (0..dim).map(|_| StandardNormal.sample(&mut r)).collect(),
-        };
+        let centre = (0..dim).map(|_| StandardNormal.sample(&mut r)).collect();
+        return LocalProblem::new(loss, lambda, alpha, dim, Vec::new(), centre);
     }
     let z: Vec<f64> = match loss {
         Loss::Squared => (0..dim).map(|_| StandardNormal.sample(&mut r)).collect(),
@@ -1122,14 +1111,7 @@ pub fn synthetic(
         };
         targets.push(t);
     }
-    LocalProblem {
-        loss,
-        lambda,
-        alpha,
-        dim,
-        features,
-        targets,
-    }
+    LocalProblem::new(loss, lambda, alpha, dim, features, targets)
 }
 
 #[cfg(test)]

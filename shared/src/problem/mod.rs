@@ -2,8 +2,12 @@
 //! stochastic gradient oracle, and the central optimum `x*`.
 
 mod data;
+mod design;
+mod elementary;
 mod optimum;
 mod oracle;
+
+use design::{Design, Isa, Logistic, Squared};
 
 pub use data::{DataError, parse_libsvm, parse_x0_csv};
 pub use optimum::{Optimum, OptimumError, newton_cg};
@@ -22,31 +26,6 @@ pub enum Loss {
     Quadratic,
 }
 
-/// Logistic loss `log(1 + e^{−t})` at margin `t = u·z`, and `σ(−t)`, from
-/// one exponential; stable for any `t`.
-#[inline(always)]
-fn logistic_loss_and_weight(t: f64) -> (f64, f64) {
-    let e = (-t.abs()).exp();
-    let loss = (-t).max(0.0) + e.ln_1p();
-    let weight = if t >= 0.0 {
-        e / (1.0 + e)
-    } else {
-        1.0 / (1.0 + e)
-    };
-    (loss, weight)
-}
-
-/// `σ(−t) = 1 / (1 + e^t)` alone, for gradients without the loss value.
-#[inline(always)]
-fn logistic_weight(t: f64) -> f64 {
-    let e = (-t.abs()).exp();
-    if t >= 0.0 {
-        e / (1.0 + e)
-    } else {
-        1.0 / (1.0 + e)
-    }
-}
-
 /// One agent's objective
 /// `f_i(x) = (1/m) Σ_j loss(a_j, u_j; x) + Σ_s λ α x_s² / (1 + α x_s²)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -59,73 +38,65 @@ pub struct LocalProblem {
     pub alpha: f64,
     /// Dimension `d`.
     pub dim: usize,
-    /// Row-major `m × d` features.
-    pub features: Vec<f64>,
-    /// `m` labels (`±1` for logistic) or targets.
+    /// `m` labels (`±1` for logistic) or targets; the centre `c` (length
+    /// `d`) for [`Loss::Quadratic`].
     pub targets: Vec<f64>,
+    /// The `m × d` features, laid out for the loss kernels.
+    design: Design,
 }
 
 impl LocalProblem {
+    /// The objective of row-major `m × d` `features` (none for
+    /// [`Loss::Quadratic`]) and `targets`.
+    ///
+    /// # Panics
+    /// If `features` is not `targets.len() × dim` (or not empty for
+    /// [`Loss::Quadratic`]): the config checks shapes before building.
+    pub fn new(
+        loss: Loss,
+        lambda: f64,
+        alpha: f64,
+        dim: usize,
+        features: Vec<f64>,
+        targets: Vec<f64>,
+    ) -> Self {
+        let m = if loss == Loss::Quadratic {
+            0
+        } else {
+            targets.len()
+        };
+        Self {
+            loss,
+            lambda,
+            alpha,
+            dim,
+            design: Design::from_rows(&features, m, dim),
+            targets,
+        }
+    }
+
     /// Number of samples `m`.
     pub fn samples(&self) -> usize {
         self.targets.len()
     }
 
-    #[inline(always)]
-    fn row(&self, j: usize) -> &[f64] {
-        &self.features[j * self.dim..(j + 1) * self.dim]
+    /// The features, row-major `m × d`.
+    pub fn feature_rows(&self) -> Vec<f64> {
+        self.design.rows()
     }
 
-    #[inline(always)]
-    fn dot(a: &[f64], x: &[f64]) -> f64 {
-        // four accumulators: independent chains the compiler can vectorize
-        let mut acc = [0.0; 4];
-        let chunks = a.len() / 4 * 4;
-        for (ca, cx) in a[..chunks].chunks_exact(4).zip(x[..chunks].chunks_exact(4)) {
-            for l in 0..4 {
-                acc[l] += ca[l] * cx[l];
-            }
-        }
-        let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-        for (p, q) in a[chunks..].iter().zip(&x[chunks..]) {
-            s += p * q;
-        }
-        s
-    }
-
-    /// Loss of sample `j` at margin `z = a_j·x`, and its derivative in `z`.
-    #[inline(always)]
-    fn loss_and_slope(&self, z: f64, u: f64) -> (f64, f64) {
+    /// Σ_j loss_j (when `VALUE`) and Σ_j ∇loss_j into `grad` (when given).
+    fn sweep<const VALUE: bool>(&self, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        let isa = Isa::detect();
         match self.loss {
             Loss::Logistic => {
-                let (loss, w) = logistic_loss_and_weight(u * z);
-                (loss, -u * w)
+                self.design
+                    .loss_sweep::<Logistic, VALUE>(isa, &self.targets, x, grad)
             }
-            Loss::Squared | Loss::Quadratic => {
-                let r = z - u;
-                (0.5 * r * r, r)
-            }
-        }
-    }
-
-    /// Derivative of the loss in `z` only.
-    #[inline(always)]
-    fn slope(&self, z: f64, u: f64) -> f64 {
-        match self.loss {
-            Loss::Logistic => -u * logistic_weight(u * z),
-            Loss::Squared | Loss::Quadratic => z - u,
-        }
-    }
-
-    /// Curvature of the loss in `z`.
-    #[inline(always)]
-    fn curvature(&self, z: f64, u: f64) -> f64 {
-        match self.loss {
-            Loss::Logistic => {
-                let w = logistic_weight(u * z);
-                w * (1.0 - w)
-            }
-            Loss::Squared | Loss::Quadratic => 1.0,
+            Loss::Squared => self
+                .design
+                .loss_sweep::<Squared, VALUE>(isa, &self.targets, x, grad),
+            Loss::Quadratic => unreachable!("the quadratic loss has no samples"),
         }
     }
 
@@ -147,43 +118,36 @@ impl LocalProblem {
             .sum()
     }
 
+    fn quadratic_value(&self, x: &[f64]) -> f64 {
+        0.5 * x
+            .iter()
+            .zip(&self.targets)
+            .map(|(a, c)| (a - c) * (a - c))
+            .sum::<f64>()
+    }
+
     /// `f_i(x)`.
     pub fn value(&self, x: &[f64]) -> f64 {
         if self.loss == Loss::Quadratic {
-            return 0.5
-                * x.iter()
-                    .zip(&self.targets)
-                    .map(|(a, c)| (a - c) * (a - c))
-                    .sum::<f64>()
-                + self.regularizer(x);
+            return self.quadratic_value(x) + self.regularizer(x);
         }
-        let mut s = 0.0;
-        for (a, &u) in self.features.chunks_exact(self.dim).zip(&self.targets) {
-            s += self.loss_and_slope(Self::dot(a, x), u).0;
-        }
-        s / self.samples() as f64 + self.regularizer(x)
+        self.sweep::<true>(x, None) / self.samples() as f64 + self.regularizer(x)
     }
 
-    /// `f_i(x)`, with `∇f_i(x)` written to `grad`.
+    /// `f_i(x)`, with `∇f_i(x)` written to `grad`; one pass over the
+    /// samples serves both.
     pub fn value_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
         if self.loss == Loss::Quadratic {
             self.gradient(x, grad);
             return self.value(x);
         }
-        let m = self.samples();
-        grad.fill(0.0);
-        let inv_m = 1.0 / m as f64;
-        let mut s = 0.0;
-        for (a, &u) in self.features.chunks_exact(self.dim).zip(&self.targets) {
-            let (loss, slope) = self.loss_and_slope(Self::dot(a, x), u);
-            s += loss;
-            let c = slope * inv_m;
-            for (g, &av) in grad.iter_mut().zip(a) {
-                *g += c * av;
-            }
+        let m = self.samples() as f64;
+        let s = self.sweep::<true>(x, Some(grad));
+        for g in grad.iter_mut() {
+            *g /= m;
         }
         self.add_regularizer_gradient(x, grad);
-        s * inv_m + self.regularizer(x)
+        s / m + self.regularizer(x)
     }
 
     /// `∇f_i(x)` into `grad`.
@@ -195,14 +159,10 @@ impl LocalProblem {
             self.add_regularizer_gradient(x, grad);
             return;
         }
-        let m = self.samples();
-        grad.fill(0.0);
-        let inv_m = 1.0 / m as f64;
-        for (a, &u) in self.features.chunks_exact(self.dim).zip(&self.targets) {
-            let c = self.slope(Self::dot(a, x), u) * inv_m;
-            for (g, &av) in grad.iter_mut().zip(a) {
-                *g += c * av;
-            }
+        let m = self.samples() as f64;
+        self.sweep::<false>(x, Some(grad));
+        for g in grad.iter_mut() {
+            *g /= m;
         }
         self.add_regularizer_gradient(x, grad);
     }
@@ -218,33 +178,45 @@ impl LocalProblem {
         }
     }
 
-    /// Adds `scale · ∇loss_j(x)` for each sample `j` of `batch`, plus the
-    /// regularizer's gradient once, to `grad` (minibatch oracle).
+    /// The mean of `∇loss_j(x)` over the samples `j` of `batch`, plus the
+    /// regularizer's gradient (minibatch oracle).
     pub fn batch_gradient(&self, x: &[f64], batch: &[u32], grad: &mut [f64]) {
-        grad.fill(0.0);
-        let scale = 1.0 / batch.len() as f64;
-        for &j in batch {
-            let a = self.row(j as usize);
-            let c = self.slope(Self::dot(a, x), self.targets[j as usize]) * scale;
-            for (g, &av) in grad.iter_mut().zip(a) {
-                *g += c * av;
-            }
+        if self.loss == Loss::Quadratic || batch.is_empty() {
+            // no samples to batch (the config rejects minibatches here)
+            return self.gradient(x, grad);
+        }
+        match self.loss {
+            Loss::Logistic => self
+                .design
+                .batch_sweep::<Logistic>(&self.targets, x, batch, grad),
+            _ => self
+                .design
+                .batch_sweep::<Squared>(&self.targets, x, batch, grad),
+        }
+        let k = batch.len() as f64;
+        for g in grad.iter_mut() {
+            *g /= k;
         }
         self.add_regularizer_gradient(x, grad);
     }
 
     /// Hessian-vector product `∇²f_i(x) p` into `out`.
     pub fn hessian_vector(&self, x: &[f64], p: &[f64], out: &mut [f64]) {
-        out.fill(0.0);
-        if self.loss == Loss::Quadratic {
-            out.copy_from_slice(p);
-        }
-        let m = self.samples();
-        let inv_m = 1.0 / m as f64;
-        for (a, &u) in self.features.chunks_exact(self.dim).zip(&self.targets) {
-            let w = self.curvature(Self::dot(a, x), u) * Self::dot(a, p) * inv_m;
-            for (o, &av) in out.iter_mut().zip(a) {
-                *o += w * av;
+        let isa = Isa::detect();
+        match self.loss {
+            Loss::Quadratic => out.copy_from_slice(p),
+            Loss::Logistic | Loss::Squared => {
+                if self.loss == Loss::Logistic {
+                    self.design
+                        .hessian_sweep::<Logistic>(isa, &self.targets, x, p, out);
+                } else {
+                    self.design
+                        .hessian_sweep::<Squared>(isa, &self.targets, x, p, out);
+                }
+                let m = self.samples() as f64;
+                for o in out.iter_mut() {
+                    *o /= m;
+                }
             }
         }
         if self.lambda != 0.0 {
@@ -330,14 +302,7 @@ mod tests {
                 Loss::Squared | Loss::Quadratic => StandardNormal.sample(&mut r),
             })
             .collect();
-        LocalProblem {
-            loss,
-            lambda,
-            alpha: 1.0,
-            dim: d,
-            features,
-            targets,
-        }
+        LocalProblem::new(loss, lambda, 1.0, d, features, targets)
     }
 
     #[test]
@@ -371,11 +336,12 @@ mod tests {
     #[test]
     fn hessian_vector_matches_finite_differences_of_gradient() {
         for loss in [Loss::Logistic, Loss::Squared, Loss::Quadratic] {
-            let mut p = random_problem(loss, 0.3, 5);
-            if loss == Loss::Quadratic {
-                p.features.clear();
-                p.targets.truncate(p.dim);
-            }
+            let p = if loss == Loss::Quadratic {
+                let centre = (0..7).map(|s| 0.1 * s as f64 - 0.2).collect();
+                LocalProblem::new(loss, 0.3, 1.0, 7, Vec::new(), centre)
+            } else {
+                random_problem(loss, 0.3, 5)
+            };
             let x: Vec<f64> = (0..p.dim).map(|i| 0.5 - 0.2 * i as f64).collect();
             let v: Vec<f64> = (0..p.dim).map(|i| (i as f64).sin()).collect();
             let mut hv = vec![0.0; p.dim];
@@ -399,14 +365,14 @@ mod tests {
 
     #[test]
     fn logistic_is_stable_for_huge_margins() {
-        let p = LocalProblem {
-            loss: Loss::Logistic,
-            lambda: 0.001,
-            alpha: 1.0,
-            dim: 1,
-            features: vec![1.0, -1.0],
-            targets: vec![1.0, 1.0],
-        };
+        let p = LocalProblem::new(
+            Loss::Logistic,
+            0.001,
+            1.0,
+            1,
+            vec![1.0, -1.0],
+            vec![1.0, 1.0],
+        );
         for x in [1e3, -1e3, 1e300, -1e300] {
             let mut g = [0.0];
             let v = p.value_and_gradient(&[x], &mut g);
