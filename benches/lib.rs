@@ -1,5 +1,7 @@
-//! Criterion benches of cpsgd's hot paths live in `benches/`; this library
-//! holds what the benches and the reference test share: the bridge to the
-//! numpy reference of CP-SGD (`numpy/cpsgd_reference.py`).
+//! Criterion benches of cpsgd's hot paths live in `benches/`; what they
+//! share, and what a test must be able to run too, lives here: one round
+//! step (`step`) and the bridge to the numpy reference of CP-SGD
+//! (`reference`, for `numpy/cpsgd_reference.py`).
 
 pub mod reference;
+pub mod step;

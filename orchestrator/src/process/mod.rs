@@ -20,6 +20,7 @@ use node::transport::names;
 use node::transport::telemetry_iox::IoxCollector;
 use shared::engine::Instance;
 use spawn::{Agents, describe};
+use std::io::IsTerminal as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -32,7 +33,8 @@ pub struct Outcome {
     pub partial: Option<String>,
     /// Set when the run failed (an agent died or broke the protocol).
     pub failure: Option<anyhow::Error>,
-    /// Files the cleanup removed by hand (normally none).
+    /// Files the cleanup removed by hand that a run that ends normally
+    /// does not leave (normally none: they are what dead agents left).
     pub leftovers: Vec<std::path::PathBuf>,
 }
 
@@ -47,16 +49,38 @@ pub fn run(
     let prefix = names::new_prefix(std::process::id());
     let n = inst.plan.agents();
     let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
+    let watch = write_observer_config(out, &prefix)?;
+    if opts.announce && std::io::stderr().is_terminal() {
+        eprintln!(
+            "watch it with iceoryx2's tools: cd {} && iox2 service list",
+            watch.display()
+        );
+    }
     let result = {
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
         cleanup::restrict_permissions(&prefix);
         let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
         supervise(inst, out, node_bin, &prefix, opts, collector, bars)
     };
-    let leftovers = cleanup::remove_run(&prefix);
+    let leftovers = cleanup::remove_run(&prefix)
+        .into_iter()
+        .filter(|f| !cleanup::left_by_design(f, &prefix))
+        .collect();
     let mut outcome = result?;
     outcome.leftovers = leftovers;
     Ok(outcome)
+}
+
+/// Writes the iceoryx2 config of the run's prefix where `iox2` finds it
+/// when started in `out/iceoryx2`; returns that folder.
+fn write_observer_config(out: &Path, prefix: &str) -> Result<std::path::PathBuf> {
+    let dir = out.join(names::OBSERVER_DIR);
+    let file = dir.join(names::OBSERVER_CONFIG);
+    let text = iox::config_toml(prefix).map_err(|e| anyhow!("{e}"))?;
+    std::fs::create_dir_all(file.parent().expect("a config file has a folder"))
+        .with_context(|| format!("cannot create {}", dir.display()))?;
+    crate::output::write_atomic(&file, text.as_bytes())?;
+    Ok(dir)
 }
 
 struct State<'a> {
@@ -76,6 +100,9 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
         kind::READY => {
             st.ready += 1;
             st.started.get_or_insert_with(Instant::now);
+            if st.ready == st.finished.len() {
+                tracing::info!(agents = st.ready, "every agent is connected and ready");
+            }
         }
         kind::ITERATE => {
             let a = st
@@ -169,9 +196,13 @@ fn supervise(
     )?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
-    let drain = |collector: &mut IoxCollector, st: &mut State<'_>| -> usize {
+    // one pass of the supervision loop drains telemetry for at most this
+    // long, so a stop request or an agent's exit is seen within it (plus
+    // one message's work) however fast the agents publish
+    const DRAIN_SLICE: Duration = Duration::from_millis(20);
+    let drain = |collector: &mut IoxCollector, st: &mut State<'_>, slice: Duration| -> usize {
         let mut err = None;
-        let r = collector.drain(&mut |h, p| {
+        let r = collector.drain(Instant::now() + slice, &mut |h, p| {
             if err.is_none()
                 && let Err(e) = handle(st, h, p)
             {
@@ -186,8 +217,14 @@ fn supervise(
             0
         })
     };
+    let mut started = false;
     loop {
-        let got = drain(&mut collector, &mut st);
+        let got = drain(&mut collector, &mut st, DRAIN_SLICE);
+        if !started && st.ready == n {
+            // every agent is connected: round 0 starts everywhere at once
+            agents.go();
+            started = true;
+        }
         if let Some(e) = st.error.take() {
             failure = Some(e.context("bad telemetry"));
             break;
@@ -198,7 +235,7 @@ fn supervise(
                     &mut agents,
                     i,
                     status,
-                    &mut |st2: &mut State<'_>| drain(&mut collector, st2),
+                    &mut |st2: &mut State<'_>| drain(&mut collector, st2, DRAIN_SLICE),
                     &mut st,
                 ));
                 break;
@@ -209,8 +246,16 @@ fn supervise(
         }
         if st.finished.iter().all(|&f| f) {
             agents.release();
-            if !agents.wait_all(Duration::from_secs(10)) {
-                failure = Some(anyhow!("agents did not exit after finishing"));
+            let t = Instant::now();
+            // a deadline, not an expectation: 64 agents leaving a loaded
+            // 2-core machine can take seconds
+            let exited = agents.wait_all(Duration::from_secs(60));
+            tracing::info!(seconds = t.elapsed().as_secs_f64(), "the agents exited");
+            if !exited {
+                failure = Some(anyhow!(
+                    "agent(s) {:?} did not exit within 60 s after finishing",
+                    agents.running()
+                ));
             }
             break;
         }
@@ -230,7 +275,10 @@ fn supervise(
         }
     }
     agents.stop(Duration::from_secs(1));
-    drain(&mut collector, &mut st);
+    // what the agents sent before they stopped; bounded, so a stop ends
+    // the run promptly even with a long queue
+    let deadline = Instant::now() + Duration::from_millis(500);
+    while Instant::now() < deadline && drain(&mut collector, &mut st, DRAIN_SLICE) > 0 {}
     if failure.is_none()
         && let Some(e) = st.error.take()
     {
@@ -362,7 +410,13 @@ fn finalize(
         .max()
         .unwrap_or(0) as f64
         / 1e9;
-    a.bars.finish(index, status);
+    tracing::info!(
+        experiment = %inst.plan.experiments[index].name,
+        status,
+        rounds = a.progress.last.map_or(0, |r| r.round),
+        seconds = wall,
+        "experiment ended"
+    );
     let mut summary = experiment_summary(inst, index, &a.progress, status, error, wall);
     let stats: Vec<(usize, &AgentStats)> = a
         .done
@@ -375,6 +429,7 @@ fn finalize(
         summary.latency = Some(write_latency(&dir, &stats)?);
         let rounds = stats.iter().map(|(_, s)| s.rounds).min().unwrap_or(0);
         summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);
+        a.bars.finish(index, status, rounds, wall);
         summary.bytes_published = Some(stats.iter().map(|(_, s)| s.bytes_published).sum());
         summary.agent_peak_rss_kib = stats.iter().map(|(_, s)| s.peak_rss_kib).max();
         summary.bytes_delivered = Some(
@@ -383,6 +438,8 @@ fn finalize(
                 .map(|(_, s)| s.bytes_received.iter().sum::<u64>())
                 .sum(),
         );
+    } else {
+        a.bars.finish(index, status, 0, 0.0);
     }
     Ok(summary)
 }
