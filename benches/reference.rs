@@ -1,11 +1,9 @@
 //! The bridge to the numpy reference (`numpy/cpsgd_reference.py`): writes
 //! an instance (data, initial points, graph, optimum, one CP-SGD
-//! experiment) as JSON and runs the script on it.
-//!
-//! The interpreter is `$CPSGD_PYTHON`, else `python3`; it needs the numpy
-//! of `numpy/requirements.txt`. A missing interpreter or numpy is an error
-//! that says how to install it, never a silent skip.
+//! experiment) as JSON and runs the script on it, with the interpreter
+//! [`crate::python::numpy_python`] provides.
 
+use crate::python::{output_within, requirements};
 use serde_json::{Value, json};
 use shared::algorithm::AlgorithmKind;
 use shared::compress::WireFloat;
@@ -14,6 +12,7 @@ use shared::problem::{Loss, OracleKind};
 use shared::schedule::Schedule;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::Duration;
 
 /// The `format` field the script expects.
 pub const INSTANCE_FORMAT: &str = "cpsgd-numpy-instance-1";
@@ -23,15 +22,8 @@ pub fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("numpy/cpsgd_reference.py")
 }
 
-/// The requirements file CI installs.
-pub fn requirements() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("numpy/requirements.txt")
-}
-
-/// The Python interpreter: `$CPSGD_PYTHON`, else `python3`.
-pub fn python() -> String {
-    std::env::var("CPSGD_PYTHON").unwrap_or_else(|_| "python3".into())
-}
+/// Longest one run of the script may take.
+const SCRIPT_DEADLINE: Duration = Duration::from_secs(10 * 60);
 
 fn schedule(s: Schedule) -> Value {
     json!({ "scale": s.scale, "power": s.power })
@@ -114,35 +106,29 @@ pub fn write_instance(inst: &Instance, index: usize, path: &Path) -> Result<(), 
     std::fs::write(path, doc.to_string()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// Runs the script with `args`; its stdout, or an error with its stderr
-/// and, when numpy is missing, how to install it.
-pub fn run_script(args: &[&str]) -> Result<String, String> {
-    let py = python();
-    let out = Command::new(&py)
-        .arg(script())
-        .args(args)
-        .output()
-        .map_err(|e| {
-            format!(
-                "cannot start {py:?} ({e}): the numpy reference needs Python 3 with \
-                 `pip install -r {}` (or set CPSGD_PYTHON)",
-                requirements().display()
-            )
-        })?;
+/// Runs the script on `python` with `args`; its stdout, or an error with
+/// its stderr (and, when numpy is missing, how to install it).
+pub fn run_script(python: &Path, args: &[&str]) -> Result<String, String> {
+    let out = output_within(
+        Command::new(python).arg(script()).args(args),
+        SCRIPT_DEADLINE,
+    )?;
     if out.status.success() {
         return String::from_utf8(out.stdout).map_err(|e| e.to_string());
     }
     let stderr = String::from_utf8_lossy(&out.stderr);
     let hint = if stderr.contains("No module named 'numpy'") {
         format!(
-            "\nnumpy is missing: `{py} -m pip install -r {}` (or set CPSGD_PYTHON)",
+            "\nnumpy is missing: `{} -m pip install -r {}`",
+            python.display(),
             requirements().display()
         )
     } else {
         String::new()
     };
     Err(format!(
-        "{py} {} {}: {}\n{stderr}{hint}",
+        "{} {} {}: {}\n{stderr}{hint}",
+        python.display(),
         script().display(),
         args.join(" "),
         out.status
@@ -167,6 +153,7 @@ pub struct ReferenceRow {
 /// The reference's trace of experiment `index`, every logged round;
 /// `dir` holds the instance and trace files.
 pub fn reference_trace(
+    python: &Path,
     inst: &Instance,
     index: usize,
     dir: &Path,
@@ -175,11 +162,14 @@ pub fn reference_trace(
     let instance = dir.join(format!("{name}.json"));
     let trace = dir.join(format!("{name}.csv"));
     write_instance(inst, index, &instance)?;
-    run_script(&[
-        "trace",
-        &instance.to_string_lossy(),
-        &trace.to_string_lossy(),
-    ])?;
+    run_script(
+        python,
+        &[
+            "trace",
+            &instance.to_string_lossy(),
+            &trace.to_string_lossy(),
+        ],
+    )?;
     let text = std::fs::read_to_string(&trace).map_err(|e| format!("{}: {e}", trace.display()))?;
     text.lines()
         .skip(1)
@@ -204,6 +194,7 @@ pub fn reference_trace(
 /// Microseconds per round of `repeat` timed numpy runs of `rounds` rounds
 /// (residual only), and the numpy version.
 pub fn reference_timing(
+    python: &Path,
     inst: &Instance,
     index: usize,
     dir: &Path,
@@ -212,14 +203,17 @@ pub fn reference_timing(
 ) -> Result<(Vec<f64>, String), String> {
     let instance = dir.join("timing-instance.json");
     write_instance(inst, index, &instance)?;
-    let out = run_script(&[
-        "time",
-        &instance.to_string_lossy(),
-        "--rounds",
-        &rounds.to_string(),
-        "--repeat",
-        &repeat.to_string(),
-    ])?;
+    let out = run_script(
+        python,
+        &[
+            "time",
+            &instance.to_string_lossy(),
+            "--rounds",
+            &rounds.to_string(),
+            "--repeat",
+            &repeat.to_string(),
+        ],
+    )?;
     let v: Value = serde_json::from_str(out.trim()).map_err(|e| format!("{e}: {out}"))?;
     let us = v["us_per_round"]
         .as_array()

@@ -6,14 +6,16 @@
 //! prints µs per round of each (min and median) and numpy / engine.
 //!
 //! `cargo bench -p benches --bench vs_numpy`; under `cargo test` it runs
-//! a few rounds once, as a smoke test. Needs the numpy of
-//! `numpy/requirements.txt` (`$CPSGD_PYTHON` or `python3`).
+//! a few rounds once, as a smoke test. Runs numpy on `$CPSGD_PYTHON`, else
+//! on the venv the numpy reference test makes (`benches::python`).
 
+use benches::python::numpy_python;
 use benches::reference::reference_timing;
 use shared::config::{Config, Plan};
 use shared::engine::{Instance, run_experiment};
 use std::hint::black_box;
 use std::ops::ControlFlow;
+use std::path::Path;
 use std::time::Instant;
 
 const EXPERIMENT: &str = "CP-SGD-F-C1";
@@ -48,6 +50,8 @@ fn main() {
         .iter()
         .position(|e| e.name == EXPERIMENT)
         .expect("the paper config has CP-SGD-F-C1");
+    let python = numpy_python(Path::new(env!("CARGO_TARGET_TMPDIR")))
+        .unwrap_or_else(|e| panic!("numpy reference: {e}"));
     let dir = std::env::temp_dir().join(format!("cpsgd-vs-numpy-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let (mut ours, mut theirs, mut version) = (Vec::new(), Vec::new(), String::new());
@@ -56,7 +60,7 @@ fn main() {
         for _ in 0..repeat {
             ours.push(engine_us_per_round(&inst, index, rounds));
         }
-        let (us, v) = reference_timing(&inst, index, &dir, rounds, repeat)
+        let (us, v) = reference_timing(&python, &inst, index, &dir, rounds, repeat)
             .unwrap_or_else(|e| panic!("numpy reference: {e}"));
         theirs.extend(us);
         version = v;

@@ -3,15 +3,17 @@
 //! exact gradients and deterministic compressors both compute the same
 //! trajectory, so every metric of every round agrees to rounding.
 //!
-//! Needs Python 3 with `numpy/requirements.txt` installed (`$CPSGD_PYTHON`
-//! or `python3`); without it the test fails and says how to install it.
+//! Runs on `$CPSGD_PYTHON`, else on a venv with `numpy/requirements.txt`
+//! that it makes under the target directory on first use; when neither
+//! can be had the test fails and says why.
 
+use benches::python::numpy_python;
 use benches::reference::{ReferenceRow, reference_trace};
 use shared::config::{Config, Plan};
 use shared::engine::{Instance, run_experiment};
 use shared::metrics::TraceRow;
 use std::ops::ControlFlow;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The paper's problem and graph with exact gradients: the F row with
 /// Top-2 and with no compression, and the tuned time-varying row.
@@ -121,10 +123,13 @@ fn worst(
 fn check(wire: &str) {
     let plan = Plan::resolve(Config::parse(&config(wire)).expect("config")).expect("plan");
     let inst = Instance::new(plan).expect("optimum");
+    let python =
+        numpy_python(Path::new(env!("CARGO_TARGET_TMPDIR"))).unwrap_or_else(|e| panic!("{e}"));
     let dir = TempDir::new(wire);
     for (index, spec) in inst.plan.experiments.iter().enumerate() {
         let ours = engine_trace(&inst, index);
-        let theirs = reference_trace(&inst, index, &dir.0).unwrap_or_else(|e| panic!("{e}"));
+        let theirs =
+            reference_trace(&python, &inst, index, &dir.0).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(ours.len(), 401, "{}: rows", spec.name);
         assert_eq!(theirs.len(), ours.len(), "{}: numpy rows", spec.name);
         let pairs: Vec<(TraceRow, ReferenceRow)> = ours.into_iter().zip(theirs).collect();
