@@ -8,7 +8,7 @@ pub fn check(path: &Path) -> CmdResult {
     let loaded = load_config(Some(path))?;
     let plan = resolve(&loaded)?;
     let s = plan.graph.spectrum();
-    println!(
+    say!(
         "{}: ok — {} agents, {} edges (λ₂(L) = {:.4}, mixing gap = {:.4}), d = {}, {} rounds",
         loaded.source,
         plan.agents(),
@@ -18,6 +18,38 @@ pub fn check(path: &Path) -> CmdResult {
         plan.problem.dim,
         plan.rounds()
     );
+    let o = &plan.problem.optimum;
+    match &o.given {
+        Some(g) => say!("  x*: given by {}", g.path),
+        None => {
+            let p = &plan.problem;
+            let convex = shared::problem::is_convex(p.loss, p.lambda, p.alpha);
+            let starts = o
+                .starts
+                .unwrap_or_else(|| shared::problem::default_starts(convex, plan.agents()));
+            if starts == 1 {
+                say!(
+                    "  x*: one descent from the mean of x0, to ‖∇f‖ ≤ {:.0e}{}",
+                    o.tolerance,
+                    if convex {
+                        " (the objective is convex)"
+                    } else {
+                        ""
+                    }
+                );
+            } else {
+                say!(
+                    "  x*: the lowest point of descents from {starts} starts, to ‖∇f‖ ≤ {:.0e}{}",
+                    o.tolerance,
+                    if convex {
+                        ""
+                    } else {
+                        " (the objective may be nonconvex)"
+                    }
+                );
+            }
+        }
+    }
     for e in &plan.experiments {
         let c = e
             .compressor
@@ -25,7 +57,7 @@ pub fn check(path: &Path) -> CmdResult {
             .map_err(|m| {
                 crate::failure::Failure::Usage(anyhow::anyhow!("experiment {}: {m}", e.name))
             })?;
-        println!(
+        say!(
             "  {:<22} {:<10} {:<9} {:>6} B/message, {:>6} nominal bits",
             e.name,
             e.kind.name(),

@@ -1,17 +1,19 @@
 //! `cpsgd run`: plan, run every experiment, write the run folder.
 
 use super::{Loaded, load_config, resolve};
-use crate::claims::{self, Verdict};
-use crate::cli::{Engine, RunArgs, TransportArg};
+use crate::claims;
+use crate::cli::{Engine, RunArgs, TransportKind};
 use crate::failure::{CmdResult, Failure};
 use crate::outdir::{self, OutRequest};
 use crate::output::{self, TraceWriter};
 use crate::progress::Bars;
-use crate::summary::{ExperimentSummary, GraphSummary, Summary};
+use crate::summary::{
+    Claim, ExperimentSummary, GraphSummary, OptimumSummary, Remark, Status, Summary, Verdict,
+    experiment_summary,
+};
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
-use shared::wire::HEADER_LEN;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -57,7 +59,7 @@ pub struct Job {
     /// The agent binary: the process engine; `None`: in-process.
     pub node_bin: Option<PathBuf>,
     /// Transport of the process engine.
-    pub transport: TransportArg,
+    pub transport: TransportKind,
     /// Print no results table, notes or report path.
     pub quiet: bool,
     /// Draw the progress bars (when stderr is a terminal).
@@ -85,6 +87,15 @@ pub fn execute(job: Job) -> CmdResult {
             }));
         }
     };
+    // before the run, so a long run does not hide that its x* is doubtful
+    let optimum = OptimumSummary::new(&inst.optimum);
+    for r in optimum.remarks(inst.optimum.f_star, inst.optimum.grad_norm) {
+        match r {
+            Remark::Warning(w) => eprintln!("warning: {w}"),
+            Remark::Note(n) if !job.quiet => eprintln!("note: {n}"),
+            Remark::Note(_) => {}
+        }
+    }
     output::write_atomic(
         &out.join("config.toml"),
         inst.plan.config.to_toml().as_bytes(),
@@ -100,8 +111,8 @@ pub fn execute(job: Job) -> CmdResult {
     let (experiments, engine, transport, partial, failure) = match &job.node_bin {
         None => (
             run_in_process(&inst, &out, &bars),
-            "in-process",
-            "none",
+            Engine::InProcess,
+            None,
             None,
             None,
         ),
@@ -113,7 +124,7 @@ pub fn execute(job: Job) -> CmdResult {
                 }
             }
             let opts = crate::process::spawn::Options {
-                transport: job.transport.name().into(),
+                transport: job.transport,
                 bench_payload: None,
                 announce: !job.quiet,
             };
@@ -126,8 +137,8 @@ pub fn execute(job: Job) -> CmdResult {
             }
             (
                 o.experiments,
-                "processes",
-                job.transport.name(),
+                Engine::Processes,
+                Some(job.transport),
                 o.partial,
                 o.failure,
             )
@@ -147,7 +158,11 @@ pub fn execute(job: Job) -> CmdResult {
     if partial.is_some() {
         summary.partial = true;
         summary.reason = partial;
-    } else if let Some(e) = summary.experiments.iter().find(|e| e.status == "stopped") {
+    } else if let Some(e) = summary
+        .experiments
+        .iter()
+        .find(|e| e.status == Status::Stopped)
+    {
         summary.partial = true;
         summary.reason = e.error.clone();
     }
@@ -161,7 +176,7 @@ pub fn execute(job: Job) -> CmdResult {
     let report_error = match crate::report::render(&out) {
         Ok(_) => {
             if !job.quiet {
-                println!("report: {}", out.join(crate::report::INDEX).display());
+                say!("report: {}", out.join(crate::report::INDEX).display());
             }
             None
         }
@@ -189,8 +204,11 @@ pub fn execute(job: Job) -> CmdResult {
     let failed: Vec<String> = summary
         .experiments
         .iter()
-        .filter(|e| e.status != "ok")
-        .map(|e| format!("{}: {}", e.name, e.error.as_deref().unwrap_or(&e.status)))
+        .filter(|e| e.status != Status::Ok)
+        .map(|e| {
+            let why = e.error.clone().unwrap_or_else(|| e.status.to_string());
+            format!("{}: {why}", e.name)
+        })
         .collect();
     if failed.is_empty() {
         report_error.map_or(Ok(()), |e| Err(Failure::Run(e)))
@@ -284,11 +302,11 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
         }
     };
     let (status, error) = match (result, write_error) {
-        (_, Some(e)) | (Err(e), _) => ("failed", Some(format!("{e:#}"))),
-        (Ok(Ok(_)), None) => ("ok", None),
-        (Ok(Err(EngineError::Diverged(e))), None) => ("diverged", Some(e.to_string())),
+        (_, Some(e)) | (Err(e), _) => (Status::Failed, Some(format!("{e:#}"))),
+        (Ok(Ok(_)), None) => (Status::Ok, None),
+        (Ok(Err(EngineError::Diverged(e))), None) => (Status::Diverged, Some(e.to_string())),
         (Ok(Err(EngineError::Stopped { round })), None) => (
-            "stopped",
+            Status::Stopped,
             Some(format!(
                 "interrupted by {} after round {round}",
                 match node::signals::signal() {
@@ -297,11 +315,16 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
                 }
             )),
         ),
-        (Ok(Err(e)), None) => ("failed", Some(e.to_string())),
+        (Ok(Err(e)), None) => (Status::Failed, Some(e.to_string())),
     };
     let rounds = progress.last.map_or(0, |r| r.round);
-    bars.finish(index, status, rounds, started.elapsed().as_secs_f64());
-    tracing::info!(experiment = %inst.plan.experiments[index].name, status, "experiment ended");
+    bars.finish(
+        index,
+        status.name(),
+        rounds,
+        started.elapsed().as_secs_f64(),
+    );
+    tracing::info!(experiment = %inst.plan.experiments[index].name, status = status.name(), "experiment ended");
     experiment_summary(
         inst,
         index,
@@ -312,73 +335,31 @@ fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> Experiment
     )
 }
 
-/// The summary entry of experiment `index` from what its trace showed.
-pub fn experiment_summary(
-    inst: &Instance,
-    index: usize,
-    progress: &Progress,
-    status: &str,
-    error: Option<String>,
-    wall_seconds: f64,
-) -> ExperimentSummary {
-    let spec = &inst.plan.experiments[index];
-    let codec = spec
-        .compressor
-        .build(inst.plan.problem.dim, inst.plan.config.wire_float)
-        .expect("validated by the plan");
-    let last = progress.last;
-    ExperimentSummary {
-        name: spec.name.clone(),
-        algorithm: spec.kind.name().into(),
-        compressor: spec.compressor.label(),
-        status: status.into(),
-        error,
-        rounds: inst.plan.rounds(),
-        rounds_completed: last.map_or(0, |r| r.round),
-        final_residual: last.map_or(f64::NAN, |r| r.residual),
-        min_residual: last.map_or(f64::NAN, |r| r.min_residual),
-        bits: last.map_or(0, |r| r.bits),
-        wire_bytes: last.map_or(0, |r| r.wire_bytes),
-        payload_bytes: codec.payload_len(),
-        message_bytes: codec.payload_len() + HEADER_LEN,
-        message_bits: codec.nominal_bits(),
-        rounds_to_target: progress.hit.map(|h| h.round),
-        bits_to_target: progress.hit.map(|h| h.bits),
-        wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
-        wall_seconds,
-        rounds_per_second: None,
-        latency: None,
-        bytes_published: None,
-        bytes_delivered: None,
-        agent_peak_rss_kib: None,
-    }
-}
-
 fn build_summary(
     inst: &Instance,
     source: &str,
-    engine: &str,
-    transport: &str,
+    engine: Engine,
+    transport: Option<TransportKind>,
     experiments: Vec<ExperimentSummary>,
-    claims: Vec<claims::Claim>,
+    claims: Vec<Claim>,
     started: Instant,
 ) -> Summary {
     let plan = &inst.plan;
     let s = plan.graph.spectrum();
-    let partial = experiments.iter().any(|e| e.status == "stopped");
+    let partial = experiments.iter().any(|e| e.status == Status::Stopped);
     Summary {
         cpsgd_version: env!("CARGO_PKG_VERSION").into(),
         partial,
         reason: None,
-        engine: engine.into(),
-        transport: transport.into(),
+        engine,
+        transport,
         config_source: source.to_string(),
         agents: plan.agents(),
         dim: plan.problem.dim,
         rounds: plan.rounds(),
         seed: plan.config.seed,
         graph: GraphSummary {
-            kind: plan.config.graph.kind.clone(),
+            kind: plan.config.graph.kind,
             edges: plan.graph.edge_count(),
             max_degree: plan.graph.max_degree(),
             laplacian_lambda2: s.laplacian_lambda2,
@@ -387,6 +368,7 @@ fn build_summary(
         x_star: inst.optimum.x_star.clone(),
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
+        optimum: Some(OptimumSummary::new(&inst.optimum)),
         target_residual: plan.config.report.target_residual,
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,
@@ -395,16 +377,27 @@ fn build_summary(
 }
 
 fn print_summary(s: &Summary, out: &Path) {
-    println!(
+    say!(
         "{} agents, d = {}, {} rounds; f* = {:.6}, ‖∇f(x*)‖ = {:.1e}",
-        s.agents, s.dim, s.rounds, s.f_star, s.optimum_grad_norm
+        s.agents,
+        s.dim,
+        s.rounds,
+        s.f_star,
+        s.optimum_grad_norm
     );
-    println!(
+    say!(
         "{:<22} {:<10} {:<8} {:>11} {:>11} {:>9} {:>11} {:>8}",
-        "experiment", "algorithm", "comp.", "final R_k", "min R_k", "to target", "bits", "status"
+        "experiment",
+        "algorithm",
+        "comp.",
+        "final R_k",
+        "min R_k",
+        "to target",
+        "bits",
+        "status"
     );
     for e in &s.experiments {
-        println!(
+        say!(
             "{:<22} {:<10} {:<8} {:>11.3e} {:>11.3e} {:>9} {:>11} {:>8}",
             e.name,
             e.algorithm,
@@ -427,10 +420,12 @@ fn print_summary(s: &Summary, out: &Path) {
         } else {
             "tuned row, not in the paper"
         };
-        println!(
+        say!(
             "claim: {} [{}, {label}]: {mark}\n       {}",
-            c.claim, c.subject, c.evidence
+            c.claim,
+            c.subject,
+            c.evidence
         );
     }
-    println!("wrote {} in {:.2} s", out.display(), s.wall_seconds);
+    say!("wrote {} in {:.2} s", out.display(), s.wall_seconds);
 }

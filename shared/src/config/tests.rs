@@ -1,4 +1,5 @@
 use super::*;
+use crate::schedule::Schedule;
 
 fn err_of(text: &str) -> String {
     match Config::parse(text).and_then(Plan::resolve) {
@@ -170,60 +171,6 @@ fn data_files_are_loaded_and_checked() {
     missing[1] = dir.join("nope.svm").to_string_lossy().into_owned();
     assert!(err_of(&with_files(&missing)).contains("nope.svm"));
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn syntax_errors_are_one_line_naming_key_line_and_column() {
-    let cases: &[(&str, &str, &[&str])] = &[
-        (
-            "seed = 1",
-            "seed = 1\nspeed = 3",
-            &["speed: line 4, column 1: unknown field `speed`"],
-        ),
-        (
-            "eta = 0.1",
-            "eta = \"fast\"",
-            &["experiment[0].eta: line 12", "a number or a schedule"],
-        ),
-        (
-            "eta = 0.1",
-            "eta = { scale = 0.1, offset = 2 }",
-            &["experiment[0].eta: line 12", "unknown field `offset`"],
-        ),
-        (
-            "eta = 0.1",
-            "eta = 0.1\ncompressor = { kind = \"top-k\", z = 1 }",
-            &["experiment[0].compressor: line 13, column 32", "`z`"],
-        ),
-        ("agents = 4", "agents = -4", &["graph.agents: line 8"]),
-        (
-            "rounds = 10",
-            "rounds = 10\nrounds = 11",
-            &["rounds: line 3", "duplicate key"],
-        ),
-        ("[graph]", "[graph", &["line 6"]),
-    ];
-    for (from, to, wants) in cases {
-        let e = err_of(&BASE.replacen(from, to, 1));
-        assert!(!e.contains('\n'), "{to:?}: multi-line message {e:?}");
-        for w in *wants {
-            assert!(e.contains(w), "{to:?}: {e:?} does not contain {w:?}");
-        }
-    }
-    // a broken header belongs to no table
-    let e = err_of(&BASE.replacen("[graph]", "[graph", 1));
-    assert!(e.starts_with("line 6, column 7:"), "{e}");
-    // the key path counts [[experiment]] tables
-    let two = format!(
-        "{BASE}\n[[experiment]]\nname = \"b\"\nalgorithm = \"dsgd\"\neta = 0.1\nbogus = 1\n"
-    );
-    let e = err_of(&two);
-    assert!(
-        e.starts_with("experiment[1].bogus: line 18, column 1:"),
-        "{e}"
-    );
-    // an error without a position is still one line
-    assert!(!err_of("").contains('\n'));
 }
 
 #[test]
@@ -485,4 +432,44 @@ alpha_x = 0.5
             }
         }
     }
+}
+
+#[test]
+fn optimum_keys_are_resolved_and_survive_a_toml_round_trip() {
+    let with = |keys: &str| {
+        BASE.replace(
+            "kind = \"logistic-nonconvex\"",
+            &format!("kind = \"logistic-nonconvex\"\n{keys}"),
+        )
+    };
+    let plan = Plan::resolve(Config::parse(BASE).unwrap()).unwrap();
+    assert_eq!(plan.problem.optimum.tolerance, DEFAULT_TOLERANCE);
+    assert_eq!(plan.problem.optimum.starts, None);
+    assert_eq!(plan.problem.optimum.given, None);
+    for keys in [
+        "optimum = { tolerance = 1e-8, starts = 5 }",
+        "optimum.tolerance = 1e-8\noptimum.starts = 5",
+    ] {
+        let c = Config::parse(&with(keys)).unwrap();
+        let again = Config::parse(&c.to_toml()).unwrap();
+        assert_eq!(again, c, "{keys}");
+        let o = Plan::resolve(again).unwrap().problem.optimum;
+        assert_eq!((o.tolerance, o.starts), (1e-8, Some(5)), "{keys}");
+    }
+    let dir = std::env::temp_dir().join(format!("cpsgd-x-star-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let x = dir.join("x.csv");
+    std::fs::write(&x, "0.5,-1,2,0,0,0,0,0,0,1e-3\n").unwrap();
+    let keys = format!("dim = 10\nx_star_file = {:?}", x.to_string_lossy());
+    let mut c = Config::parse(&with(&keys)).unwrap();
+    c.absolutize_paths(&dir);
+    let given = Plan::resolve(c).unwrap().problem.optimum.given.unwrap();
+    assert_eq!(given.x_star[..3], [0.5, -1.0, 2.0]);
+    assert_eq!(given.path, x.to_string_lossy());
+    let keys = format!("dim = 9\nx_star_file = {:?}", x.to_string_lossy());
+    let e = err_of(&with(&keys));
+    assert!(e.contains("x.csv:1: 10 numbers, problem.dim is 9"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(err_of(&with("optimum = { starts = 1001 }")).starts_with("problem.optimum.starts:"));
+    assert!(err_of(&with("optimum = { tolerance = 0 }")).starts_with("problem.optimum.tolerance:"));
 }

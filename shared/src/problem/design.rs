@@ -21,7 +21,7 @@ use std::cell::RefCell;
 
 /// Samples per block: one AVX-512 vector, two AVX2 vectors of `f64`.
 pub(super) const LANES: usize = 8;
-type Lanes = [f64; LANES];
+pub(super) type Lanes = [f64; LANES];
 
 /// The instruction sets a copy of the kernels is compiled for (a const
 /// parameter of the kernels).
@@ -464,6 +464,29 @@ fn hessian_sweep<M: Margin, const ISA: u8>(
     }
 }
 
+/// `acc += Σ_j c_j (a_j·p) a_j` over every block, given the curvatures
+/// `c_j = ℓ''(a_j·x)` of [`Design::curvatures`]: the same operations in
+/// the same order as [`hessian_sweep`], without the margins at `x`.
+#[inline(always)]
+fn curved_sweep<const ISA: u8>(design: &Design, curv: &[Lanes], p: &[f64], acc: &mut [Lanes]) {
+    let dim = design.dim;
+    let p = &p[..dim];
+    for (b, c) in curv.iter().enumerate().take(design.blocks()) {
+        let block = &design.block(b)[..dim];
+        let mut zp = [0.0; LANES];
+        for (a, &ps) in block.iter().zip(p) {
+            for l in 0..LANES {
+                zp[l] = ps.mul_add(a[l], zp[l]);
+            }
+        }
+        let mut w = [0.0; GROUP_LANES];
+        for l in 0..LANES {
+            w[l] = c[l] * zp[l];
+        }
+        accumulate::<ISA, 1>(&mut acc[..dim], &[block], &w);
+    }
+}
+
 /// Which compiled copy of the kernels runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Isa {
@@ -574,6 +597,26 @@ fn hessian_pass<M: Margin, const ISA: u8>(
     finish_partials(acc, &mut out[..design.dim]);
 }
 
+/// A whole pass of [`curved_sweep`].
+#[inline(always)]
+fn curved_pass<const ISA: u8>(design: &Design, curv: &[Lanes], p: &[f64], out: &mut [f64]) {
+    let mut acc = take_partials(design.dim);
+    curved_sweep::<ISA>(design, curv, p, &mut acc[..design.dim]);
+    finish_partials(acc, &mut out[..design.dim]);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn curved_avx2(design: &Design, curv: &[Lanes], p: &[f64], out: &mut [f64]) {
+    curved_pass::<AVX2>(design, curv, p, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+fn curved_avx512(design: &Design, curv: &[Lanes], p: &[f64], out: &mut [f64]) {
+    curved_pass::<AVX512>(design, curv, p, out)
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn pass_avx2<M: Margin, const VALUE: bool>(
@@ -658,6 +701,46 @@ impl Design {
             // SAFETY: `Isa::Avx2` is only chosen when the CPU has AVX2 and FMA.
             Isa::Avx2 => unsafe { hessian_avx2::<M>(self, targets, x, p, out) },
             Isa::Generic => hessian_pass::<M, PORTABLE>(self, targets, x, p, out),
+        }
+    }
+
+    /// `ℓ''(a_j·x, u_j)` of every sample, block by block (padding lanes
+    /// have a zero margin direction, so their curvature never counts): the
+    /// margins as [`hessian_sweep`] forms them, so the same bits.
+    pub(super) fn curvatures<M: Margin>(&self, targets: &[f64], x: &[f64]) -> Vec<Lanes> {
+        let x = &x[..self.dim];
+        let targets = BlockTargets::new(&targets[..self.samples]);
+        (0..self.blocks())
+            .map(|b| {
+                let mut z = [0.0; LANES];
+                for (a, &xs) in self.block(b).iter().zip(x) {
+                    for l in 0..LANES {
+                        z[l] = xs.mul_add(a[l], z[l]);
+                    }
+                }
+                let u = targets.block(b);
+                std::array::from_fn(|l| M::curvature(z[l], u[l]))
+            })
+            .collect()
+    }
+
+    /// `Σ_j c_j (a_j·p) a_j` into `out`, `c` from [`Design::curvatures`]:
+    /// bit for bit [`Design::hessian_sweep`] at the `x` of `c`.
+    pub(super) fn curved_hessian_sweep(
+        &self,
+        isa: Isa,
+        curv: &[Lanes],
+        p: &[f64],
+        out: &mut [f64],
+    ) {
+        match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::Avx512` is only chosen when the CPU has it.
+            Isa::Avx512 => unsafe { curved_avx512(self, curv, p, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::Avx2` is only chosen when the CPU has AVX2 and FMA.
+            Isa::Avx2 => unsafe { curved_avx2(self, curv, p, out) },
+            Isa::Generic => curved_pass::<PORTABLE>(self, curv, p, out),
         }
     }
 

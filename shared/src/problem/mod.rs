@@ -1,17 +1,30 @@
 //! The optimization problems: local objectives `f_i`, their data, the
 //! stochastic gradient oracle, and the central optimum `x*`.
 
+#[cfg(test)]
+mod breast_cancer_like;
+mod curvature;
 mod data;
 mod design;
 mod elementary;
+mod hessian;
+mod newton_cg;
 mod optimum;
 mod oracle;
+mod synthetic;
 
 use design::{Design, Isa, Logistic, Squared};
 
-pub use data::{DataError, parse_libsvm, parse_x0_csv};
-pub use optimum::{Optimum, OptimumError, newton_cg};
+pub use curvature::{Curvature, PointKind, hessian_extremes};
+pub use data::{DataError, parse_libsvm, parse_x_star_csv, parse_x0_csv};
+pub use hessian::HessianAt;
+pub use newton_cg::{Descent, MAX_ITERATIONS, Stop, newton_cg};
+pub use optimum::{
+    Evidence, Optimum, OptimumError, Source, Start, StartKind, StationaryPoint, default_starts,
+    given, search, start_points,
+};
 pub use oracle::{Oracle, OracleKind};
+pub use synthetic::synthetic;
 
 /// The per-sample loss.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -24,6 +37,13 @@ pub enum Loss {
     /// features: an O(d) gradient, for measuring transports rather than
     /// arithmetic. Strongly convex, so P–Ł.
     Quadratic,
+}
+
+/// Whether a local objective of this loss and regularizer is convex
+/// whatever its data: no regularizer, or the quadratic, whose unit
+/// curvature outweighs the regularizer's most negative one, `−λα/2`.
+pub fn is_convex(loss: Loss, lambda: f64, alpha: f64) -> bool {
+    lambda == 0.0 || (loss == Loss::Quadratic && lambda * alpha <= 2.0)
 }
 
 /// One agent's objective
@@ -200,6 +220,39 @@ impl LocalProblem {
         self.add_regularizer_gradient(x, grad);
     }
 
+    /// Whether `f_i` is convex whatever its data ([`is_convex`]).
+    pub fn is_convex(&self) -> bool {
+        is_convex(self.loss, self.lambda, self.alpha)
+    }
+
+    /// Each sample's `ℓ''(a_j·x)` at `x`, for many products
+    /// [`LocalProblem::curved_hessian_vector`] there (empty for
+    /// [`Loss::Quadratic`]).
+    fn sample_curvatures(&self, x: &[f64]) -> Vec<design::Lanes> {
+        match self.loss {
+            Loss::Logistic => self.design.curvatures::<Logistic>(&self.targets, x),
+            Loss::Squared => self.design.curvatures::<Squared>(&self.targets, x),
+            Loss::Quadratic => Vec::new(),
+        }
+    }
+
+    /// `∇²f_i(x) p` without its regularizer term, given
+    /// [`LocalProblem::sample_curvatures`] at `x`: bit for bit the
+    /// samples' part of [`LocalProblem::hessian_vector`].
+    fn curved_hessian_vector(&self, curv: &[design::Lanes], p: &[f64], out: &mut [f64]) {
+        match self.loss {
+            Loss::Quadratic => out.copy_from_slice(p),
+            Loss::Logistic | Loss::Squared => {
+                self.design
+                    .curved_hessian_sweep(Isa::detect(), curv, p, out);
+                let m = self.samples() as f64;
+                for o in out.iter_mut() {
+                    *o /= m;
+                }
+            }
+        }
+    }
+
     /// Hessian-vector product `∇²f_i(x) p` into `out`.
     pub fn hessian_vector(&self, x: &[f64], p: &[f64], out: &mut [f64]) {
         let isa = Isa::detect();
@@ -240,6 +293,11 @@ impl Problem {
     /// Dimension `d`.
     pub fn dim(&self) -> usize {
         self.locals[0].dim
+    }
+
+    /// Whether `f` is convex whatever the data ([`LocalProblem::is_convex`]).
+    pub fn is_convex(&self) -> bool {
+        self.locals.iter().all(|p| p.is_convex())
     }
 
     /// `f(x)`.
