@@ -195,15 +195,16 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 #[test]
 fn the_paper_config_gives_the_traces_it_always_gave() {
     // recorded with the single-start Newton-CG from the mean of x0 that
-    // came before the multi-start search; the search must find the same
-    // x* to the bit, so every residual stays as it was
+    // came before the multi-start search, with the blocked loss kernels
+    // (their exp and ln differ from libm's in the last digits); the search
+    // must find the same x* to the bit, so every residual stays as it was
     let want = [
-        ("DSGD", 0xbbfe_994c_a0fd_2d35_u64),
-        ("Choco-SGD-C1", 0xc235_acf2_d43d_588e),
-        ("CP-SGD-F-C1", 0xbe67_24b5_03c4_f27d),
-        ("CP-SGD-F-C2", 0xa94f_7f6f_5b9b_4eb4),
-        ("CP-SGD-T-C1", 0xffec_5e57_1c74_c952),
-        ("CP-SGD-T-C1-tuned", 0x620a_a8f6_d530_c485),
+        ("DSGD", 0xe0b3_c94a_604f_9a40_u64),
+        ("Choco-SGD-C1", 0x860f_7f54_5ad3_e367),
+        ("CP-SGD-F-C1", 0xba24_fda9_06a3_9ddb),
+        ("CP-SGD-F-C2", 0x0188_2142_978b_4341),
+        ("CP-SGD-T-C1", 0x7e83_2982_ba40_fecd),
+        ("CP-SGD-T-C1-tuned", 0xfe75_1349_ede6_3f31),
     ];
     let s = Scratch::new("paper-traces");
     let out = s.path().join("out");
