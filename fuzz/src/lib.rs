@@ -224,6 +224,7 @@ pub fn wire_header(data: &[u8]) {
         codec: c.id(),
         payload_len: c.payload_len(),
         wire: c.wire_float(),
+        recipient: h.recipient(),
     };
     match h.check(&want, payload.len()) {
         Ok(()) => {
@@ -426,6 +427,7 @@ pub fn telemetry(data: &[u8]) {
             round: u32_at(4) as u64,
             bits: u32_at(8) as u64,
             wire_bytes: 0,
+            time_ns: 0,
         };
         let len = (u16_at(rest, 12) as usize).min(rest.len() - 14);
         let payload = &rest[14..14 + len];

@@ -41,6 +41,9 @@ struct Args {
     /// no gradient and no codec, instead of running the experiments.
     #[arg(long)]
     bench_payload: Option<usize>,
+    /// Run this seed instead of the config's (one of a run's several seeds).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 /// Runs one agent; the process's exit code.
@@ -52,8 +55,12 @@ pub fn main() -> ExitCode {
     let plan = match std::fs::read_to_string(&args.config)
         .map_err(|e| format!("cannot read {}: {e}", args.config.display()))
         .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
-        .and_then(|c| Plan::resolve(c).map_err(|e| e.to_string()))
-    {
+        .and_then(|mut c| {
+            if let Some(s) = args.seed {
+                c.seed = s;
+            }
+            Plan::resolve(c).map_err(|e| e.to_string())
+        }) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("agent {id}: bad config: {e}");
@@ -145,7 +152,8 @@ fn run(
         IoxTelemetry::open(&node, plan.agents(), crate::telemetry::max_sample_len(d))?;
     let result = match kind {
         TransportKind::Iceoryx2 => {
-            let ports = IoxPorts::open(&node, &plan.graph, id, max_payload)?;
+            let buffer = crate::transport::names::outbox_buffer(plan);
+            let ports = IoxPorts::open(&node, &plan.graph, id, max_payload, buffer)?;
             let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
             let mut transport = ports.transport(wait, plan.agents() > cores)?;
             drive(plan, id, bench, fault, &mut transport, &mut telemetry)

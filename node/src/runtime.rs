@@ -8,14 +8,17 @@
 //! overwritten. Every wait has a deadline.
 
 use crate::clock::now_ns;
+use crate::gather::{Gathered, Round, gather, round_timeout};
 use crate::signals;
 use crate::stats::AgentStats;
 use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
 use crate::transport::{Transport, TransportError};
 use shared::algorithm::{Agent, AgentSetup, StepError};
 use shared::config::Plan;
+use shared::dynamics::RoundGraph;
+use shared::links::Incoming;
 use shared::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use thiserror::Error;
 
 /// Why an agent process stopped early.
@@ -52,7 +55,8 @@ pub enum NodeError {
     Setup(String),
 }
 
-fn stopped() -> NodeError {
+/// The error of a stop request, naming what asked.
+pub(crate) fn stopped() -> NodeError {
     NodeError::Stopped(match signals::signal() {
         Some(libc::SIGTERM) => "SIGTERM".into(),
         Some(libc::SIGINT) => "SIGINT".into(),
@@ -60,14 +64,6 @@ fn stopped() -> NodeError {
         None => "the orchestrator went away".into(),
     })
 }
-
-enum Gathered {
-    Complete { last_ns: u64, decode_ns: u64 },
-    Aborted,
-}
-
-/// The longest a wait polls before re-checking for a stop request.
-const POLL_SLICE: Duration = Duration::from_millis(100);
 
 /// Runs every experiment of `plan` as agent `id`.
 pub fn run<T: Transport>(
@@ -100,6 +96,12 @@ pub fn run<T: Transport>(
     let mut scratch = Vec::new();
     let mut aborted = vec![false; plan.experiments.len()];
     let mut got = vec![false; nb.len()];
+    // a changing graph: this round's edges, whom each message is for, and
+    // what each neighbour's message to this agent is
+    let changing = plan.changing_graph();
+    let mut round_graph = RoundGraph::new();
+    let mut to = vec![false; nb.len()];
+    let mut recipient: Vec<Option<u32>> = vec![None; nb.len()];
     let mut slowest = Duration::ZERO;
     let rounds = plan.rounds();
     let log_every = plan.config.log_every;
@@ -114,6 +116,7 @@ pub fn run<T: Transport>(
             oracle: plan.problem.oracle,
             seed: plan.config.seed,
             wire: plan.config.wire_float,
+            changing_graph: plan.changing_graph().is_some(),
         })
         .map_err(NodeError::Setup)?;
         stats.reset();
@@ -121,30 +124,37 @@ pub fn run<T: Transport>(
         let msg_bytes = (HEADER_LEN + len) as u64;
         let nominal = agent.nominal_bits();
         let (codec, wire) = (agent.codec(), agent.wire_float());
-        let want = move |sender: usize, round: u64| Expected {
+        let want = move |sender: usize, round: u64, recipient: Option<u32>| Expected {
             sender: sender as u32,
             experiment: e as u32,
             round,
             codec,
             payload_len: len,
             wire,
+            recipient,
         };
         let (mut bits, mut wire_bytes) = (0u64, 0u64);
+        let mut incoming = plan
+            .network
+            .as_ref()
+            .map(|net| Incoming::new(net, id, &nb, |j| plan.graph.neighbors(j), e));
         let exp_start = now_ns();
-        let iterate = |sink: &mut dyn TelemetrySink, agent: &Agent, round, bits, wire_bytes| {
-            let x = agent.x();
-            sink.send(
-                Head {
-                    round,
-                    bits,
-                    wire_bytes,
-                    ..head(kind::ITERATE, e)
-                },
-                x.len() * 8,
-                &mut |out| telemetry::write_iterate(x, out),
-            )
-        };
-        iterate(sink, &agent, 0, 0, 0)?;
+        let iterate =
+            |sink: &mut dyn TelemetrySink, agent: &Agent, round, bits, wire_bytes, time_ns| {
+                let x = agent.x();
+                sink.send(
+                    Head {
+                        round,
+                        bits,
+                        wire_bytes,
+                        time_ns,
+                        ..head(kind::ITERATE, e)
+                    },
+                    x.len() * 8,
+                    &mut |out| telemetry::write_iterate(x, out),
+                )
+            };
+        iterate(sink, &agent, 0, 0, 0, exp_start)?;
         let mut status = Status::Ok;
         let mut divergence: Option<StepError> = None;
         for t in 0..rounds {
@@ -152,35 +162,60 @@ pub fn run<T: Transport>(
                 return Err(stopped());
             }
             let t0 = now_ns();
+            if let Some(d) = changing {
+                round_graph.derive(&plan.graph, d, t);
+                agent.enter_round(&round_graph);
+            }
             agent.compute_gradient();
             let t1 = now_ns();
             let header = MessageHeader::new(id as u32, e as u32, t, codec, wire, len, 0);
-            if let Err(err) = transport.send(header, len, |buf| agent.encode(buf))? {
-                divergence = Some(err);
-                send_abort(transport, id, e, t, codec)?;
-                status = Status::Diverged;
-                break;
-            }
+            let sent = match changing {
+                None => transport
+                    .send(header, len, |buf| agent.encode(buf))?
+                    .map(|()| 1),
+                Some(_) => send_round(transport, &mut agent, header, &mut to)?,
+            };
+            let sent = match sent {
+                Ok(k) => k,
+                Err(err) => {
+                    divergence = Some(err);
+                    send_abort(transport, id, e, t, codec)?;
+                    status = Status::Diverged;
+                    break;
+                }
+            };
             let t2 = now_ns();
-            bits += nominal;
-            wire_bytes += msg_bytes;
-            stats.messages_published += 1;
-            stats.bytes_published += msg_bytes;
-            let timeout = plan
-                .config
-                .runtime
-                .round_timeout_ms
-                .map(Duration::from_millis)
-                .unwrap_or(Duration::from_secs(5) + slowest * 4);
-
-            got.fill(false);
+            bits += nominal * sent;
+            wire_bytes += msg_bytes * sent;
+            stats.messages_published += sent;
+            stats.bytes_published += msg_bytes * sent;
+            let round = Round {
+                agent: id,
+                neighbors: &nb,
+                experiment: e,
+                round: t,
+                msg_bytes,
+                aborted: &aborted,
+                timeout: round_timeout(plan, slowest, msg_bytes),
+                changing: changing.is_some(),
+            };
+            for (s, g) in got.iter_mut().enumerate() {
+                // a down edge: nothing to wait for
+                *g = !agent.edge_up(s);
+                recipient[s] = (!agent.receives_shared(s)).then_some(id as u32);
+            }
             let g = gather(
-                transport, &mut agent, &nb, &mut got, &mut stats, &aborted, e, t, msg_bytes, &want,
-                timeout,
+                transport,
+                &round,
+                incoming.as_mut(),
+                &mut got,
+                &mut stats,
+                |slot| want(nb[slot], t, recipient[slot]),
+                |slot, payload| agent.absorb(slot, payload).map_err(ProtocolError::Decode),
             )?;
             let (last_ns, decode_ns) = match g {
                 Gathered::Complete { last_ns, decode_ns } => (last_ns, decode_ns),
-                Gathered::Aborted => {
+                Gathered::Aborted { .. } => {
                     send_abort(transport, id, e, t, codec)?;
                     status = Status::Aborted;
                     break;
@@ -205,7 +240,7 @@ pub fn run<T: Transport>(
             stats.rounds = t + 1;
             slowest = slowest.max(Duration::from_nanos(t4 - t0));
             if logs(t + 1) {
-                iterate(sink, &agent, t + 1, bits, wire_bytes)?;
+                iterate(sink, &agent, t + 1, bits, wire_bytes, t4)?;
             }
         }
         if status != Status::Ok {
@@ -238,6 +273,40 @@ pub fn run<T: Transport>(
     Ok(())
 }
 
+/// Sends round `header.round`'s messages on a changing graph: the shared
+/// one to the neighbours whose edge uses it, then one of its own to each
+/// split edge that is up; returns how many were sent. `to` is scratch,
+/// one flag per slot.
+fn send_round<T: Transport>(
+    transport: &mut T,
+    agent: &mut Agent,
+    header: MessageHeader,
+    to: &mut [bool],
+) -> Result<Result<u64, StepError>, NodeError> {
+    let len = agent.payload_len();
+    let mut sent = 0;
+    if agent.sends_shared() {
+        for (s, t) in to.iter_mut().enumerate() {
+            *t = agent.edge_up(s) && agent.receives_shared(s);
+        }
+        if let Err(e) = transport.send_to(header, len, to, |buf| agent.encode(buf))? {
+            return Ok(Err(e));
+        }
+        sent += 1;
+    }
+    for k in 0..agent.edge_targets().len() {
+        let s = agent.edge_targets()[k];
+        to.fill(false);
+        to[s] = true;
+        let h = header.to_one(agent.neighbor(s) as u32);
+        if let Err(e) = transport.send_to(h, len, to, |buf| agent.encode_edge(s, buf))? {
+            return Ok(Err(e));
+        }
+        sent += 1;
+    }
+    Ok(Ok(sent))
+}
+
 fn send_abort<T: Transport>(
     transport: &mut T,
     id: usize,
@@ -250,157 +319,4 @@ fn send_abort<T: Transport>(
         .send(h, 0, |_| Ok::<(), ()>(()))?
         .expect("an empty payload cannot fail");
     Ok(())
-}
-
-/// What one received message turned out to be.
-enum Seen {
-    /// The expected message; decoded and absorbed.
-    Absorbed {
-        recv_ns: u64,
-        done_ns: u64,
-        sent_ns: u64,
-    },
-    /// Left over from an experiment already abandoned; dropped.
-    Stale,
-    /// The sender abandons the current experiment.
-    Abort,
-    /// Breaks the protocol; not used.
-    Bad(ProtocolError),
-}
-
-#[allow(clippy::too_many_arguments)]
-fn classify(
-    h: MessageHeader,
-    payload: &[u8],
-    sender: usize,
-    slot: usize,
-    agent: &mut Agent,
-    aborted: &[bool],
-    e: usize,
-    want: &Expected,
-) -> Seen {
-    if h.is_abort() {
-        return match (h.experiment as usize).cmp(&e) {
-            std::cmp::Ordering::Equal => Seen::Abort,
-            // a late notice of an experiment already left behind
-            std::cmp::Ordering::Less => Seen::Stale,
-            std::cmp::Ordering::Greater => Seen::Bad(ProtocolError::Experiment {
-                expected: e as u32,
-                got: h.experiment,
-            }),
-        };
-    }
-    let exp = h.experiment as usize;
-    if exp < e && aborted.get(exp) == Some(&true) && h.sender == sender as u32 {
-        // left in the queue by an aborted experiment
-        return Seen::Stale;
-    }
-    if let Err(err) = h.check(want, payload.len()) {
-        return Seen::Bad(err);
-    }
-    let recv_ns = now_ns();
-    if let Err(d) = agent.absorb(slot, payload) {
-        return Seen::Bad(ProtocolError::Decode(d));
-    }
-    Seen::Absorbed {
-        recv_ns,
-        done_ns: now_ns(),
-        sent_ns: h.send_time_ns,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn gather<T: Transport>(
-    transport: &mut T,
-    agent: &mut Agent,
-    nb: &[usize],
-    got: &mut [bool],
-    stats: &mut AgentStats,
-    aborted: &[bool],
-    e: usize,
-    t: u64,
-    msg_bytes: u64,
-    want: &dyn Fn(usize, u64) -> Expected,
-    timeout: Duration,
-) -> Result<Gathered, NodeError> {
-    let deg = nb.len();
-    let mut have = 0;
-    let mut decode_ns = 0;
-    let mut last_ns = now_ns();
-    let start = Instant::now();
-    let mut warned = false;
-    loop {
-        for slot in 0..deg {
-            if got[slot] {
-                continue;
-            }
-            let sender = nb[slot];
-            let protocol = |source| NodeError::Protocol {
-                sender,
-                experiment: e,
-                round: t,
-                source,
-            };
-            loop {
-                let seen = transport.receive(slot, |h, payload| {
-                    classify(
-                        h,
-                        payload,
-                        sender,
-                        slot,
-                        agent,
-                        aborted,
-                        e,
-                        &want(sender, t),
-                    )
-                })?;
-                match seen {
-                    None => break,
-                    Some(Seen::Stale) => continue,
-                    Some(Seen::Abort) => return Ok(Gathered::Aborted),
-                    Some(Seen::Bad(source)) => return Err(protocol(source)),
-                    Some(Seen::Absorbed {
-                        recv_ns,
-                        done_ns,
-                        sent_ns,
-                    }) => {
-                        decode_ns += done_ns - recv_ns;
-                        last_ns = done_ns;
-                        stats.record_message(slot, sent_ns, recv_ns);
-                        stats.bytes_received[slot] += msg_bytes;
-                        got[slot] = true;
-                        have += 1;
-                        break;
-                    }
-                }
-            }
-        }
-        if have == deg {
-            return Ok(Gathered::Complete { last_ns, decode_ns });
-        }
-        if signals::requested() {
-            return Err(stopped());
-        }
-        let waited = start.elapsed();
-        if waited >= Duration::from_secs(1) && !warned {
-            warned = true;
-            eprintln!(
-                "agent {}: still waiting after {waited:.1?} for the round-{t} message of experiment {e} from agent(s) {:?} (deadline {timeout:.1?})",
-                agent.id(),
-                (0..deg)
-                    .filter(|&s| !got[s])
-                    .map(|s| nb[s])
-                    .collect::<Vec<_>>()
-            );
-        }
-        if waited >= timeout {
-            return Err(NodeError::Timeout {
-                missing: (0..deg).filter(|&s| !got[s]).map(|s| nb[s]).collect(),
-                experiment: e,
-                round: t,
-                waited,
-            });
-        }
-        transport.wait(got, (timeout - waited).min(POLL_SLICE))?;
-    }
 }

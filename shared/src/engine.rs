@@ -4,6 +4,8 @@
 
 use crate::algorithm::{Agent, AgentSetup, StepError};
 use crate::config::Plan;
+use crate::dynamics::RoundGraph;
+use crate::links::{Compute, SenderLinks};
 use crate::metrics::{Evaluator, TraceBuilder, TraceRow};
 use crate::problem::{Optimum, OptimumError, Problem, default_starts, given, search, start_points};
 use crate::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
@@ -24,11 +26,37 @@ pub struct Instance {
 }
 
 impl Instance {
+    /// `r_0 = Σ_i ‖x_i,0 − x*‖²`, the residual at the initial points.
+    pub fn initial_residual(&self) -> f64 {
+        self.x0
+            .iter()
+            .flat_map(|x| x.iter().zip(&self.optimum.x_star))
+            .map(|(v, s)| (v - s) * (v - s))
+            .sum()
+    }
+
+    /// The residual target of `[report] target_residual`, a relative one
+    /// resolved against [`Instance::initial_residual`].
+    pub fn target_residual(&self) -> f64 {
+        self.plan
+            .config
+            .report
+            .target_residual
+            .resolve(self.initial_residual())
+    }
+
     /// Loads the data and finds the optimum: the lowest stationary point
     /// of descents from the mean initial point and, on a problem that may
     /// be nonconvex, from more starts (`problem.optimum`); or takes the
     /// `x*` of `problem.x_star_file` and measures it.
     pub fn new(plan: Plan) -> Result<Self, OptimumError> {
+        Self::new_unless(plan, &|| false)
+    }
+
+    /// [`Instance::new`], abandoned with [`OptimumError::Interrupted`] as
+    /// soon as `stop` says so: the search may take minutes on a large
+    /// problem, and a stop request must not wait for it.
+    pub fn new_unless(plan: Plan, stop: &(dyn Fn() -> bool + Sync)) -> Result<Self, OptimumError> {
         let problem = plan.global_problem();
         let x0: Vec<Vec<f64>> = (0..plan.agents()).map(|i| plan.initial_point(i)).collect();
         let spec = &plan.problem.optimum;
@@ -41,7 +69,7 @@ impl Instance {
                     .unwrap_or_else(|| default_starts(problem.is_convex(), x0.len()));
                 let scale = 1.0 / plan.problem.alpha.sqrt();
                 let starts = start_points(&x0, count, seed, scale);
-                search(&problem, &starts, spec.tolerance, seed)?
+                search(&problem, &starts, spec.tolerance, seed, stop)?
             }
         };
         Ok(Self {
@@ -66,6 +94,7 @@ impl Instance {
                     oracle: plan.problem.oracle,
                     seed: plan.config.seed,
                     wire: plan.config.wire_float,
+                    changing_graph: plan.changing_graph().is_some(),
                 })
                 .map_err(EngineError::Setup)
             })
@@ -101,6 +130,121 @@ pub enum EngineError {
     Stopped { round: u64 },
 }
 
+/// The in-process engine's modelled clock: only bookkeeping, beside the
+/// agents' math. Each agent's round starts when its previous round ended;
+/// it sends after its gradient and encode, decodes what it receives, and
+/// steps once it holds every neighbour's message under the link model
+/// (instant links without `[network]`). Computation is measured in this
+/// engine, or `[network] compute_us` per round (then all of it before the
+/// send, and the clock is deterministic).
+struct Clock {
+    /// Fixed computation per round, ns (`compute_us`).
+    fixed: Option<u64>,
+    /// Per agent: when its current round started; then, once sent, when
+    /// it sent.
+    start: Vec<u64>,
+    sent: Vec<u64>,
+    /// Per agent: when it has decoded everything it received.
+    decoded: Vec<u64>,
+    /// Per agent: the latest arrival among its neighbours' messages.
+    latest: Vec<u64>,
+    /// Per agent: its outgoing links (none without `[network]`).
+    links: Option<Vec<SenderLinks>>,
+    receivers: Vec<Vec<usize>>,
+    origin: std::time::Instant,
+}
+
+impl Clock {
+    fn new(inst: &Instance, index: usize) -> Self {
+        let plan = &inst.plan;
+        let g = &plan.graph;
+        let n = g.len();
+        let net = plan.network.as_ref();
+        let links = net.map(|net| {
+            (0..n)
+                .map(|j| net.sender(j, g.neighbors(j), index))
+                .collect()
+        });
+        Self {
+            fixed: net.and_then(|n| match n.compute {
+                Compute::Fixed(ns) => Some(ns),
+                Compute::Measured => None,
+            }),
+            start: vec![0; n],
+            sent: vec![0; n],
+            decoded: vec![0; n],
+            latest: vec![0; n],
+            links,
+            receivers: (0..n).map(|i| g.neighbors(i).to_vec()).collect(),
+            origin: std::time::Instant::now(),
+        }
+    }
+
+    /// Real time, ns, to measure computation (unused when it is fixed).
+    fn now(&self) -> u64 {
+        match self.fixed {
+            Some(_) => 0,
+            None => self.origin.elapsed().as_nanos() as u64,
+        }
+    }
+
+    fn took(&self, t0: u64) -> u64 {
+        match self.fixed {
+            Some(_) => 0,
+            None => self.now().saturating_sub(t0),
+        }
+    }
+
+    /// Agent `j` encoded its round-`t` message of `bytes` after starting
+    /// its gradient at real time `t0`, for the neighbours whose slot
+    /// `to` admits.
+    fn sent(&mut self, j: usize, t: u64, t0: u64, bytes: u64, to: impl Fn(usize) -> bool) {
+        let s = self.computed(j, t0);
+        match &mut self.links {
+            Some(links) => {
+                let (latest, receivers) = (&mut self.latest, &self.receivers[j]);
+                links[j].send(t, s, bytes, to, |k, d| {
+                    let i = receivers[k];
+                    latest[i] = latest[i].max(d.arrival_ns);
+                });
+            }
+            None => {
+                for (k, &i) in self.receivers[j].iter().enumerate() {
+                    if to(k) {
+                        self.latest[i] = self.latest[i].max(s);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Agent `j` is done computing its round (gradient and encodes,
+    /// started at real `t0`); returns that time.
+    fn computed(&mut self, j: usize, t0: u64) -> u64 {
+        let compute = self.fixed.unwrap_or_else(|| self.took(t0));
+        let s = self.start[j] + compute;
+        self.sent[j] = s;
+        s
+    }
+
+    /// Agent `i` decoded its neighbours' messages, starting at real `t0`.
+    fn decoded(&mut self, i: usize, t0: u64) {
+        self.decoded[i] = self.sent[i] + self.took(t0);
+    }
+
+    /// Agent `i` stepped, starting at real `t0`: its round ends.
+    fn stepped(&mut self, i: usize, t0: u64) {
+        let ready = self.decoded[i].max(self.latest[i]);
+        self.start[i] = ready + self.took(t0);
+        self.latest[i] = 0;
+    }
+
+    /// The end of the round just modelled (the slowest agent), s.
+    fn round_end_s(&self) -> f64 {
+        self.start.iter().copied().max().unwrap_or(0) as f64 / 1e9
+    }
+}
+
 /// Totals of a completed experiment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
@@ -123,6 +267,42 @@ pub fn run_experiment(
     let graph = &inst.plan.graph;
     let mut payloads: Vec<Vec<u8>> = agents.iter().map(|a| vec![0u8; a.payload_len()]).collect();
     let mut headers = vec![MessageHeader::default(); n];
+    let changing = inst.plan.changing_graph();
+    // a changing graph: each agent's messages to single neighbours (per
+    // slot) and, per slot, the neighbour's slot of this agent
+    let mut edge_payloads: Vec<Vec<(MessageHeader, Vec<u8>)>> = agents
+        .iter()
+        .enumerate()
+        .map(|(i, a)| match changing {
+            Some(_) => graph
+                .neighbors(i)
+                .iter()
+                .map(|&j| {
+                    let h = MessageHeader::new(
+                        i as u32,
+                        index as u32,
+                        0,
+                        a.codec(),
+                        a.wire_float(),
+                        a.payload_len(),
+                        0,
+                    );
+                    (h.to_one(j as u32), vec![0u8; a.payload_len()])
+                })
+                .collect(),
+            None => Vec::new(),
+        })
+        .collect();
+    let back: Vec<Vec<usize>> = (0..n)
+        .map(|i| {
+            graph
+                .neighbors(i)
+                .iter()
+                .map(|&j| graph.neighbors(j).partition_point(|&k| k < i))
+                .collect()
+        })
+        .collect();
+    let mut round_graph = RoundGraph::new();
     let round_bits: u64 = agents.iter().map(|a| a.nominal_bits()).sum();
     let round_wire: u64 = agents
         .iter()
@@ -140,10 +320,39 @@ pub fn run_experiment(
         return Err(EngineError::Stopped { round: 0 });
     }
     let experiment = index as u32;
+    let mut clock = Clock::new(inst, index);
     for t in 0..inst.plan.rounds() {
+        // a fixed graph sends one message per agent and round
+        let (mut bits, mut wire) = (round_bits, round_wire);
+        if let Some(d) = changing {
+            round_graph.derive(graph, d, t);
+            (bits, wire) = (0, 0);
+        }
         for (i, a) in agents.iter_mut().enumerate() {
+            let t0 = clock.now();
+            a.enter_round(&round_graph);
             a.compute_gradient();
-            a.encode(&mut payloads[i])?;
+            let msg = (HEADER_LEN + payloads[i].len()) as u64;
+            if a.sends_shared() {
+                a.encode(&mut payloads[i])?;
+                let a = &*a;
+                clock.sent(i, t, t0, msg, |s| a.edge_up(s) && a.receives_shared(s));
+                if changing.is_some() {
+                    bits += a.nominal_bits();
+                    wire += msg;
+                }
+            }
+            for k in 0..a.edge_targets().len() {
+                let s = a.edge_targets()[k];
+                a.encode_edge(s, &mut edge_payloads[i][s].1)?;
+                edge_payloads[i][s].0.round = t;
+                clock.sent(i, t, t0, msg, |r| r == s);
+                bits += a.nominal_bits();
+                wire += msg;
+            }
+            if !a.sends_shared() && a.edge_targets().is_empty() {
+                clock.computed(i, t0);
+            }
             headers[i] = MessageHeader::new(
                 i as u32,
                 experiment,
@@ -155,7 +364,19 @@ pub fn run_experiment(
             );
         }
         for (i, a) in agents.iter_mut().enumerate() {
+            let t0 = clock.now();
             for (slot, &j) in graph.neighbors(i).iter().enumerate() {
+                if !a.edge_up(slot) {
+                    continue;
+                }
+                let shared = a.receives_shared(slot);
+                let (header, payload) = match shared {
+                    true => (&headers[j], &payloads[j]),
+                    false => {
+                        let (h, p) = &edge_payloads[j][back[i][slot]];
+                        (h, p)
+                    }
+                };
                 let want = Expected {
                     sender: j as u32,
                     experiment,
@@ -163,6 +384,7 @@ pub fn run_experiment(
                     codec: a.codec(),
                     payload_len: a.payload_len(),
                     wire: a.wire_float(),
+                    recipient: (!shared).then_some(i as u32),
                 };
                 let protocol = |source| EngineError::Protocol {
                     receiver: i,
@@ -170,17 +392,19 @@ pub fn run_experiment(
                     round: t,
                     source,
                 };
-                headers[j]
-                    .check(&want, payloads[j].len())
-                    .map_err(protocol)?;
-                a.absorb(slot, &payloads[j])
+                header.check(&want, payload.len()).map_err(protocol)?;
+                a.absorb(slot, payload)
                     .map_err(|e| protocol(ProtocolError::Decode(e)))?;
             }
+            clock.decoded(i, t0);
         }
-        for a in agents.iter_mut() {
+        for (i, a) in agents.iter_mut().enumerate() {
+            let t0 = clock.now();
             a.finish_round()?;
+            clock.stepped(i, t0);
         }
-        trace.count(round_bits, round_wire);
+        trace.count(bits, wire);
+        trace.time_s = clock.round_end_s();
         if inst.logs_round(t + 1) {
             let (row, flow) = emit(t + 1, &agents, &mut trace);
             last = row;
@@ -223,7 +447,7 @@ mod tests {
         assert_eq!(bits, want);
         assert_eq!(inst.optimum.f_star.to_bits(), 0x3fe60a22eca2bc6f);
         let mean = start_points(&inst.x0, 1, 1, 1.0).remove(0).x;
-        let one = newton_cg(&inst.problem, &mean, 1e-10, MAX_ITERATIONS);
+        let one = newton_cg(&inst.problem, &mean, 1e-10, MAX_ITERATIONS, &|| false);
         assert_eq!(one.x, inst.optimum.x_star);
         let e = &inst.optimum.evidence;
         assert_eq!((e.starts, e.converged, e.points.len()), (12, 12, 1));

@@ -9,8 +9,10 @@
 pub mod algorithm;
 pub mod compress;
 pub mod config;
+pub mod dynamics;
 pub mod engine;
 pub mod graph;
+pub mod links;
 pub mod metrics;
 pub mod problem;
 pub mod rng;

@@ -2,11 +2,14 @@
 
 mod bad_input;
 mod cli;
+mod dynamics;
 mod failures;
 mod first_use;
+mod links;
 mod observe;
 mod optimum;
 mod processes;
 mod report;
+mod seeds;
 mod support;
 mod sweep;

@@ -50,6 +50,12 @@ pub struct LineStyle {
     pub color: RGBColor,
     /// Dashed rather than solid.
     pub dashed: bool,
+    /// Thin and pale: the raw series behind a smoothed one of the same
+    /// colour.
+    pub light: bool,
+    /// A shaded area, not a line: the series is a closed outline (a band
+    /// of spread behind the line of the same colour).
+    pub band: bool,
 }
 
 impl LineStyle {
@@ -58,7 +64,22 @@ impl LineStyle {
         Self {
             color: PALETTE[i % PALETTE.len()],
             dashed: (i / PALETTE.len()) % 2 == 1,
+            light: false,
+            band: false,
         }
+    }
+
+    /// The same colour, thin and pale.
+    pub fn lighter(self) -> Self {
+        Self {
+            light: true,
+            ..self
+        }
+    }
+
+    /// The same colour as a translucent shaded area.
+    pub fn band(self) -> Self {
+        Self { band: true, ..self }
     }
 
     /// Dashed grey, for reference lines.
@@ -66,6 +87,8 @@ impl LineStyle {
         Self {
             color: REFERENCE,
             dashed: true,
+            light: false,
+            band: false,
         }
     }
 }
@@ -78,6 +101,9 @@ pub struct Series {
     /// How it is drawn: one style, or the styles of several experiments
     /// with this very curve, drawn as alternating stripes so each shows.
     pub styles: Vec<LineStyle>,
+    /// What a pointer over the line shows (an SVG `<title>`); empty for
+    /// none.
+    pub hover: String,
 }
 
 /// One legend row.
@@ -111,17 +137,6 @@ pub struct MarkStyle {
     pub shape: Shape,
 }
 
-impl MarkStyle {
-    /// The style of marker `i`: ten colours, then the next shape.
-    pub fn nth(i: usize) -> Self {
-        const SHAPES: [Shape; 3] = [Shape::Circle, Shape::Square, Shape::Triangle];
-        Self {
-            color: PALETTE[i % PALETTE.len()],
-            shape: SHAPES[(i / PALETTE.len()) % SHAPES.len()],
-        }
-    }
-}
-
 /// One point with optional error bars, in data units.
 #[derive(Debug, Clone)]
 pub struct Mark {
@@ -137,6 +152,9 @@ pub struct Mark {
     pub style: MarkStyle,
     /// Short text beside the marker (its legend number); empty for none.
     pub tag: String,
+    /// What a pointer over the marker shows (an SVG `<title>`); empty for
+    /// none.
+    pub hover: String,
 }
 
 /// How an axis labels its ticks.
@@ -261,6 +279,58 @@ impl Axis {
         })
     }
 
+    /// Like [`Axis::log_with_margin`], but when the values span little
+    /// more than a decade the ends snap to a whole multiple of a power of
+    /// ten (4e4, 9e4) rather than to whole decades, so close values spread
+    /// over the width; labelled ticks at 1, 2 and 5 times each power, or
+    /// at every multiple when those are fewer than three, light lines at
+    /// every multiple.
+    pub fn log_narrow(desc: &str, values: impl Iterator<Item = f64>, margin: f64) -> Option<Self> {
+        let values: Vec<f64> = values.filter(|v| v.is_finite() && *v > 0.0).collect();
+        let logs: Vec<f64> = values.iter().map(|v| v.log10()).collect();
+        let a = logs.iter().copied().fold(f64::INFINITY, f64::min);
+        let b = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if logs.is_empty() || b - a + 2.0 * margin > 1.2 {
+            return Self::log_with_margin(desc, values.into_iter(), margin);
+        }
+        const EPS: f64 = 1e-9;
+        // the multiple of the decade at or below (above) 10^v
+        let down = |v: f64| {
+            let d = v.floor();
+            let m = (10f64.powf(v - d) + EPS).floor().clamp(1.0, 9.0);
+            d + m.log10()
+        };
+        let up = |v: f64| {
+            let d = v.floor();
+            let m = (10f64.powf(v - d) - EPS).ceil().clamp(1.0, 10.0);
+            d + m.log10()
+        };
+        let (lo, hi) = (down(a - margin), up(b + margin));
+        let within = |t: f64| t >= lo - EPS && t <= hi + EPS;
+        let decades = lo.floor() as i64..=hi.ceil() as i64;
+        let multiples = |ms: &'static [u8]| -> Vec<f64> {
+            decades
+                .clone()
+                .flat_map(|d| ms.iter().map(move |&m| d as f64 + f64::from(m).log10()))
+                .filter(|&t| within(t))
+                .collect()
+        };
+        let every = multiples(&[1, 2, 3, 4, 5, 6, 7, 8, 9]);
+        let mut ticks = multiples(&[1, 2, 5]);
+        if ticks.len() < 3 {
+            ticks = every.clone();
+        }
+        Some(Self {
+            desc: desc.to_string(),
+            log: true,
+            lo,
+            hi,
+            ticks,
+            minor: every,
+            format: Format::Log,
+        })
+    }
+
     /// This log axis, widened to whole decades holding `v` too (no
     /// margin); unchanged when `v` cannot be shown.
     pub fn reaching(mut self, v: f64) -> Self {
@@ -274,14 +344,15 @@ impl Axis {
         self
     }
 
-    /// The percentile axis: 0% to 99.99%, ticks at every nine.
+    /// The percentile axis: 0% to 99.99% with ticks at every nine, then
+    /// the maximum.
     pub fn percentile(desc: &str) -> Self {
         use super::percentile_axis as p;
         Self {
             desc: desc.to_string(),
             log: false,
             lo: 0.0,
-            hi: f64::from(p::MAX_NINES),
+            hi: p::MAX_X,
             ticks: p::ticks(),
             minor: Vec::new(),
             format: Format::Percentile,
@@ -588,6 +659,7 @@ pub fn render(fig: &Figure) -> Result<String> {
     };
     let height = TITLE_HEIGHT + panels_h + below + 8;
     let mut svg = String::new();
+    let mut hover = Hover::default();
     {
         let root = SVGBackend::with_string(&mut svg, (WIDTH, height)).into_drawing_area();
         root.fill(&WHITE)?;
@@ -603,16 +675,92 @@ pub fn render(fig: &Figure) -> Result<String> {
         if !fig.panels.is_empty() {
             let areas = charts.split_evenly((1, fig.panels.len()));
             for (p, a) in fig.panels.iter().zip(&areas) {
-                draw_panel(a, p)?;
+                draw_panel(a, p, &mut hover)?;
             }
         }
         draw_legend(&below_area, &fig.legend, cols, col_w, &notes)?;
         root.present()?;
     }
-    Ok(svg)
+    Ok(hover.insert_into(svg))
+}
+
+/// Most points of a hover line: it is only where the pointer is caught.
+const HOVER_POINTS: usize = 400;
+
+/// Invisible shapes over the drawn lines and markers, each with a
+/// `<title>` that a browser shows on hover: the value can be read without
+/// the CSV. Markers come last, so a marker on a line shows its own text.
+#[derive(Default)]
+struct Hover {
+    lines: String,
+    marks: String,
+}
+
+impl Hover {
+    fn line(&mut self, pix: &[(i32, i32)], title: &str) {
+        if title.is_empty() || pix.is_empty() {
+            return;
+        }
+        let stride = pix.len().div_ceil(HOVER_POINTS);
+        let last = pix.len() - 1;
+        let pts: Vec<String> = pix
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % stride == 0 || *i == last)
+            .map(|(_, (x, y))| format!("{x},{y}"))
+            .collect();
+        let _ = std::fmt::Write::write_fmt(
+            &mut self.lines,
+            format_args!(
+                "<polyline points=\"{}\" fill=\"none\" stroke=\"transparent\" stroke-width=\"10\"><title>{}</title></polyline>\n",
+                pts.join(" "),
+                super::html::escape(title)
+            ),
+        );
+    }
+
+    fn mark(&mut self, at: (i32, i32), title: &str) {
+        if title.is_empty() {
+            return;
+        }
+        let _ = std::fmt::Write::write_fmt(
+            &mut self.marks,
+            format_args!(
+                "<circle cx=\"{}\" cy=\"{}\" r=\"8\" fill=\"transparent\"><title>{}</title></circle>\n",
+                at.0,
+                at.1,
+                super::html::escape(title)
+            ),
+        );
+    }
+
+    /// `svg` with the shapes as its last element.
+    fn insert_into(self, mut svg: String) -> String {
+        if self.lines.is_empty() && self.marks.is_empty() {
+            return svg;
+        }
+        let Some(end) = svg.rfind("</svg>") else {
+            return svg;
+        };
+        svg.insert_str(
+            end,
+            &format!("<g class=\"hover\">\n{}{}</g>\n", self.lines, self.marks),
+        );
+        svg
+    }
 }
 
 fn shape(style: LineStyle, width: u32) -> ShapeStyle {
+    if style.light {
+        // 60% white: pale, but its hue still matches the solid line's
+        let c = style.color;
+        let pale = |v: u8| ((u16::from(v) * 2 + 255 * 3) / 5) as u8;
+        return ShapeStyle {
+            color: RGBColor(pale(c.0), pale(c.1), pale(c.2)).to_rgba(),
+            filled: false,
+            stroke_width: 1,
+        };
+    }
     ShapeStyle {
         color: style.color.to_rgba(),
         filled: false,
@@ -620,7 +768,7 @@ fn shape(style: LineStyle, width: u32) -> ShapeStyle {
     }
 }
 
-fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
+fn draw_panel(area: &Area<'_>, p: &Panel, hover: &mut Hover) -> Result<()> {
     let mut b = ChartBuilder::on(area);
     b.margin_left(8)
         .margin_right(22)
@@ -661,9 +809,17 @@ fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
             .iter()
             .filter_map(|&(x, y)| Some((p.x.map(x)?, p.y.map(y)?)))
             .collect();
+        let pix: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
+        hover.line(&pix, &s.hover);
         match s.styles.as_slice() {
             _ if pts.is_empty() => {}
             [] => {}
+            [one] if one.band => {
+                chart.draw_series(std::iter::once(Polygon::new(
+                    pts,
+                    one.color.mix(BAND_OPACITY).filled(),
+                )))?;
+            }
             [one] if one.dashed => {
                 chart.draw_series(DashedLineSeries::new(pts, 9, 7, shape(*one, 2)))?;
             }
@@ -719,6 +875,7 @@ fn draw_panel(area: &Area<'_>, p: &Panel) -> Result<()> {
             }
         }
         let (px, py) = chart.backend_coord(&(x, y));
+        hover.mark((px, py), &m.hover);
         let (bx, by) = area.get_base_pixel();
         draw_marker(area, (px - bx, py - by), m.style)?;
         if !m.tag.is_empty() {
@@ -767,6 +924,10 @@ fn draw_marker(area: &Area<'_>, at: (i32, i32), style: MarkStyle) -> Result<()> 
     }
     Ok(())
 }
+
+/// Opacity of a band's shade: the lines over it and other bands through
+/// it stay visible.
+const BAND_OPACITY: f64 = 0.16;
 
 /// Length of one stripe of a shared curve, px.
 const STRIPE: f64 = 9.0;
@@ -828,6 +989,11 @@ fn draw_legend(
         let style = shape(e.style, 3);
         if let Some(m) = e.mark {
             draw_marker(area, (x + 16, y), m)?;
+        } else if e.style.band {
+            area.draw(&Rectangle::new(
+                [(x, y - 6), (x + 32, y + 6)],
+                e.style.color.mix(BAND_OPACITY).filled(),
+            ))?;
         } else if e.style.dashed {
             area.draw(&PathElement::new(vec![(x, y), (x + 12, y)], style))?;
             area.draw(&PathElement::new(vec![(x + 20, y), (x + 32, y)], style))?;
@@ -879,6 +1045,21 @@ mod tests {
         );
         let exact = Axis::log("r", [1.0, 100.0].into_iter()).unwrap();
         assert_eq!((exact.lo, exact.hi), (0.0, 2.0));
+    }
+
+    #[test]
+    fn narrow_log_axes_snap_to_multiples_of_a_power_of_ten() {
+        let a = Axis::log_narrow("x", [52_000.0, 81_000.0].into_iter(), 0.02).unwrap();
+        assert!((a.lo - 4e4f64.log10()).abs() < 1e-12, "{}", a.lo);
+        assert!((a.hi - 9e4f64.log10()).abs() < 1e-12, "{}", a.hi);
+        let labels: Vec<String> = a.ticks.iter().map(|&t| log_label(10f64.powf(t))).collect();
+        assert_eq!(labels, ["4e4", "5e4", "6e4", "7e4", "8e4", "9e4"]);
+        let b = Axis::log_narrow("x", [1.5e4, 8.1e4].into_iter(), 0.02).unwrap();
+        let labels: Vec<String> = b.ticks.iter().map(|&t| log_label(10f64.powf(t))).collect();
+        assert_eq!(labels, ["1e4", "2e4", "5e4"]);
+        // a wide span keeps whole decades
+        let w = Axis::log_narrow("x", [10.0, 1e4].into_iter(), 0.02).unwrap();
+        assert_eq!((w.lo, w.hi), (0.0, 5.0));
     }
 
     #[test]

@@ -4,12 +4,15 @@
 //! DIR` redraws exactly what `cpsgd run` drew. Output is deterministic:
 //! the same folder gives byte-identical files.
 
+mod budget;
 mod chart;
 mod hlog;
 mod html;
 mod load;
 mod percentile_axis;
+mod phases;
 mod plots;
+mod seeds;
 pub mod sweep;
 
 pub use load::{Run, load};
@@ -22,6 +25,10 @@ use std::path::{Path, PathBuf};
 /// The page, in the run folder.
 pub const INDEX: &str = "index.html";
 
+/// The config as the user wrote it, comments included, in the run folder
+/// (the resolved one is `config.toml`).
+pub const WRITTEN_CONFIG: &str = "config.written.toml";
+
 /// Reads the run folder `dir` and writes every plot and the page into it.
 /// Returns the paths written, `index.html` last.
 pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -31,31 +38,46 @@ pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes every plot of `run` and the page into `dir`; `index.html` last.
 pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
-    let figures: [(&str, &str, String); 5] = [
+    let figures: [(&str, &str, String); 8] = [
         (
             "residual_vs_round.svg",
-            "The residual R_k (log scale) against the round, one line per experiment: the paper's Fig. 1.",
+            "The residual R_k = min over t ≤ k of r_t (log scale, solid) against the round, one colour per experiment: the paper's Fig. 1. The pale line of the same colour is the raw residual r_k, which R_k hides when it grows; a dot marks where R_k first falls below the target.",
             plots::residual(run, ResidualAxis::Round)?,
         ),
         (
             "residual_vs_bits.svg",
-            "R_k against the cumulative nominal bits all agents sent (the paper's count): the paper's Fig. 2.",
+            "R_k (solid) and r_k (pale) against the cumulative nominal bits all agents sent (the paper's count; log scale, so round 0, before any bit, is not drawn): the paper's Fig. 2.",
             plots::residual(run, ResidualAxis::Bits)?,
         ),
         (
             "residual_vs_wire_bytes.svg",
-            "R_k against the cumulative bytes all agents put on the wire, 40-byte headers included.",
+            "R_k (solid) and r_k (pale) against the cumulative bytes all agents put on the wire, 40-byte headers included, counted once per broadcast (log scale).",
             plots::residual(run, ResidualAxis::WireBytes)?,
         ),
         (
+            "residual_vs_time.svg",
+            "R_k against seconds since round 0: measured by the process engine (real computation plus the modelled links of [network]), modelled by the in-process engine.",
+            plots::residual(run, ResidualAxis::Time)?,
+        ),
+        (
+            "convergence.svg",
+            "The consensus error (1/n) Σ_i ‖x_i − x̄‖² and ‖∇f(x̄)‖² at the mean iterate against the round (log scales), from trace.csv.",
+            plots::convergence(run)?,
+        ),
+        (
             "bytes_per_round.svg",
-            "Wire bytes per agent per round, from the trace: Δwire_bytes / Δround / agents.",
+            "Wire bytes each agent broadcasts per round, from the trace: Δwire_bytes / Δround / agents (a broadcast is counted once, however many neighbours receive it).",
             plots::bytes_per_round(run)?,
         ),
         (
             "latency.svg",
-            "Latency percentile distributions, HdrHistogram style: round time merged over agents, message latency merged over directed edges.",
+            "Latency percentile distributions, HdrHistogram style, up to 99.99% and then the maximum: round time merged over agents, message latency merged over directed edges; both panels share one latency range.",
             plots::latency(run)?,
+        ),
+        (
+            "phases.svg",
+            "Where an agent's round goes, per experiment: the median of each phase (gradient, encode, wait for the neighbours, decode, step) over every agent and round, stacked, with the median round as a tick (process engine, from phases.hlog). An in-process run times no phase on its own: its bars are the mean modelled round, and the figure says so.",
+            phases::phases(run),
         ),
     ];
     let mut written = Vec::new();
@@ -64,9 +86,14 @@ pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
         write_atomic(&path, svg.as_bytes())?;
         written.push(path);
     }
+    let captions: Vec<String> = figures
+        .iter()
+        .map(|(_, caption, _)| seeds::caption(&run.summary, caption))
+        .collect();
     let refs: Vec<html::FigureRef<'_>> = figures
         .iter()
-        .map(|(file, caption, svg)| html::FigureRef { file, caption, svg })
+        .zip(&captions)
+        .map(|((file, _, svg), caption)| html::FigureRef { file, caption, svg })
         .collect();
     let page = html::page(run, &refs);
     let path = dir.join(INDEX);

@@ -1,11 +1,12 @@
-//! The run's figures: `R_k` against rounds, nominal bits and wire bytes,
-//! wire bytes per agent per round, and the latency percentile
+//! The run's figures: `R_k` against rounds, nominal bits, wire bytes and
+//! time, wire bytes per agent per round, and the latency percentile
 //! distributions.
 
 use super::chart::{
-    self, Axis, Figure, HLine, LegendEntry, LineStyle, Panel, Series, decimate, duplicates,
-    truncate,
+    self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel, Series, Shape,
+    decimate, duplicates, truncate,
 };
+use super::html::sci;
 use super::load::{Experiment, Run};
 use super::percentile_axis;
 use anyhow::Result;
@@ -20,6 +21,8 @@ pub enum ResidualAxis {
     Bits,
     /// Cumulative wire bytes, headers included.
     WireBytes,
+    /// `time_s`: seconds from round 0.
+    Time,
 }
 
 impl ResidualAxis {
@@ -28,6 +31,17 @@ impl ResidualAxis {
             ResidualAxis::Round => r.round as f64,
             ResidualAxis::Bits => r.bits as f64,
             ResidualAxis::WireBytes => r.wire_bytes as f64,
+            ResidualAxis::Time => r.time_s,
+        }
+    }
+
+    /// The unit of a hover text: `round`, `nominal bits`, `wire bytes`, `s`.
+    fn short(self) -> &'static str {
+        match self {
+            ResidualAxis::Round => "round",
+            ResidualAxis::Bits => "nominal bits",
+            ResidualAxis::WireBytes => "wire bytes",
+            ResidualAxis::Time => "s",
         }
     }
 
@@ -36,6 +50,9 @@ impl ResidualAxis {
             ResidualAxis::Round => "round k",
             ResidualAxis::Bits => "cumulative nominal bits, all agents",
             ResidualAxis::WireBytes => "cumulative wire bytes (headers included), all agents",
+            ResidualAxis::Time => {
+                "seconds since round 0 (processes: measured; in-process: modelled)"
+            }
         }
     }
 
@@ -44,11 +61,12 @@ impl ResidualAxis {
             ResidualAxis::Round => "Residual R_k against the round (the paper's Fig. 1)",
             ResidualAxis::Bits => "Residual R_k against the nominal bits sent (the paper's Fig. 2)",
             ResidualAxis::WireBytes => "Residual R_k against the bytes put on the wire",
+            ResidualAxis::Time => "Residual R_k against time",
         }
     }
 }
 
-const R_DESC: &str = "R_k = min over t ≤ k of Σ_i ‖x_i,t − x*‖²  (log scale)";
+const R_DESC: &str = "R_k = min over t ≤ k of r_t,  r_t = Σ_i ‖x_i,t − x*‖²  (log scale)";
 
 /// Why an experiment has no curve, for the notes.
 fn why_missing(e: &Experiment, what: &str) -> String {
@@ -92,11 +110,51 @@ fn curves(run: &Run, points: impl Fn(&Experiment) -> Vec<(f64, f64)>) -> Vec<Cur
         .collect()
 }
 
+/// One series per curve that has points, styled by its experiment's
+/// index, with the hover text `hover` gives it: the drawing loop of every
+/// figure whose curves need no legend of their own.
+fn series_of(
+    cs: &[Curve<'_>],
+    style: impl Fn(usize) -> LineStyle,
+    hover: impl Fn(&Curve<'_>) -> String,
+) -> Vec<Series> {
+    cs.iter()
+        .filter(|c| !c.points.is_empty())
+        .map(|c| Series {
+            points: c.points.clone(),
+            styles: vec![style(c.index)],
+            hover: hover(c),
+        })
+        .collect()
+}
+
+/// `name: what = y at <x> x` of the last point, the hover text of a
+/// curve; `x` is `round`, `nominal bits`, `wire bytes` or `s`.
+fn last_point(c: &Curve<'_>, what: &str, x: &str) -> String {
+    let name = &c.experiment.summary.name;
+    match c.points.last() {
+        Some(&(px, py)) => {
+            let at = if px.fract() == 0.0 && (0.0..1e15).contains(&px) {
+                super::html::thousands(px as u64)
+            } else {
+                sci(px)
+            };
+            match x {
+                "s" => format!("{name}: {what} = {} at {at} s", sci(py)),
+                _ => format!("{name}: {what} = {} at {x} {at}", sci(py)),
+            }
+        }
+        None => name.clone(),
+    }
+}
+
 /// Series and legend of curves: identical curves share one striped series
 /// and say so in the legend.
 fn series_and_legend(
     curves: &[Curve<'_>],
     missing: &str,
+    what: &str,
+    x: &str,
 ) -> (Vec<Series>, Vec<LegendEntry>, Vec<String>) {
     let refs: Vec<&[(f64, f64)]> = curves.iter().map(|c| c.points.as_slice()).collect();
     let dups = duplicates(&refs);
@@ -120,6 +178,7 @@ fn series_and_legend(
                     curves[j].experiment.summary.name
                 );
                 series[s].styles.push(style);
+                series[s].hover = format!("{label}; {}", series[s].hover);
                 drawn[k] = Some(s);
             }
             None => {
@@ -127,6 +186,7 @@ fn series_and_legend(
                 series.push(Series {
                     points: pts.clone(),
                     styles: vec![style],
+                    hover: last_point(c, what, x),
                 });
             }
         }
@@ -139,28 +199,106 @@ fn series_and_legend(
     (series, legend, notes)
 }
 
-/// `R_k` on a log axis against `x`.
+/// `R_k` (solid) and the raw `r_k` (pale, same colour) on a log axis
+/// against `x` (log too for bits and bytes, whose uncompressed curves would
+/// squeeze the others into a corner of a linear axis), with a marker where
+/// each experiment first reaches the target.
 pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
+    let log_x = x != ResidualAxis::Round;
+    let shown = |a: f64, b: f64| a.is_finite() && (!log_x || a > 0.0) && b.is_finite() && b > 0.0;
     let cs = curves(run, |e| {
         e.trace
             .iter()
             .map(|r| (x.of(r), r.min_residual))
-            .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
+            .filter(|&(a, b)| shown(a, b))
             .collect()
     });
-    let (series, mut legend, notes) =
-        series_and_legend(&cs, "no positive, finite R_k to draw on a log axis");
+    let raw = curves(run, |e| {
+        e.trace
+            .iter()
+            .map(|r| (x.of(r), r.residual))
+            .filter(|&(a, b)| shown(a, b))
+            .collect()
+    });
+    let (mut series, mut legend, notes) = series_and_legend(
+        &cs,
+        "no positive, finite R_k to draw on a log axis",
+        "last R_k",
+        x.short(),
+    );
+    // the raw residual first, so the running minimum is drawn over it
+    let pale = series_of(
+        &raw,
+        |i| LineStyle::nth(i).lighter(),
+        |c| last_point(c, "raw r_k, last", x.short()),
+    );
+    // a run over seeds: the spread of R_k behind its median
+    let bands: Vec<Series> = run
+        .experiments
+        .iter()
+        .enumerate()
+        .filter_map(|(i, e)| {
+            let outline = super::seeds::band(e, |r| x.of(r), |r| r.min_residual, shown)?;
+            Some(Series {
+                points: outline,
+                styles: vec![LineStyle::nth(i).band()],
+                hover: format!("{}: R_k, min to max over the seeds", e.summary.name),
+            })
+        })
+        .collect();
     let target = run.summary.target_residual;
-    let all_y = series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+    let all_y = series
+        .iter()
+        .chain(&pale)
+        .chain(&bands)
+        .flat_map(|s| s.points.iter().map(|p| p.1));
     let Some(y) = Axis::log(R_DESC, all_y.chain([target])) else {
         let mut lines = vec!["Nothing to draw.".to_string()];
         lines.extend(notes);
         return chart::message(x.title(), lines);
     };
-    let xa = Axis::linear_from_zero(
-        x.desc(),
-        series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
-    );
+    let all_x = series
+        .iter()
+        .chain(&pale)
+        .chain(&bands)
+        .flat_map(|s| s.points.iter().map(|p| p.0));
+    let xa = if log_x {
+        Axis::log(&format!("{} (log scale)", x.desc()), all_x)
+    } else {
+        Some(Axis::linear_from_zero(x.desc(), all_x))
+    };
+    let Some(xa) = xa else {
+        let mut lines = vec!["Nothing to draw: no message was sent.".to_string()];
+        lines.extend(notes);
+        return chart::message(x.title(), lines);
+    };
+    let mut marks = Vec::new();
+    for (i, e) in run.experiments.iter().enumerate() {
+        if let Some(hit) = e.trace.iter().find(|r| r.min_residual < target)
+            && shown(x.of(hit), hit.min_residual)
+        {
+            marks.push(Mark {
+                x: x.of(hit),
+                y: hit.min_residual,
+                x_span: None,
+                y_span: None,
+                style: MarkStyle {
+                    color: LineStyle::nth(i).color,
+                    shape: Shape::Circle,
+                },
+                tag: String::new(),
+                hover: format!(
+                    "{}: R_k = {} < {} first at round {} ({} {})",
+                    e.summary.name,
+                    sci(hit.min_residual),
+                    run.summary.target_text(),
+                    hit.round,
+                    sci(x.of(hit)),
+                    x.short()
+                ),
+            });
+        }
+    }
     let mut hlines = Vec::new();
     if target.is_finite() && target > 0.0 {
         hlines.push(HLine {
@@ -168,21 +306,127 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             style: LineStyle::reference(),
         });
         legend.push(LegendEntry {
-            label: format!("target R_k = {target}"),
+            label: target_label(run),
             style: LineStyle::reference(),
             mark: None,
         });
     }
+    if let Some(n) = run.experiments.iter().find_map(|e| e.spread.as_ref()) {
+        legend.push(LegendEntry {
+            label: format!(
+                "lines: medians over {} seeds; band: their smallest to largest R_k",
+                n.seeds
+            ),
+            style: LineStyle::nth(7).band(),
+            mark: None,
+        });
+    }
+    if !pale.is_empty() {
+        legend.push(LegendEntry {
+            label: "pale: the raw r_k of the same colour".to_string(),
+            style: LineStyle::nth(7).lighter(),
+            mark: None,
+        });
+    }
+    if !marks.is_empty() {
+        legend.push(LegendEntry {
+            label: "dot: where R_k first falls below the target".to_string(),
+            style: LineStyle::reference(),
+            mark: Some(MarkStyle {
+                color: LineStyle::reference().color,
+                shape: Shape::Circle,
+            }),
+        });
+    }
+    let mut all = bands;
+    all.extend(pale);
+    all.append(&mut series);
     chart::render(&Figure {
         title: x.title().to_string(),
         panels: vec![Panel {
             title: String::new(),
             x: xa,
             y,
-            series,
+            series: all,
             hlines,
-            marks: Vec::new(),
+            marks,
         }],
+        legend,
+        notes,
+    })
+}
+
+/// `target R_k = 0.5`, or `target R_k = 0.01 r_0 = 0.17` for a relative one.
+pub fn target_label(run: &Run) -> String {
+    format!("target R_k = {}", run.summary.target_text())
+}
+
+/// The consensus error and `‖∇f(x̄)‖²` against the round, log scales, one
+/// panel each: what `r_k` alone does not tell apart (the agents disagree,
+/// or agree on a point that is not stationary).
+pub fn convergence(run: &Run) -> Result<String> {
+    let title = "Consensus error and gradient norm against the round";
+    let panel = |desc: &str, ptitle: &str, f: fn(&TraceRow) -> f64| {
+        let cs = curves(run, |e| {
+            e.trace
+                .iter()
+                .map(|r| (r.round as f64, f(r)))
+                .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
+                .collect()
+        });
+        let series = series_of(&cs, LineStyle::nth, |c| last_point(c, ptitle, "round"));
+        let y = Axis::log(
+            desc,
+            series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
+        )?;
+        let x = Axis::linear_from_zero(
+            "round k",
+            series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
+        );
+        Some(Panel {
+            title: ptitle.to_string(),
+            x,
+            y,
+            series,
+            hlines: Vec::new(),
+            marks: Vec::new(),
+        })
+    };
+    let panels: Vec<Panel> = [
+        panel(
+            "(1/n) Σ_i ‖x_i − x̄‖²  (log scale)",
+            "consensus error",
+            |r| r.consensus_error,
+        ),
+        panel(
+            "‖∇f(x̄)‖²  (log scale)",
+            "gradient norm at the mean",
+            |r| r.grad_norm_sq,
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let cs = curves(run, |e| {
+        e.trace.iter().map(|r| (r.round as f64, 1.0)).collect()
+    });
+    let (_, legend, notes) = series_and_legend(&cs, "no trace rows", "", "round");
+    if panels.is_empty() {
+        let mut lines = vec![
+            "Nothing to draw: no positive, finite consensus error or gradient norm.".to_string(),
+        ];
+        lines.extend(notes);
+        lines.push("Experiments of this run:".to_string());
+        lines.extend(
+            run.experiments
+                .iter()
+                .map(|e| format!("  {}", e.summary.name)),
+        );
+        return chart::message(title, lines);
+    }
+    chart::render(&Figure {
+        title: title.to_string(),
+        panels,
         legend,
         notes,
     })
@@ -209,6 +453,8 @@ pub fn bytes_per_round(run: &Run) -> Result<String> {
     let (series, legend, notes) = series_and_legend(
         &cs,
         "a single trace row: no round to take a difference over",
+        "wire bytes per agent in the last round",
+        "round",
     );
     let title = "Wire bytes per agent per round (headers included)";
     if series.is_empty() {
@@ -299,19 +545,24 @@ pub fn latency(run: &Run) -> Result<String> {
             ));
         }
     }
+    // one latency range for both panels, so their heights compare
+    let all_y: Vec<f64> = round_curves
+        .iter()
+        .chain(&message_curves)
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .collect();
     let panel = |title: &str, cs: &[Curve<'_>]| {
-        let series: Vec<Series> = cs
-            .iter()
-            .filter(|c| !c.points.is_empty())
-            .map(|c| Series {
-                points: c.points.clone(),
-                styles: vec![LineStyle::nth(c.index)],
-            })
-            .collect();
-        let y = Axis::log(
-            "latency, µs (log scale)",
-            series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
-        )?;
+        let series = series_of(cs, LineStyle::nth, |c| {
+            format!(
+                "{}: {title}, largest {} µs",
+                c.experiment.summary.name,
+                sci(c.points.last().map_or(f64::NAN, |p| p.1))
+            )
+        });
+        if series.is_empty() {
+            return None;
+        }
+        let y = Axis::log("latency, µs (log scale)", all_y.iter().copied())?;
         Some(Panel {
             title: title.to_string(),
             x: Axis::percentile("percentile"),
@@ -357,6 +608,7 @@ mod tests {
             suboptimality: 0.0,
             bits: 0,
             wire_bytes,
+            time_s: round as f64 * 1e-3,
         }
     }
 

@@ -52,6 +52,9 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         rounds_to_target: Some(7),
         bits_to_target: Some(500),
         wire_bytes_to_target: Some(2000),
+        seconds_to_target: Some(0.007),
+        time_s: 0.02,
+        links: None,
         wall_seconds: 0.01,
         rounds_per_second: None,
         latency: None,
@@ -59,6 +62,8 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         bytes_delivered: None,
         agent_peak_rss_kib: None,
         clock_anomalies: None,
+        seeds: Vec::new(),
+        stats: None,
     }
 }
 
@@ -82,10 +87,15 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
             mixing_spectral_gap: 0.33,
         },
         x_star: vec![0.1, f64::NAN],
+        x_star_file: None,
+        sweep_page: None,
         f_star: 0.6,
         optimum_grad_norm: 1e-12,
         optimum: None,
+        network: None,
         target_residual: 1.0,
+        target_relative: None,
+        initial_residual: 26.0,
         wall_seconds: 0.5,
         experiments,
         claims: vec![Claim {
@@ -94,7 +104,9 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
             as_printed: false,
             verdict: Verdict::Mixed,
             evidence: "to R_k < 1: 3 rounds vs 4 rounds <evidence>".into(),
+            seeds: Vec::new(),
         }],
+        seeds: Vec::new(),
     }
 }
 
@@ -115,6 +127,7 @@ fn rows(n: u64, residual: impl Fn(u64) -> f64) -> Vec<TraceRow> {
                 suboptimality: 0.0,
                 bits: k * 320,
                 wire_bytes: k * 4 * 50,
+                time_s: k as f64 * 1e-3,
             }
         })
         .collect()
@@ -135,6 +148,11 @@ fn write_summary(dir: &Path, s: &Summary) {
     let json = serde_json::to_string_pretty(s).unwrap();
     std::fs::write(dir.join("summary.json"), json).unwrap();
     std::fs::write(dir.join("config.toml"), "rounds = 20 # <&>\n").unwrap();
+    std::fs::write(
+        dir.join(WRITTEN_CONFIG),
+        "# as the user wrote it <&>\nrounds = 20\n",
+    )
+    .unwrap();
 }
 
 /// Every edge case in one folder: a normal curve, an identical one, zero,
@@ -185,8 +203,11 @@ fn check_files(paths: &[PathBuf], names: &[String]) {
             "residual_vs_round.svg",
             "residual_vs_bits.svg",
             "residual_vs_wire_bytes.svg",
+            "residual_vs_time.svg",
+            "convergence.svg",
             "bytes_per_round.svg",
             "latency.svg",
+            "phases.svg",
             "index.html"
         ]
     );
@@ -217,6 +238,12 @@ fn check_files(paths: &[PathBuf], names: &[String]) {
                 text.contains("rounds = 20 # &lt;&amp;&gt;"),
                 "escaped config"
             );
+            assert!(
+                text.contains("<details><summary>The config as written")
+                    && text.contains("# as the user wrote it &lt;&amp;&gt;"),
+                "the config as written, collapsed"
+            );
+            assert!(text.contains("<section id=\"budget\">"), "equal budgets");
             assert!(text.contains("holds only in part"));
             assert!(text.contains("a tuned row, not in the paper"));
             assert!(text.contains("stopped by &lt;SIGINT&gt;"));
@@ -234,10 +261,27 @@ fn edge_cases_render_without_panicking_and_deterministically() {
     let second = render(&d.0).unwrap();
     assert_eq!(first, second);
     assert_eq!(a, read_all(&second), "the same folder gives the same bytes");
-    let latency = std::fs::read_to_string(&first[4]).unwrap();
+    let latency = std::fs::read_to_string(&first[6]).unwrap();
     assert!(latency.contains("no latency figures for an in-process run"));
     let round = std::fs::read_to_string(&first[0]).unwrap();
     assert!(round.contains("same-as-A (same curve as A&lt;&amp;&gt;)"));
+    // hover text on the lines and the target markers
+    assert!(
+        round.contains(
+            "<title>same-as-A (same curve as A&lt;&amp;&gt;); A&lt;&amp;&gt;: last R_k = "
+        ),
+        "{round}"
+    );
+    assert!(
+        round.contains("R_k = 9.091e-1 &lt; 1 first at round 10"),
+        "{round}"
+    );
+    let phases = std::fs::read_to_string(&first[7]).unwrap();
+    assert!(phases.contains("no phase is timed on its own"));
+    assert!(
+        phases.contains("<title>A&lt;&amp;&gt;: round, modelled 1000.0 µs</title>"),
+        "{phases}"
+    );
 }
 
 #[test]
@@ -281,14 +325,35 @@ fn process_runs_plot_percentile_distributions_from_hlogs() {
     write_summary(&d.0, &s);
     let paths = render(&d.0).unwrap();
     check_files(&paths, &names);
-    let latency = std::fs::read_to_string(&paths[4]).unwrap();
-    for tick in ["0%", "90%", "99%", "99.9%", "99.99%"] {
+    let latency = std::fs::read_to_string(&paths[6]).unwrap();
+    for tick in ["0%", "90%", "99%", "99.9%", "99.99%", "max"] {
         assert!(latency.contains(&format!("\n{tick}\n")), "tick {tick}");
     }
     assert!(latency.contains("round time, all agents"));
     assert!(latency.contains("message latency, all directed edges"));
     assert!(latency.contains("no latency curves for zeros"));
-    let html = std::fs::read_to_string(&paths[5]).unwrap();
+    let phases = std::fs::read_to_string(&paths[7]).unwrap();
+    for p in [
+        "gradient",
+        "encode",
+        "wait",
+        "decode",
+        "step",
+        "median round",
+    ] {
+        assert!(phases.contains(&format!(">{p}</text>")), "legend {p}");
+    }
+    // the first experiment's phases are 1..=200 µs: median 100 µs each
+    assert!(
+        phases.contains("<title>A&lt;&amp;&gt;: wait 100.0 µs</title>"),
+        "{phases}"
+    );
+    assert!(phases.contains("<title>A&lt;&amp;&gt;: median round 100.0 µs</title>"));
+    assert!(
+        phases.contains("no phase times (ok)"),
+        "zeros has no latency"
+    );
+    let html = std::fs::read_to_string(&paths[8]).unwrap();
     assert!(html.contains("round time p99, µs") && html.contains("1234.5"));
     let again = render(&d.0).unwrap();
     assert_eq!(read_all(&paths), read_all(&again));

@@ -7,6 +7,8 @@
 //! `schema` is the file format, `syntax` turns a TOML or type error into
 //! one line naming its key, `resolve` validates a config into a [`Plan`].
 
+mod dynamics;
+mod network;
 mod optimum;
 mod resolve;
 mod schema;
@@ -14,10 +16,12 @@ mod syntax;
 
 pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, MAX_STARTS, OptimumConfig, OptimumSpec};
 
-pub use resolve::{DataSource, InitialPoints, Plan, ProblemSpec};
+pub use resolve::{DataSource, InitialPoints, MAX_SEEDS, Plan, ProblemSpec};
 pub use schema::{
-    Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, PAPER_CONFIG, Param,
-    ProblemConfig, ProblemKind, ReportConfig, RuntimeConfig, WaitKind,
+    ComputeName, Config, DelayConfig, DynamicsConfig, ExperimentConfig, GraphConfig, GraphKind,
+    LinkConfig, LinkDownConfig, NetworkConfig, OracleName, PAPER_CONFIG, Param, ProblemConfig,
+    ProblemKind, ReportConfig, RuntimeConfig, StragglerConfig, Target, TimeVaryingConfig,
+    TimeVaryingName, WaitKind,
 };
 
 use crate::graph::GraphError;

@@ -86,6 +86,12 @@ pub struct Config {
     /// Process-runtime settings.
     #[serde(default)]
     pub runtime: RuntimeConfig,
+    /// The modelled network (none: links are the transport alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<NetworkConfig>,
+    /// Stragglers and link outages (none: every agent and link as given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<DynamicsConfig>,
     /// The experiments, run one after another on the same data.
     #[serde(rename = "experiment", default)]
     pub experiments: Vec<ExperimentConfig>,
@@ -166,6 +172,135 @@ pub struct GraphConfig {
     /// Seed of random graphs (default: the top-level seed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
+    /// Which edges of the graph are up in each round (default: all).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_varying: Option<TimeVaryingConfig>,
+}
+
+/// `[graph] time_varying`: a name, or `{ edge_probability = p }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum TimeVaryingConfig {
+    /// A named rule.
+    Named(TimeVaryingName),
+    /// Each base edge up with this probability, drawn per round.
+    Random {
+        /// In `[0, 1]`.
+        edge_probability: f64,
+    },
+}
+
+/// The named rules of `[graph] time_varying`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeVaryingName {
+    /// Round `k`: agent `i` talks to `i XOR 2^(k mod log2 n)` only.
+    OnePeerHypercube,
+    /// Round `k`: a random maximal matching of the base graph.
+    RandomMatching,
+}
+
+/// By hand, like [`Param`], so a wrong value says what was expected and an
+/// unknown table key is named.
+impl<'de> Deserialize<'de> for TimeVaryingConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Random {
+            edge_probability: f64,
+        }
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = TimeVaryingConfig;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(
+                    "\"one-peer-hypercube\", \"random-matching\" or { edge_probability = … }",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<TimeVaryingConfig, E> {
+                TimeVaryingName::deserialize(serde::de::value::StrDeserializer::<E>::new(v))
+                    .map(TimeVaryingConfig::Named)
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<TimeVaryingConfig, A::Error> {
+                Random::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(|r| {
+                    TimeVaryingConfig::Random {
+                        edge_probability: r.edge_probability,
+                    }
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `[dynamics]`: slow agents and links that go down.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsConfig {
+    /// Slow agents.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub straggler: Vec<StragglerConfig>,
+    /// Outages of single edges.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub link_down: Vec<LinkDownConfig>,
+}
+
+/// `[[dynamics.straggler]]`: an agent whose computation is slower.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StragglerConfig {
+    /// The agent.
+    pub agent: u64,
+    /// Its computation per round takes this many times longer (at least 1).
+    #[serde(default = "unit")]
+    pub slowdown: f64,
+    /// A random delay added to each of its rounds, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay_us: Option<DelayConfig>,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+/// A straggler's added delay per round, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "distribution", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DelayConfig {
+    /// The same delay every round.
+    Constant {
+        /// µs.
+        value: f64,
+    },
+    /// Uniform in `[min, max)`.
+    Uniform {
+        /// µs.
+        min: f64,
+        /// µs.
+        max: f64,
+    },
+    /// Exponential with this mean.
+    Exponential {
+        /// µs.
+        mean: f64,
+    },
+}
+
+/// `[[dynamics.link_down]]`: an edge that is down in some rounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkDownConfig {
+    /// The edge's two agents.
+    pub between: [u64; 2],
+    /// Down in rounds `[from, to)` (default: the whole run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rounds: Option<[u64; 2]>,
+    /// Down only every this many rounds of that window, from its first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub every: Option<u64>,
 }
 
 /// `[report]`.
@@ -174,19 +309,146 @@ pub struct GraphConfig {
 pub struct ReportConfig {
     /// Residual target of the "rounds / bits to reach" columns.
     #[serde(default = "default_target")]
-    pub target_residual: f64,
+    pub target_residual: Target,
+    /// Repeats: every experiment runs for seeds `seed .. seed + seeds`
+    /// (absent: once, for `seed`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<u64>,
 }
 
-fn default_target() -> f64 {
-    1.0
+/// A residual target: `R_k` below a number, or below a fraction of the
+/// initial residual `r_0` (`{ relative = 1e-2 }`), which fits any scale.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Target {
+    /// `R_k < value`.
+    Absolute(f64),
+    /// `R_k < relative · r_0`.
+    Relative {
+        /// The fraction of `r_0`.
+        relative: f64,
+    },
+}
+
+impl Target {
+    /// The target as a residual, given the initial residual `r_0`.
+    pub fn resolve(self, r0: f64) -> f64 {
+        match self {
+            Target::Absolute(v) => v,
+            Target::Relative { relative } => relative * r0,
+        }
+    }
+
+    /// The fraction of `r_0`, for a relative target.
+    pub fn relative(self) -> Option<f64> {
+        match self {
+            Target::Absolute(_) => None,
+            Target::Relative { relative } => Some(relative),
+        }
+    }
+}
+
+// by hand, so a wrong value gets an error that says what is accepted
+impl<'de> Deserialize<'de> for Target {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Target;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a number or a table `{ relative = fraction of r_0 }`")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Target, E> {
+                Ok(Target::Absolute(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Target, E> {
+                Ok(Target::Absolute(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Target, E> {
+                Ok(Target::Absolute(v as f64))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut m: A) -> Result<Target, A::Error> {
+                let mut relative = None;
+                while let Some(k) = m.next_key::<String>()? {
+                    if k != "relative" {
+                        return Err(serde::de::Error::unknown_field(&k, &["relative"]));
+                    }
+                    relative = Some(m.next_value::<f64>()?);
+                }
+                relative
+                    .map(|relative| Target::Relative { relative })
+                    .ok_or_else(|| serde::de::Error::missing_field("relative"))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+fn default_target() -> Target {
+    Target::Absolute(1.0)
 }
 
 impl Default for ReportConfig {
     fn default() -> Self {
         Self {
             target_residual: default_target(),
+            seeds: None,
         }
     }
+}
+
+/// `[network]`: bandwidth, latency and jitter of every link, the medium,
+/// and the in-process engine's computation time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkConfig {
+    /// One-way propagation delay of every message, µs.
+    #[serde(default)]
+    pub latency_us: f64,
+    /// Per link and direction, 10^6 bit/s.
+    pub bandwidth_mbps: f64,
+    /// Extra delay per message, uniform in `[0, jitter_us)`, µs.
+    #[serde(default)]
+    pub jitter_us: f64,
+    /// How an agent's copies share the medium.
+    #[serde(default)]
+    pub medium: crate::links::Medium,
+    /// The in-process engine's computation time: measured (the default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compute: Option<ComputeName>,
+    /// A fixed computation time per round instead, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compute_us: Option<f64>,
+    /// Overrides for single edges.
+    #[serde(rename = "link", default, skip_serializing_if = "Vec::is_empty")]
+    pub links: Vec<LinkConfig>,
+}
+
+/// `[network] compute`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ComputeName {
+    /// The agents' measured computation time.
+    Measured,
+}
+
+/// `[[network.link]]`: one edge's own link figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkConfig {
+    /// The edge's two agents.
+    pub between: [u64; 2],
+    /// Only the direction `between[0] → between[1]` (default: both).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub directed: bool,
+    /// 10^6 bit/s (default: the network's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bandwidth_mbps: Option<f64>,
+    /// µs (default: the network's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency_us: Option<f64>,
+    /// µs (default: the network's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jitter_us: Option<f64>,
 }
 
 /// `[runtime]`: how agent processes wait and when they give up.
@@ -305,6 +567,8 @@ pub enum GraphKind {
     Geometric,
     /// An edge list `file`.
     Edges,
+    /// `agents` a power of two, `i ~ i XOR 2^j`.
+    Hypercube,
 }
 
 impl GraphKind {
@@ -320,6 +584,7 @@ impl GraphKind {
             GraphKind::ErdosRenyi => "erdos-renyi",
             GraphKind::Geometric => "geometric",
             GraphKind::Edges => "edges",
+            GraphKind::Hypercube => "hypercube",
         }
     }
 }
@@ -347,6 +612,10 @@ pub struct ExperimentConfig {
     /// α_x.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha_x: Option<Param>,
+    /// Skip a message whose difference has squared norm at most this
+    /// (CP-SGD, Choco-SGD).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trigger: Option<Param>,
 }
 
 impl Config {
