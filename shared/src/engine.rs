@@ -428,23 +428,24 @@ mod tests {
     #[test]
     fn the_paper_optimum_is_the_single_descent_from_the_mean_to_the_bit() {
         let inst = Instance::new(Plan::resolve(Config::paper()).unwrap()).unwrap();
-        // x* and f* as the one descent from the mean of x0 found them
-        // before the search had more starts
+        // x* and f* as the one descent from the mean of x0 finds them
+        // with the blocked loss kernels (within 20 ulps of the values
+        // with libm's exp and log)
         let want: [u64; 10] = [
-            0xbf62735e410dac1a,
-            0xbf9ce9501c3a4c1b,
+            0xbf62735e410dac06,
+            0xbf9ce9501c3a4c15,
             0xbfb260db128f20ec,
             0xbfb54ace956727b5,
-            0x3f958d9528b10be6,
-            0x3f87dadfb7fd447c,
-            0x3fc12a65e073e43c,
-            0x3fa93f281fbf166d,
-            0x3f8cbdd5c9d9b0eb,
-            0xbfafeed0cec8d0c7,
+            0x3f958d9528b10be9,
+            0x3f87dadfb7fd4490,
+            0x3fc12a65e073e43e,
+            0x3fa93f281fbf166a,
+            0x3f8cbdd5c9d9b0ec,
+            0xbfafeed0cec8d0cc,
         ];
         let bits: Vec<u64> = inst.optimum.x_star.iter().map(|v| v.to_bits()).collect();
         assert_eq!(bits, want);
-        assert_eq!(inst.optimum.f_star.to_bits(), 0x3fe60a22eca2bc70);
+        assert_eq!(inst.optimum.f_star.to_bits(), 0x3fe60a22eca2bc6f);
         let mean = start_points(&inst.x0, 1, 1, 1.0).remove(0).x;
         let one = newton_cg(&inst.problem, &mean, 1e-10, MAX_ITERATIONS, &|| false);
         assert_eq!(one.x, inst.optimum.x_star);

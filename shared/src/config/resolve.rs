@@ -495,14 +495,9 @@ impl Plan {
                 let locals = parsed
                     .into_iter()
                     .map(|(_, x)| {
-                        Arc::new(LocalProblem {
-                            loss,
-                            lambda,
-                            alpha,
-                            dim: d,
-                            features: x.features,
-                            targets: x.targets,
-                        })
+                        Arc::new(LocalProblem::new(
+                            loss, lambda, alpha, d, x.features, x.targets,
+                        ))
                     })
                     .collect();
                 (DataSource::Files(locals), d, min_m)

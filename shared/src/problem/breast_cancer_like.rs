@@ -64,14 +64,14 @@ fn breast_cancer_like(seed: u64) -> Problem {
     let locals = (0..AGENTS)
         .map(|i| {
             let rows = i * block..((i + 1) * block).min(SAMPLES);
-            Arc::new(LocalProblem {
-                loss: Loss::Logistic,
-                lambda: 0.001,
-                alpha: 1.0,
-                dim: DIM,
-                features: features[rows.start * DIM..rows.end * DIM].to_vec(),
-                targets: labels[rows].to_vec(),
-            })
+            Arc::new(LocalProblem::new(
+                Loss::Logistic,
+                0.001,
+                1.0,
+                DIM,
+                features[rows.start * DIM..rows.end * DIM].to_vec(),
+                labels[rows].to_vec(),
+            ))
         })
         .collect();
     Problem { locals }

@@ -172,14 +172,14 @@ mod tests {
     /// `1 + 2λα(1 − 3αx²)/(1 + αx²)³`, so its eigenvalues are known.
     fn quadratic(lambda: f64, d: usize) -> Problem {
         Problem {
-            locals: vec![Arc::new(LocalProblem {
-                loss: Loss::Quadratic,
+            locals: vec![Arc::new(LocalProblem::new(
+                Loss::Quadratic,
                 lambda,
-                alpha: 1.0,
-                dim: d,
-                features: Vec::new(),
-                targets: vec![0.0; d],
-            })],
+                1.0,
+                d,
+                Vec::new(),
+                vec![0.0; d],
+            ))],
         }
     }
 
@@ -241,14 +241,14 @@ mod tests {
         // logistic loss with one feature of two: the second coordinate
         // does not appear in f at all
         let p = Problem {
-            locals: vec![Arc::new(LocalProblem {
-                loss: Loss::Logistic,
-                lambda: 0.0,
-                alpha: 1.0,
-                dim: 2,
-                features: vec![1.0, 0.0, -1.0, 0.0, 2.0, 0.0],
-                targets: vec![1.0, 1.0, -1.0],
-            })],
+            locals: vec![Arc::new(LocalProblem::new(
+                Loss::Logistic,
+                0.0,
+                1.0,
+                2,
+                vec![1.0, 0.0, -1.0, 0.0, 2.0, 0.0],
+                vec![1.0, 1.0, -1.0],
+            ))],
         };
         let c = hessian_extremes(&p, &[0.2, 5.0], &mut rng::stream(1, 0, Purpose::Curvature));
         assert_eq!(c.kind(), PointKind::Flat, "{c:?}");

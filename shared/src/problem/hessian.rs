@@ -5,25 +5,19 @@
 //! in every product. The products are bit for bit those of
 //! [`Problem::hessian_vector`]: the same operations in the same order.
 
-use super::{LocalProblem, Loss, Problem};
+use super::{LocalProblem, Problem};
 
 /// One agent's curvature weights at `x`.
 #[derive(Debug)]
 struct LocalWeights {
-    /// `loss''(a_j·x)` per sample.
-    samples: Vec<f64>,
+    /// `loss''(a_j·x)` per sample, blocked as the features are.
+    samples: Vec<super::design::Lanes>,
     /// The regularizer's second derivative per coordinate (empty for λ = 0).
     coordinates: Vec<f64>,
 }
 
 impl LocalWeights {
     fn new(p: &LocalProblem, x: &[f64]) -> Self {
-        let samples = p
-            .features
-            .chunks_exact(p.dim)
-            .zip(&p.targets)
-            .map(|(a, &u)| p.curvature(LocalProblem::dot(a, x), u))
-            .collect();
         let coordinates = if p.lambda != 0.0 {
             let (l, al) = (p.lambda, p.alpha);
             x.iter()
@@ -36,24 +30,14 @@ impl LocalWeights {
             Vec::new()
         };
         Self {
-            samples,
+            samples: p.sample_curvatures(x),
             coordinates,
         }
     }
 
     /// `∇²f_i(x) p` into `out`, as [`LocalProblem::hessian_vector`].
     fn apply(&self, lp: &LocalProblem, p: &[f64], out: &mut [f64]) {
-        out.fill(0.0);
-        if lp.loss == Loss::Quadratic {
-            out.copy_from_slice(p);
-        }
-        let inv_m = 1.0 / lp.samples() as f64;
-        for (a, &c) in lp.features.chunks_exact(lp.dim).zip(&self.samples) {
-            let w = c * LocalProblem::dot(a, p) * inv_m;
-            for (o, &av) in out.iter_mut().zip(a) {
-                *o += w * av;
-            }
-        }
+        lp.curved_hessian_vector(&self.samples, p, out);
         for ((o, &r), &pv) in out.iter_mut().zip(&self.coordinates).zip(p) {
             *o += r * pv;
         }

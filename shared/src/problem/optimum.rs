@@ -499,15 +499,15 @@ mod tests {
     /// data's); in `x₂` one minimum near 0.04.
     fn two_minima() -> Problem {
         let local = |c1: f64, c2: f64| {
-            Arc::new(LocalProblem {
-                loss: Loss::Squared,
-                lambda: 6.0,
-                alpha: 1.0,
-                dim: 2,
-                // rows (√2, 0) and (0, √2): ½ · ½ · 2 (x − c)² per coordinate
-                features: vec![2f64.sqrt(), 0.0, 0.0, 2f64.sqrt()],
-                targets: vec![2f64.sqrt() * c1, 2f64.sqrt() * c2],
-            })
+            // rows (√2, 0) and (0, √2): ½ · ½ · 2 (x − c)² per coordinate
+            Arc::new(LocalProblem::new(
+                Loss::Squared,
+                6.0,
+                1.0,
+                2,
+                vec![2f64.sqrt(), 0.0, 0.0, 2f64.sqrt()],
+                vec![2f64.sqrt() * c1, 2f64.sqrt() * c2],
+            ))
         };
         Problem {
             locals: vec![local(2.5, 0.0), local(3.0, 0.5), local(3.5, 1.0)],

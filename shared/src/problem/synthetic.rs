@@ -21,14 +21,14 @@ pub fn synthetic(
     let mut r = rng::stream(seed, agent as u64, Purpose::Data);
     if loss == Loss::Quadratic {
         // the agent's centre c_i ~ N(0, I_d)
-        return LocalProblem {
+        return LocalProblem::new(
             loss,
             lambda,
             alpha,
             dim,
-            features: Vec::new(),
-            targets: (0..dim).map(|_| StandardNormal.sample(&mut r)).collect(),
-        };
+            Vec::new(),
+            (0..dim).map(|_| StandardNormal.sample(&mut r)).collect(),
+        );
     }
     let z: Vec<f64> = match loss {
         Loss::Squared => (0..dim).map(|_| StandardNormal.sample(&mut r)).collect(),
@@ -55,12 +55,5 @@ pub fn synthetic(
         };
         targets.push(t);
     }
-    LocalProblem {
-        loss,
-        lambda,
-        alpha,
-        dim,
-        features,
-        targets,
-    }
+    LocalProblem::new(loss, lambda, alpha, dim, features, targets)
 }
