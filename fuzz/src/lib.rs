@@ -171,7 +171,8 @@ pub fn decode_sign(data: &[u8]) {
 /// it against what the receiver expects, decode the payload.
 ///
 /// Input: `mask` (1 byte: which expected fields are taken from the header,
-/// so that the check can pass), a codec prefix (5 bytes, as the decoders),
+/// so that the check can pass; bit 4: the receiver's experiment has a
+/// trigger, so a "no update" header alone is valid), a codec prefix (5 bytes, as the decoders),
 /// the 40-byte header, the payload.
 pub fn wire_header(data: &[u8]) {
     let Some((&mask, rest)) = data.split_first() else {
@@ -225,6 +226,7 @@ pub fn wire_header(data: &[u8]) {
         payload_len: c.payload_len(),
         wire: c.wire_float(),
         recipient: h.recipient(),
+        skips: mask & (1 << 4) != 0,
     };
     match h.check(&want, payload.len()) {
         Ok(()) => {
@@ -235,6 +237,12 @@ pub fn wire_header(data: &[u8]) {
             assert_eq!(h.round, want.round);
             assert_eq!(h.codec, want.codec as u16);
             assert_eq!(h.payload_len as usize, payload.len());
+            if h.is_skip() {
+                // "no update": accepted only where a trigger is, and bare
+                assert!(want.skips, "a skip accepted without a trigger");
+                assert!(payload.is_empty(), "a skip with a payload");
+                return;
+            }
             assert_eq!(payload.len(), c.payload_len());
             check_decode(c.as_ref(), payload);
         }
@@ -546,6 +554,11 @@ mod tests {
                 m.extend_from_slice(&h.to_bytes());
                 m.extend_from_slice(&payload);
                 put("wire_header", &format!("{target}-{name}"), &m);
+                // suppressed by a trigger: the header alone, flagged
+                let mut m = vec![0xff];
+                m.extend_from_slice(&prefix);
+                m.extend_from_slice(&h.skipped().to_bytes());
+                put("wire_header", &format!("{target}-{name}-skip"), &m);
             }
         }
         // what each agent of the telemetry target's run sends for one

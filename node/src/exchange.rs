@@ -97,6 +97,7 @@ pub fn run<T: Transport>(
             payload_len: payload,
             wire: WireFloat::F32,
             recipient: None,
+            skips: false,
         };
         let check = |slot: usize, p: &[u8]| {
             let b = pattern(t, nb[slot]);

@@ -34,7 +34,8 @@ pub const POLL_SLICE: Duration = Duration::from_millis(100);
 /// How long a round may wait for its messages: the configured
 /// `round_timeout_ms`, else 5 s plus four times the slowest round so far;
 /// on a modelled network, plus four times the longest a round's messages
-/// of `msg_bytes` can take on it (a neighbour may be sleeping that long).
+/// of `msg_bytes` can take on it (a neighbour may be sleeping that long),
+/// and four times a straggler's longest delay.
 pub fn round_timeout(plan: &Plan, slowest: Duration, msg_bytes: u64) -> Duration {
     let base = plan
         .config
@@ -46,7 +47,12 @@ pub fn round_timeout(plan: &Plan, slowest: Duration, msg_bytes: u64) -> Duration
         .network
         .as_ref()
         .map_or(0, |n| n.round_bound_ns(&plan.graph, msg_bytes));
-    base + Duration::from_nanos(links.saturating_mul(4))
+    // a straggler neighbour may sleep its delay before it sends
+    let straggler = plan
+        .dynamics
+        .as_ref()
+        .map_or(0, |d| d.straggler_delay_bound_ns());
+    base + Duration::from_nanos(links.saturating_add(straggler).saturating_mul(4))
 }
 
 /// One round's wait: whose messages, for what, and for how long.
@@ -60,7 +66,8 @@ pub struct Round<'a> {
     pub experiment: usize,
     /// The current round.
     pub round: u64,
-    /// Wire bytes of one expected message (counted per neighbour).
+    /// Wire bytes of one full message (the round's deadline allows for
+    /// it).
     pub msg_bytes: u64,
     /// Which experiments were abandoned (their left-overs are dropped).
     pub aborted: &'a [bool],
@@ -133,7 +140,11 @@ fn classify(
         return Seen::Bad(err);
     }
     let recv_ns = now_ns();
-    if let Err(err) = take(payload) {
+    // "no update" (an event trigger): nothing to absorb, the receiver
+    // keeps its copy of the sender
+    if !h.is_skip()
+        && let Err(err) = take(payload)
+    {
         return Seen::Bad(err);
     }
     Seen::Taken {
@@ -220,7 +231,7 @@ pub fn gather<T: Transport>(
                         decode_ns += done_ns - recv_ns;
                         last_ns = done_ns;
                         stats.record_message(slot, sent_ns, recv_ns);
-                        stats.bytes_received[slot] += r.msg_bytes;
+                        stats.bytes_received[slot] += bytes;
                         got[slot] = true;
                         have += 1;
                         break;
@@ -262,7 +273,7 @@ pub fn gather<T: Transport>(
 
 /// Sleeps until `CLOCK_MONOTONIC` reaches `arrival_ns`, in slices that
 /// see a stop request; returns the time it woke.
-fn gate(arrival_ns: u64) -> Result<u64, NodeError> {
+pub(crate) fn gate(arrival_ns: u64) -> Result<u64, NodeError> {
     loop {
         let now = now_ns();
         if now >= arrival_ns {

@@ -124,7 +124,8 @@ pub fn run<T: Transport>(
         let msg_bytes = (HEADER_LEN + len) as u64;
         let nominal = agent.nominal_bits();
         let (codec, wire) = (agent.codec(), agent.wire_float());
-        let want = move |sender: usize, round: u64, recipient: Option<u32>| Expected {
+        let skips = spec.params.trigger.is_some();
+        let want = move |sender: usize, round: u64, recipient: Option<u32>, skips| Expected {
             sender: sender as u32,
             experiment: e as u32,
             round,
@@ -132,6 +133,7 @@ pub fn run<T: Transport>(
             payload_len: len,
             wire,
             recipient,
+            skips,
         };
         let (mut bits, mut wire_bytes) = (0u64, 0u64);
         let mut incoming = plan
@@ -167,28 +169,32 @@ pub fn run<T: Transport>(
                 agent.enter_round(&round_graph);
             }
             agent.compute_gradient();
-            let t1 = now_ns();
-            let header = MessageHeader::new(id as u32, e as u32, t, codec, wire, len, 0);
-            let sent = match changing {
-                None => transport
-                    .send(header, len, |buf| agent.encode(buf))?
-                    .map(|()| 1),
-                Some(_) => send_round(transport, &mut agent, header, &mut to)?,
-            };
-            let sent = match sent {
-                Ok(k) => k,
-                Err(err) => {
-                    divergence = Some(err);
-                    send_abort(transport, id, e, t, codec)?;
-                    status = Status::Diverged;
-                    break;
+            let mut t1 = now_ns();
+            if let Some(d) = &plan.dynamics {
+                // a straggler computes longer: it sleeps the extra time, to
+                // an absolute instant, before it sends
+                let extra = d.straggler_extra_ns(id, t, t1 - t0);
+                if extra > 0 {
+                    t1 = crate::gather::gate(t1 + extra)?;
                 }
+            }
+            let header = MessageHeader::new(id as u32, e as u32, t, codec, wire, len, 0);
+            let mut ledger = Ledger::default();
+            let sent = match changing {
+                None => send_one(transport, &mut agent, header, None, None, &mut ledger)?,
+                Some(_) => send_round(transport, &mut agent, header, &mut to, &mut ledger)?,
             };
+            if let Err(err) = sent {
+                divergence = Some(err);
+                send_abort(transport, id, e, t, codec)?;
+                status = Status::Diverged;
+                break;
+            }
             let t2 = now_ns();
-            bits += nominal * sent;
-            wire_bytes += msg_bytes * sent;
-            stats.messages_published += sent;
-            stats.bytes_published += msg_bytes * sent;
+            bits += nominal * ledger.full;
+            wire_bytes += ledger.bytes(msg_bytes);
+            stats.messages_published += ledger.full + ledger.skipped;
+            stats.bytes_published += ledger.bytes(msg_bytes);
             let round = Round {
                 agent: id,
                 neighbors: &nb,
@@ -210,7 +216,7 @@ pub fn run<T: Transport>(
                 incoming.as_mut(),
                 &mut got,
                 &mut stats,
-                |slot| want(nb[slot], t, recipient[slot]),
+                |slot| want(nb[slot], t, recipient[slot], skips),
                 |slot, payload| agent.absorb(slot, payload).map_err(ProtocolError::Decode),
             )?;
             let (last_ns, decode_ns) = match g {
@@ -273,38 +279,85 @@ pub fn run<T: Transport>(
     Ok(())
 }
 
+/// The messages of one round: full ones, and ones the event trigger
+/// suppressed (a header alone).
+#[derive(Debug, Default, Clone, Copy)]
+struct Ledger {
+    full: u64,
+    skipped: u64,
+}
+
+impl Ledger {
+    /// Wire bytes, for full messages of `msg_bytes`.
+    fn bytes(&self, msg_bytes: u64) -> u64 {
+        self.full * msg_bytes + self.skipped * HEADER_LEN as u64
+    }
+}
+
+/// Sends one message: the shared one (`edge: None`) or split edge
+/// `edge`'s own, to the slots `to` marks (`None`: every neighbour); a
+/// header alone flagged "no update" if the trigger suppresses it.
+fn send_one<T: Transport>(
+    transport: &mut T,
+    agent: &mut Agent,
+    header: MessageHeader,
+    edge: Option<usize>,
+    to: Option<&[bool]>,
+    ledger: &mut Ledger,
+) -> Result<Result<(), StepError>, NodeError> {
+    let suppressed = match edge {
+        None => agent.suppresses(),
+        Some(s) => agent.suppresses_edge(s),
+    };
+    if suppressed {
+        ledger.skipped += 1;
+        let h = header.skipped();
+        let nothing = |_: &mut [u8]| Ok::<(), StepError>(());
+        return Ok(match to {
+            None => transport.send(h, 0, nothing)?,
+            Some(to) => transport.send_to(h, 0, to, nothing)?,
+        });
+    }
+    ledger.full += 1;
+    let len = agent.payload_len();
+    let fill = |buf: &mut [u8]| match edge {
+        None => agent.encode(buf),
+        Some(s) => agent.encode_edge(s, buf),
+    };
+    Ok(match to {
+        None => transport.send(header, len, fill)?,
+        Some(to) => transport.send_to(header, len, to, fill)?,
+    })
+}
+
 /// Sends round `header.round`'s messages on a changing graph: the shared
 /// one to the neighbours whose edge uses it, then one of its own to each
-/// split edge that is up; returns how many were sent. `to` is scratch,
-/// one flag per slot.
+/// split edge that is up. `to` is scratch, one flag per slot.
 fn send_round<T: Transport>(
     transport: &mut T,
     agent: &mut Agent,
     header: MessageHeader,
     to: &mut [bool],
-) -> Result<Result<u64, StepError>, NodeError> {
-    let len = agent.payload_len();
-    let mut sent = 0;
+    ledger: &mut Ledger,
+) -> Result<Result<(), StepError>, NodeError> {
     if agent.sends_shared() {
         for (s, t) in to.iter_mut().enumerate() {
             *t = agent.edge_up(s) && agent.receives_shared(s);
         }
-        if let Err(e) = transport.send_to(header, len, to, |buf| agent.encode(buf))? {
+        if let Err(e) = send_one(transport, agent, header, None, Some(to), ledger)? {
             return Ok(Err(e));
         }
-        sent += 1;
     }
     for k in 0..agent.edge_targets().len() {
         let s = agent.edge_targets()[k];
         to.fill(false);
         to[s] = true;
         let h = header.to_one(agent.neighbor(s) as u32);
-        if let Err(e) = transport.send_to(h, len, to, |buf| agent.encode_edge(s, buf))? {
+        if let Err(e) = send_one(transport, agent, h, Some(s), Some(to), ledger)? {
             return Ok(Err(e));
         }
-        sent += 1;
     }
-    Ok(Ok(sent))
+    Ok(Ok(()))
 }
 
 fn send_abort<T: Transport>(

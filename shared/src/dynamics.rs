@@ -119,6 +119,24 @@ impl Dynamics {
         ((slow + delay.round()) as u64).min(MAX_DELAY_NS)
     }
 
+    /// A bound on any straggler's delay of one round, ns, for deadlines:
+    /// a constant's value, a uniform's maximum, 20 means of an exponential
+    /// (exceeded with probability `e^-20`, about 2·10^-9 a round).
+    pub fn straggler_delay_bound_ns(&self) -> u64 {
+        self.stragglers
+            .iter()
+            .flatten()
+            .map(|s| match s.delay {
+                Delay::Zero => 0,
+                Delay::Constant(v) => v,
+                Delay::Uniform { max, .. } => max,
+                Delay::Exponential { mean } => mean.saturating_mul(20),
+            })
+            .max()
+            .unwrap_or(0)
+            .min(MAX_DELAY_NS)
+    }
+
     fn outage_down(&self, a: usize, b: usize, round: u64) -> bool {
         let (a, b) = (a.min(b), a.max(b));
         self.outages

@@ -136,13 +136,17 @@ pub enum EngineError {
 /// steps once it holds every neighbour's message under the link model
 /// (instant links without `[network]`). Computation is measured in this
 /// engine, or `[network] compute_us` per round (then all of it before the
-/// send, and the clock is deterministic).
+/// send, and the clock is deterministic). A straggler sends later by its
+/// extra time (`Dynamics::straggler_extra_ns` of its gradient's time, or
+/// of `compute_us`), as the process engine's straggler sleeps it.
 struct Clock {
     /// Fixed computation per round, ns (`compute_us`).
     fixed: Option<u64>,
     /// Per agent: when its current round started; then, once sent, when
     /// it sent.
     start: Vec<u64>,
+    /// Per agent: a straggler's extra time this round, ns.
+    extra: Vec<u64>,
     sent: Vec<u64>,
     /// Per agent: when it has decoded everything it received.
     decoded: Vec<u64>,
@@ -171,6 +175,7 @@ impl Clock {
                 Compute::Measured => None,
             }),
             start: vec![0; n],
+            extra: vec![0; n],
             sent: vec![0; n],
             decoded: vec![0; n],
             latest: vec![0; n],
@@ -193,6 +198,17 @@ impl Clock {
             Some(_) => 0,
             None => self.now().saturating_sub(t0),
         }
+    }
+
+    /// The computation of agent `j`'s gradient, started at real `t0`, ns
+    /// (`compute_us` when that is fixed).
+    fn gradient_ns(&self, t0: u64) -> u64 {
+        self.fixed.unwrap_or_else(|| self.took(t0))
+    }
+
+    /// Agent `j`, a straggler, computes `ns` longer this round.
+    fn straggle(&mut self, j: usize, ns: u64) {
+        self.extra[j] = ns;
     }
 
     /// Agent `j` encoded its round-`t` message of `bytes` after starting
@@ -222,7 +238,7 @@ impl Clock {
     /// started at real `t0`); returns that time.
     fn computed(&mut self, j: usize, t0: u64) -> u64 {
         let compute = self.fixed.unwrap_or_else(|| self.took(t0));
-        let s = self.start[j] + compute;
+        let s = self.start[j] + compute + self.extra[j];
         self.sent[j] = s;
         s
     }
@@ -237,6 +253,7 @@ impl Clock {
         let ready = self.decoded[i].max(self.latest[i]);
         self.start[i] = ready + self.took(t0);
         self.latest[i] = 0;
+        self.extra[i] = 0;
     }
 
     /// The end of the round just modelled (the slowest agent), s.
@@ -268,6 +285,7 @@ pub fn run_experiment(
     let mut payloads: Vec<Vec<u8>> = agents.iter().map(|a| vec![0u8; a.payload_len()]).collect();
     let mut headers = vec![MessageHeader::default(); n];
     let changing = inst.plan.changing_graph();
+    let dynamics = inst.plan.dynamics.as_ref();
     // a changing graph: each agent's messages to single neighbours (per
     // slot) and, per slot, the neighbour's slot of this agent
     let mut edge_payloads: Vec<Vec<(MessageHeader, Vec<u8>)>> = agents
@@ -303,11 +321,10 @@ pub fn run_experiment(
         })
         .collect();
     let mut round_graph = RoundGraph::new();
-    let round_bits: u64 = agents.iter().map(|a| a.nominal_bits()).sum();
-    let round_wire: u64 = agents
-        .iter()
-        .map(|a| (HEADER_LEN + a.payload_len()) as u64)
-        .sum();
+    // per agent: its shared message this round was suppressed by the
+    // trigger (a header alone)
+    let mut skipped = vec![false; n];
+    let skips = inst.plan.experiments[index].params.trigger.is_some();
     let mut eval = Evaluator::new(&inst.problem, &inst.optimum);
     let mut trace = TraceBuilder::default();
     let mut emit = |round: u64, agents: &[Agent], trace: &mut TraceBuilder| {
@@ -322,38 +339,65 @@ pub fn run_experiment(
     let experiment = index as u32;
     let mut clock = Clock::new(inst, index);
     for t in 0..inst.plan.rounds() {
-        // a fixed graph sends one message per agent and round
-        let (mut bits, mut wire) = (round_bits, round_wire);
         if let Some(d) = changing {
             round_graph.derive(graph, d, t);
-            (bits, wire) = (0, 0);
         }
+        let (mut bits, mut wire) = (0, 0);
         for (i, a) in agents.iter_mut().enumerate() {
             let t0 = clock.now();
             a.enter_round(&round_graph);
             a.compute_gradient();
-            let msg = (HEADER_LEN + payloads[i].len()) as u64;
+            if let Some(d) = dynamics {
+                // a straggler computes longer: the process engine sleeps
+                // this long after its gradient, this one models it
+                clock.straggle(i, d.straggler_extra_ns(i, t, clock.gradient_ns(t0)));
+            }
+            let (full, nominal) = ((HEADER_LEN + payloads[i].len()) as u64, a.nominal_bits());
+            // one message into the ledger (a suppressed one is its header
+            // alone); returns its wire bytes
+            let mut ledger = |skip: bool| {
+                if skip {
+                    wire += HEADER_LEN as u64;
+                    HEADER_LEN as u64
+                } else {
+                    bits += nominal;
+                    wire += full;
+                    full
+                }
+            };
+            skipped[i] = false;
             if a.sends_shared() {
-                a.encode(&mut payloads[i])?;
+                skipped[i] = a.suppresses();
+                if !skipped[i] {
+                    a.encode(&mut payloads[i])?;
+                }
+                let msg = ledger(skipped[i]);
                 let a = &*a;
                 clock.sent(i, t, t0, msg, |s| a.edge_up(s) && a.receives_shared(s));
-                if changing.is_some() {
-                    bits += a.nominal_bits();
-                    wire += msg;
-                }
             }
             for k in 0..a.edge_targets().len() {
                 let s = a.edge_targets()[k];
-                a.encode_edge(s, &mut edge_payloads[i][s].1)?;
-                edge_payloads[i][s].0.round = t;
+                let j = a.neighbor(s) as u32;
+                let h =
+                    MessageHeader::new(i as u32, experiment, t, a.codec(), a.wire_float(), 0, 0);
+                let header = match a.suppresses_edge(s) {
+                    true => h.to_one(j).skipped(),
+                    false => {
+                        a.encode_edge(s, &mut edge_payloads[i][s].1)?;
+                        MessageHeader {
+                            payload_len: a.payload_len() as u32,
+                            ..h.to_one(j)
+                        }
+                    }
+                };
+                edge_payloads[i][s].0 = header;
+                let msg = ledger(header.is_skip());
                 clock.sent(i, t, t0, msg, |r| r == s);
-                bits += a.nominal_bits();
-                wire += msg;
             }
             if !a.sends_shared() && a.edge_targets().is_empty() {
                 clock.computed(i, t0);
             }
-            headers[i] = MessageHeader::new(
+            let h = MessageHeader::new(
                 i as u32,
                 experiment,
                 t,
@@ -362,6 +406,7 @@ pub fn run_experiment(
                 payloads[i].len(),
                 0,
             );
+            headers[i] = if skipped[i] { h.skipped() } else { h };
         }
         for (i, a) in agents.iter_mut().enumerate() {
             let t0 = clock.now();
@@ -371,12 +416,14 @@ pub fn run_experiment(
                 }
                 let shared = a.receives_shared(slot);
                 let (header, payload) = match shared {
-                    true => (&headers[j], &payloads[j]),
+                    true => (&headers[j], &payloads[j][..]),
                     false => {
                         let (h, p) = &edge_payloads[j][back[i][slot]];
-                        (h, p)
+                        (h, &p[..])
                     }
                 };
+                // a suppressed message is its header alone
+                let payload = if header.is_skip() { &[][..] } else { payload };
                 let want = Expected {
                     sender: j as u32,
                     experiment,
@@ -385,6 +432,7 @@ pub fn run_experiment(
                     payload_len: a.payload_len(),
                     wire: a.wire_float(),
                     recipient: (!shared).then_some(i as u32),
+                    skips,
                 };
                 let protocol = |source| EngineError::Protocol {
                     receiver: i,
@@ -393,8 +441,10 @@ pub fn run_experiment(
                     source,
                 };
                 header.check(&want, payload.len()).map_err(protocol)?;
-                a.absorb(slot, payload)
-                    .map_err(|e| protocol(ProtocolError::Decode(e)))?;
+                if !header.is_skip() {
+                    a.absorb(slot, payload)
+                        .map_err(|e| protocol(ProtocolError::Decode(e)))?;
+                }
             }
             clock.decoded(i, t0);
         }

@@ -25,6 +25,12 @@ pub const FLAG_ABORT: u32 = 2;
 /// neighbour the sender has an edge to in that round.
 pub const FLAG_ONE: u32 = 4;
 
+/// Header flag: no update. The sender's event trigger suppressed this
+/// message (the difference it would compress was small); it has no
+/// payload, and the receiver keeps its copy of the sender as it is. Only
+/// an experiment with a trigger sends it.
+pub const FLAG_SKIP: u32 = 8;
+
 /// Where [`FLAG_ONE`]'s recipient sits in `flags` (agents are below 4096).
 pub const RECIPIENT_SHIFT: u32 = 8;
 
@@ -48,7 +54,8 @@ pub struct MessageHeader {
     pub send_time_ns: u64,
     /// Payload length in bytes.
     pub payload_len: u32,
-    /// [`FLAG_F64`] or 0, with [`FLAG_ONE`] and its recipient.
+    /// [`FLAG_F64`] or 0, with [`FLAG_ONE`] and its recipient, and
+    /// [`FLAG_SKIP`].
     pub flags: u32,
 }
 
@@ -112,6 +119,9 @@ pub struct Expected {
     /// `Some(agent)`: a message for this agent alone ([`FLAG_ONE`]);
     /// `None`: the sender's message for every neighbour.
     pub recipient: Option<u32>,
+    /// The experiment has an event trigger: a header alone flagged
+    /// [`FLAG_SKIP`] is a valid message.
+    pub skips: bool,
 }
 
 impl MessageHeader {
@@ -157,6 +167,19 @@ impl MessageHeader {
     pub fn to_one(mut self, recipient: u32) -> Self {
         self.flags |= FLAG_ONE | (recipient << RECIPIENT_SHIFT);
         self
+    }
+
+    /// The same message suppressed by the trigger: [`FLAG_SKIP`], no
+    /// payload.
+    pub fn skipped(mut self) -> Self {
+        self.flags |= FLAG_SKIP;
+        self.payload_len = 0;
+        self
+    }
+
+    /// Whether this is a "no update" message ([`FLAG_SKIP`]).
+    pub fn is_skip(&self) -> bool {
+        self.flags & FLAG_SKIP != 0
     }
 
     /// The agent a [`FLAG_ONE`] message is for.
@@ -230,19 +253,21 @@ impl MessageHeader {
                 got: self.codec,
             });
         }
+        let skip = want.skips && self.is_skip();
         let flags = match want.recipient {
             None => flags_of(want.wire),
             Some(r) => flags_of(want.wire) | FLAG_ONE | (r << RECIPIENT_SHIFT),
-        };
+        } | if skip { FLAG_SKIP } else { 0 };
+        let expected_len = if skip { 0 } else { want.payload_len };
         if self.flags != flags {
             return Err(ProtocolError::Flags {
                 expected: flags,
                 got: self.flags,
             });
         }
-        if self.payload_len as usize != actual_payload || actual_payload != want.payload_len {
+        if self.payload_len as usize != actual_payload || actual_payload != expected_len {
             return Err(ProtocolError::PayloadLen {
-                expected: want.payload_len,
+                expected: expected_len,
                 got: if self.payload_len as usize != actual_payload {
                     self.payload_len as usize
                 } else {
@@ -286,6 +311,7 @@ mod tests {
             payload_len: 9,
             wire: WireFloat::F32,
             recipient: None,
+            skips: false,
         }
     }
 
@@ -372,5 +398,47 @@ mod tests {
             Err(ProtocolError::Flags { .. })
         ));
         assert_eq!(MessageHeader::from_bytes(&one.to_bytes()).unwrap(), one);
+    }
+
+    #[test]
+    fn a_skipped_message_is_a_header_alone_and_only_where_a_trigger_is() {
+        let h = MessageHeader::new(3, 1, 7, CodecId::TopK, WireFloat::F32, 9, 0);
+        let skip = h.skipped();
+        assert!(skip.is_skip() && !h.is_skip() && !skip.is_abort());
+        assert_eq!(skip.payload_len, 0);
+        assert_eq!(MessageHeader::from_bytes(&skip.to_bytes()).unwrap(), skip);
+        // without a trigger a skip is a protocol error
+        assert!(matches!(
+            skip.check(&want(), 0),
+            Err(ProtocolError::Flags { .. })
+        ));
+        let w = Expected {
+            skips: true,
+            ..want()
+        };
+        skip.check(&w, 0).unwrap();
+        h.check(&w, 9).unwrap();
+        // a skip with a payload, or one that says it has none but brings one
+        assert!(matches!(
+            skip.check(&w, 9),
+            Err(ProtocolError::PayloadLen { .. })
+        ));
+        let mut long = skip;
+        long.payload_len = 9;
+        assert!(matches!(
+            long.check(&w, 9),
+            Err(ProtocolError::PayloadLen { .. })
+        ));
+        // for one neighbour alone, skipped
+        let one = h.to_one(4).skipped();
+        assert_eq!(one.recipient(), Some(4));
+        one.check(
+            &Expected {
+                recipient: Some(4),
+                ..w
+            },
+            0,
+        )
+        .unwrap();
     }
 }

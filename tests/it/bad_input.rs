@@ -184,41 +184,21 @@ fn command_line_usage_errors_are_exit_2() {
 }
 
 #[test]
-fn what_the_engines_do_not_run_yet_is_refused_by_key() {
-    // stragglers and triggers are checked but not run yet, and the process
-    // engine models a changing graph's links point to point only: a run
-    // refuses each by key rather than ignore it
+fn what_the_process_engine_does_not_run_is_refused_by_key() {
+    // the process engine models a changing graph's links point to point
+    // only: a run refuses another medium by key rather than model it wrong
     let text = std::fs::read_to_string(corpus_dir().join("valid/dynamics.toml")).unwrap();
-    let no_straggler = text.replace("[[dynamics.straggler]]\nagent = 3\nslowdown = 4.0\n", "");
-    let delay = "delay_us = { distribution = \"exponential\", mean = 200 }\n";
-    let no_straggler = no_straggler.replace(delay, "");
-    let trigger = "trigger = { scale = 1e-3, power = -1.0 }\n";
-    let on_uplink = no_straggler.replace(trigger, "")
-        + "\n[network]\nlatency_us = 10\nbandwidth_mbps = 100\nmedium = \"shared-uplink\"\n";
+    let on_uplink =
+        text + "\n[network]\nlatency_us = 10\nbandwidth_mbps = 100\nmedium = \"shared-uplink\"\n";
     let s = Scratch::new("bad-input-dynamics");
-    for (case, (cfg, engine, key)) in [
-        (&text, "in-process", "dynamics.straggler"),
-        (&no_straggler, "in-process", "experiment[0].trigger"),
-        (&on_uplink, "processes", "network.medium"),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        let f = s.path().join(format!("case{case}.toml"));
-        std::fs::write(&f, cfg).unwrap();
-        let out = s.path().join(format!("out{case}"));
-        let o = run_cpsgd(&[
-            "run",
-            f.to_str().unwrap(),
-            "--engine",
-            engine,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(2), "{key}: {}", stderr(&o));
-        assert!(stderr(&o).contains(key), "{key}: {}", stderr(&o));
-        assert!(!out.exists());
-    }
+    let f = s.path().join("uplink.toml");
+    std::fs::write(&f, on_uplink).unwrap();
+    let out = s.path().join("out");
+    let args = ["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let o = run_cpsgd(&[&args[..], &["--engine", "processes"]].concat());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("network.medium"), "{}", stderr(&o));
+    assert!(!out.exists());
 }
 
 #[test]

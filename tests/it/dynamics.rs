@@ -122,3 +122,119 @@ fn a_down_edge_carries_no_message_in_its_rounds() {
         assert_eq!(e["wire_bytes"].as_u64(), Some(published * msg), "{name}");
     }
 }
+
+/// CP-SGD and Choco-SGD on the paper graph, each with a trigger that
+/// suppresses some of their messages.
+fn triggered(extra: &str, rounds: u64) -> String {
+    let trigger = "trigger = { scale = 0.05, power = 0.0 }\n";
+    format!(
+        "rounds = {rounds}\nseed = 5\n[problem]\nkind = \"logistic-nonconvex\"\ndim = 8\n\
+         samples_per_agent = 30\nnoise_variance = 0.5\n[graph]\nkind = \"paper\"\n{extra}\n\
+         [[experiment]]\nname = \"cp\"\nalgorithm = \"cp-sgd\"\ncompressor = {{ kind = \"top-k\", k = 3 }}\n\
+         gamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n{trigger}\
+         [[experiment]]\nname = \"choco\"\nalgorithm = \"choco-sgd\"\ncompressor = {{ kind = \"rand-k\", k = 3 }}\n\
+         gamma = 0.2\neta = 0.05\n{trigger}"
+    )
+}
+
+/// The last row's messages: (full, suppressed), from its bits and wire
+/// bytes (a suppressed message is its 40-byte header alone, 0 bits).
+fn messages(out: &Path, e: &str, unit_bits: u64, full_bytes: u64) -> (u64, u64) {
+    let trace = std::fs::read_to_string(out.join(e).join("trace.csv")).unwrap();
+    let last: Vec<u64> = trace
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .skip(6)
+        .take(2)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let (bits, wire) = (last[0], last[1]);
+    assert_eq!(bits % unit_bits, 0, "{e}");
+    let full = bits / unit_bits;
+    let header = shared::wire::HEADER_LEN as u64;
+    assert_eq!((wire - full * full_bytes) % header, 0, "{e}");
+    (full, (wire - full * full_bytes) / header)
+}
+
+#[test]
+fn a_trigger_gives_the_same_trajectory_and_ledger_in_both_engines() {
+    let s = Scratch::new("dynamics-trigger");
+    let cfg = s.write("t.toml", &triggered("", 30));
+    let (i, p) = (s.path().join("i"), s.path().join("p"));
+    run(&cfg, &i, &["--engine", "in-process"]);
+    run(&cfg, &p, &["--engine", "processes"]);
+    assert_clean(&p);
+    let sum = summary(&p);
+    for (e, unit, full_bytes) in [
+        ("cp", 3 * (32 + 3), 40 + 12 + 2),
+        ("choco", 3 * (32 + 3), 40 + 12 + 2),
+    ] {
+        let (ta, tb) = (
+            crate::support::convergence(&p, e),
+            crate::support::convergence(&i, e),
+        );
+        assert!(ta == tb, "{e}: the engines differ");
+        // 6 agents, 30 rounds: one message each, full or a header alone
+        let (full, skipped) = messages(&p, e, unit, full_bytes);
+        assert_eq!(full + skipped, 6 * 30, "{e}");
+        assert!(
+            full > 0 && skipped > 0,
+            "{e}: {full} full, {skipped} suppressed"
+        );
+        let exp = sum["experiments"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["name"] == e)
+            .unwrap();
+        let wire = full * full_bytes + skipped * 40;
+        assert_eq!(exp["wire_bytes"].as_u64(), Some(wire), "{e}");
+        assert_eq!(exp["bytes_published"].as_u64(), Some(wire), "{e}");
+    }
+}
+
+/// Column `name` of experiment `e`'s trace, by its header.
+fn column(out: &Path, e: &str, name: &str) -> Vec<f64> {
+    let trace = std::fs::read_to_string(out.join(e).join("trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    let at = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| l.split(',').nth(at).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_straggler_slows_the_rounds_not_the_math() {
+    // agent 2 computes 3 times longer and sleeps 5 ms more every round:
+    // each of its 20 rounds takes at least 5 ms, so the run's clock reads
+    // at least 0.1 s at its end in both engines (a lower bound only)
+    let s = Scratch::new("dynamics-straggler");
+    let straggler = "[[dynamics.straggler]]\nagent = 2\nslowdown = 3.0\n\
+                     delay_us = { distribution = \"constant\", value = 5000 }\n";
+    let cfg = s.write("s.toml", &triggered(straggler, 20));
+    let (i, p) = (s.path().join("i"), s.path().join("p"));
+    run(&cfg, &i, &["--engine", "in-process"]);
+    run(&cfg, &p, &["--engine", "processes"]);
+    assert_clean(&p);
+    for e in ["cp", "choco"] {
+        let (ta, tb) = (
+            crate::support::convergence(&p, e),
+            crate::support::convergence(&i, e),
+        );
+        assert!(ta == tb, "{e}: the engines differ");
+        for out in [&i, &p] {
+            let time = column(out, e, "time_s");
+            let rounds = column(out, e, "round");
+            for (k, t) in rounds.iter().zip(&time) {
+                assert!(*t >= k * 5e-3, "{e} {}: round {k} at {t} s", out.display());
+            }
+        }
+    }
+}

@@ -80,35 +80,21 @@ pub struct Job {
 /// What of a changing network the engines do not run yet is refused,
 /// naming its key, rather than run as something else under its name.
 /// Both engines run a changing graph (`graph.time_varying`,
-/// `dynamics.link_down`); the process engine models its links then only
-/// point to point (a shared uplink or a broadcast medium depends on
-/// messages a receiver never sees).
+/// `dynamics.link_down`), stragglers and event triggers; the process
+/// engine models a changing graph's links only point to point (a shared
+/// uplink or a broadcast medium depends on messages a receiver never
+/// sees).
 fn refuse_unrun_dynamics(plan: &Plan, processes: bool) -> CmdResult {
-    let c = &plan.config;
-    let dynamics = c.dynamics.as_ref();
     let shared_medium = plan
         .network
         .as_ref()
         .is_some_and(|n| n.medium != shared::links::Medium::PointToPoint);
-    let key = if dynamics.is_some_and(|d| !d.straggler.is_empty()) {
-        Some("dynamics.straggler".to_string())
-    } else if processes && shared_medium && plan.changing_graph().is_some() {
-        Some("network.medium".to_string())
-    } else {
-        c.experiments
-            .iter()
-            .position(|e| e.trigger.is_some())
-            .map(|i| format!("experiment[{i}].trigger"))
-    };
-    match key {
-        Some(key) if key == "network.medium" => Err(Failure::Usage(anyhow::anyhow!(
-            "{key}: the process engine runs a changing graph on point-to-point links only; `--engine in-process` runs this one"
-        ))),
-        Some(key) => Err(Failure::Usage(anyhow::anyhow!(
-            "{key}: valid, but the engines do not run it yet; `cpsgd check` accepts it"
-        ))),
-        None => Ok(()),
+    if processes && shared_medium && plan.changing_graph().is_some() {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "network.medium: the process engine runs a changing graph on point-to-point links only; `--engine in-process` runs this one"
+        )));
     }
+    Ok(())
 }
 
 /// Problems whose `x*` search takes seconds or more (`d` times the samples

@@ -169,6 +169,18 @@ pub struct Agent {
     neighbors: Vec<usize>,
     /// `Some` on a graph that changes.
     round: Option<edges::RoundState>,
+    /// The experiment's event trigger `c_k`.
+    trigger: Option<Schedule>,
+    /// Which message `work` holds, once [`Agent::suppresses`] or
+    /// [`Agent::suppresses_edge`] has computed it for the encode to come.
+    work_for: Option<WorkFor>,
+}
+
+/// The message `Agent::work` was computed for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum WorkFor {
+    Shared,
+    Edge(usize),
 }
 
 /// Inputs to build one agent.
@@ -264,6 +276,8 @@ impl Agent {
             t: 0,
             neighbors: s.graph.neighbors(s.id).to_vec(),
             round,
+            trigger: p.trigger,
+            work_for: None,
         })
     }
 
@@ -347,10 +361,44 @@ impl Agent {
         self.round.as_ref().map_or(&[], |r| r.edge_targets())
     }
 
+    /// Phase 2, before encoding: computes this round's shared message and
+    /// says whether the event trigger suppresses it (its squared norm is
+    /// at most `c_k`, `c_k > 0`). A suppressed message is not encoded:
+    /// the caller sends its header alone, flagged "no update"
+    /// (`wire::FLAG_SKIP`), and neither this agent's copy of itself nor
+    /// its neighbours' copy of it moves. Without a trigger it is never
+    /// suppressed.
+    pub fn suppresses(&mut self) -> bool {
+        self.prepare_message();
+        self.work_for = Some(WorkFor::Shared);
+        self.triggered()
+    }
+
+    /// [`Agent::suppresses`] for split edge `slot`'s own message.
+    pub fn suppresses_edge(&mut self, slot: usize) -> bool {
+        self.prepare_message();
+        self.rule
+            .edge_message(self.t, slot, &self.x, &mut self.work);
+        self.work_for = Some(WorkFor::Edge(slot));
+        self.triggered()
+    }
+
+    /// Whether `work` is small enough for the trigger to skip it. A scale
+    /// of 0 never skips, not even a zero difference: such a trigger is the
+    /// same run as none, to the bit.
+    fn triggered(&self) -> bool {
+        let Some(c) = self.trigger.map(|s| s.at(self.t)) else {
+            return false;
+        };
+        c > 0.0 && self.work.iter().map(|v| v * v).sum::<f64>() <= c
+    }
+
     /// Phase 2: writes this round's payload into `out` (exactly
     /// [`Agent::payload_len`] bytes), then absorbs it itself.
     pub fn encode(&mut self, out: &mut [u8]) -> Result<(), StepError> {
-        self.prepare_message();
+        if self.work_for.take() != Some(WorkFor::Shared) {
+            self.prepare_message();
+        }
         self.encode_work(out)?;
         self.rule.absorb_own(self.t, &self.q);
         Ok(())
@@ -360,9 +408,11 @@ impl Agent {
     /// after [`Agent::encode`] if [`Agent::sends_shared`]: the message of
     /// that neighbour alone, against the edge's own reference.
     pub fn encode_edge(&mut self, slot: usize, out: &mut [u8]) -> Result<(), StepError> {
-        self.prepare_message();
-        self.rule
-            .edge_message(self.t, slot, &self.x, &mut self.work);
+        if self.work_for.take() != Some(WorkFor::Edge(slot)) {
+            self.prepare_message();
+            self.rule
+                .edge_message(self.t, slot, &self.x, &mut self.work);
+        }
         self.encode_work(out)?;
         self.rule.absorb_own_edge(self.t, slot, &self.q);
         Ok(())
@@ -404,7 +454,9 @@ impl Agent {
     }
 
     /// Phase 3: decodes neighbour `slot`'s round-`t` payload and folds it
-    /// in. On error nothing of the payload is used.
+    /// in. On error nothing of the payload is used. A message flagged "no
+    /// update" has no payload and is not absorbed: the copy of that
+    /// neighbour stays as it is, as the sender's own copy does.
     pub fn absorb(&mut self, slot: usize, payload: &[u8]) -> Result<(), DecodeError> {
         self.compressor.decode(payload, &mut self.q)?;
         self.rule.absorb(self.t, slot, &self.q);
@@ -413,6 +465,7 @@ impl Agent {
 
     /// Phase 4: the update to `x_{t+1}`.
     pub fn finish_round(&mut self) -> Result<(), StepError> {
+        self.work_for = None;
         if self.round.is_some() {
             // an agent that sent nothing still needs the round's message
             // (Choco-SGD's half step)
@@ -492,3 +545,5 @@ fn primal_dual_update(
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod trigger_tests;

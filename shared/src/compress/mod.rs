@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// Version of every payload format below. Bumped on any change.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 
 /// Bits the paper counts per transmitted float, whatever the wire carries.
 pub const NOMINAL_FLOAT_BITS: u64 = 32;
