@@ -13,8 +13,12 @@ use crate::signals;
 use crate::telemetry::{Head, TelemetrySink, kind};
 use crate::transport::Transport;
 use crate::transport::iox::{self, IoxPorts, WaitStrategy};
+use crate::transport::mixed::MixedTransport;
 use crate::transport::telemetry_iox::IoxTelemetry;
+use crate::transport::telemetry_zenoh::ZenohTelemetry;
 use crate::transport::uds::UdsTransport;
+use crate::transport::zenoh_peer::ZenohTransport;
+use crate::transport::zenoh_session;
 use clap::Parser;
 use shared::config::{Config, Plan};
 use std::path::PathBuf;
@@ -26,21 +30,47 @@ use std::time::{Duration, Instant};
 #[command(name = "cpsgd-node", version)]
 struct Args {
     /// The resolved config of the run.
-    #[arg(long)]
-    config: PathBuf,
+    #[arg(long, required_unless_present = "remove_run")]
+    config: Option<PathBuf>,
     /// This agent's index.
-    #[arg(long)]
-    agent: usize,
+    #[arg(long, required_unless_present = "remove_run")]
+    agent: Option<usize>,
     /// The run's iceoryx2 prefix.
-    #[arg(long)]
+    #[arg(long, required_unless_present = "remove_run", default_value = "")]
     prefix: String,
-    /// How messages travel between agents (telemetry always uses iceoryx2).
+    /// Remove every file of the run with this prefix on this host (what
+    /// killed agents left behind), then exit.
+    #[arg(long, conflicts_with_all = ["config", "agent"])]
+    remove_run: Option<String>,
+    /// How messages travel between agents.
     #[arg(long, value_enum, default_value_t = TransportKind::Iceoryx2)]
     transport: TransportKind,
     /// Benchmark mode: exchange messages of this many payload bytes, with
     /// no gradient and no codec, instead of running the experiments.
     #[arg(long)]
     bench_payload: Option<usize>,
+    /// zenoh: the endpoint this agent listens on (`tcp/ADDRESS:PORT`).
+    #[arg(long)]
+    zenoh_listen: Option<String>,
+    /// Send telemetry over zenoh to the orchestrator at this endpoint
+    /// (default: iceoryx2, the orchestrator is on this host).
+    #[arg(long)]
+    orchestrator: Option<String>,
+    /// zenoh: a neighbour reached over zenoh and its endpoint, as
+    /// `AGENT=tcp/ADDRESS:PORT` (repeated); this agent dials those with a
+    /// lower index, the others dial it.
+    #[arg(long = "zenoh-peer", value_parser = parse_peer)]
+    zenoh_peers: Vec<(usize, String)>,
+}
+
+fn parse_peer(s: &str) -> Result<(usize, String), String> {
+    let (a, e) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: expected AGENT=ENDPOINT"))?;
+    let a = a
+        .parse()
+        .map_err(|_| format!("{s:?}: {a:?} is not an agent index"))?;
+    Ok((a, e.to_string()))
 }
 
 /// Data-plane transports.
@@ -50,15 +80,41 @@ enum TransportKind {
     Iceoryx2,
     /// Unix-domain stream sockets (the baseline).
     Uds,
+    /// zenoh over TCP: agents on different hosts.
+    Zenoh,
+    /// iceoryx2 to the neighbours on this host, zenoh to the others (those
+    /// given with `--zenoh-peer`).
+    Auto,
 }
 
 pub fn main() -> ExitCode {
-    let args = Args::parse();
+    main_from(std::env::args_os())
+}
+
+/// [`main`] with the given command line (program name first).
+pub fn main_from<I, T>(argv: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let args = Args::parse_from(argv);
+    if let Some(prefix) = &args.remove_run {
+        if crate::transport::names::prefix_pid(prefix).is_none() {
+            eprintln!("--remove-run {prefix:?}: not a cpsgd run prefix");
+            return ExitCode::from(2);
+        }
+        let removed = crate::transport::cleanup::remove_run(prefix);
+        println!("removed {} files", removed.len());
+        return ExitCode::SUCCESS;
+    }
+    let (Some(id), Some(config)) = (args.agent, args.config.clone()) else {
+        eprintln!("--agent and --config are required");
+        return ExitCode::from(2);
+    };
     signals::install();
     crate::control::watch_stdin();
-    let id = args.agent;
-    let plan = match std::fs::read_to_string(&args.config)
-        .map_err(|e| format!("cannot read {}: {e}", args.config.display()))
+    let plan = match std::fs::read_to_string(&config)
+        .map_err(|e| format!("cannot read {}: {e}", config.display()))
         .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
         .and_then(|c| Plan::resolve(c).map_err(|e| e.to_string()))
     {
@@ -72,7 +128,7 @@ pub fn main() -> ExitCode {
         eprintln!("agent {id}: the graph has only {} agents", plan.agents());
         return ExitCode::from(2);
     }
-    match run(&plan, id, &args.prefix, args.transport, args.bench_payload) {
+    match run(&plan, id, &args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("agent {id}: error: {e}");
@@ -101,7 +157,7 @@ fn drive<T: Transport>(
     bench: Option<usize>,
     fault: Option<Fault>,
     transport: &mut T,
-    telemetry: &mut IoxTelemetry,
+    telemetry: &mut dyn TelemetrySink,
 ) -> Result<(), NodeError> {
     let r = match (fault, bench) {
         (Some(f), _) => {
@@ -117,17 +173,10 @@ fn drive<T: Transport>(
     r
 }
 
-fn run(
-    plan: &Plan,
-    id: usize,
-    prefix: &str,
-    kind: TransportKind,
-    bench: Option<usize>,
-) -> Result<(), NodeError> {
-    let cfg = iox::config(prefix)?;
-    let node = iox::node(&cfg, &format!("agent{id}"))?;
+/// The largest payload any experiment (or the benchmark) sends.
+fn max_payload(plan: &Plan, bench: Option<usize>) -> Result<usize, NodeError> {
     let d = plan.problem.dim;
-    let max_payload = plan
+    Ok(plan
         .experiments
         .iter()
         .map(|e| {
@@ -140,7 +189,42 @@ fn run(
         .into_iter()
         .max()
         .unwrap_or(1)
-        .max(bench.unwrap_or(0));
+        .max(bench.unwrap_or(0)))
+}
+
+/// Which neighbours this agent reaches over zenoh, and the endpoints it
+/// dials (its neighbours of lower index among them).
+fn zenoh_layout(
+    plan: &Plan,
+    id: usize,
+    args: &Args,
+) -> Result<(Vec<usize>, Vec<String>), NodeError> {
+    let nb = plan.graph.neighbors(id);
+    let remote: Vec<usize> = match args.transport {
+        TransportKind::Zenoh => nb.to_vec(),
+        TransportKind::Auto => nb
+            .iter()
+            .copied()
+            .filter(|j| args.zenoh_peers.iter().any(|(a, _)| a == j))
+            .collect(),
+        TransportKind::Iceoryx2 | TransportKind::Uds => Vec::new(),
+    };
+    let mut dial = Vec::new();
+    for &j in remote.iter().filter(|&&j| j < id) {
+        let e = args
+            .zenoh_peers
+            .iter()
+            .find(|(a, _)| *a == j)
+            .map(|(_, e)| e.clone())
+            .ok_or_else(|| NodeError::Setup(format!("no --zenoh-peer for neighbour {j}")))?;
+        dial.push(e);
+    }
+    Ok((remote, dial))
+}
+
+fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
+    let (prefix, kind, bench) = (args.prefix.as_str(), args.transport, args.bench_payload);
+    let max_payload = max_payload(plan, bench)?;
     let wait = match plan.wait.as_str() {
         "spin" => WaitStrategy::Spin,
         "spin-then-block" => {
@@ -149,19 +233,72 @@ fn run(
         _ => WaitStrategy::Block,
     };
     let fault = Fault::from_env(id).map_err(NodeError::Setup)?;
-    let mut telemetry =
-        IoxTelemetry::open(&node, plan.agents(), crate::telemetry::max_sample_len(d))?;
-    let result = match kind {
-        TransportKind::Iceoryx2 => {
-            let ports = IoxPorts::open(&node, &plan.graph, id, max_payload)?;
-            let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-            let mut transport = ports.transport(wait, plan.agents() > cores)?;
-            drive(plan, id, bench, fault, &mut transport, &mut telemetry)
+    let nb = plan.graph.neighbors(id);
+    let (remote, dial) = zenoh_layout(plan, id, args)?;
+    let local: Vec<usize> = nb.iter().copied().filter(|j| !remote.contains(j)).collect();
+    // zenoh when a neighbour or the orchestrator is reached over it
+    let mut dial_all = dial;
+    dial_all.extend(args.orchestrator.iter().cloned());
+    let session = if !remote.is_empty() || args.orchestrator.is_some() {
+        let listen: Vec<String> = args.zenoh_listen.iter().cloned().collect();
+        if !remote.is_empty() && listen.is_empty() {
+            return Err(NodeError::Setup(
+                "zenoh neighbours need --zenoh-listen".into(),
+            ));
         }
-        TransportKind::Uds => {
+        Some(zenoh_session::open(&listen, &dial_all)?)
+    } else {
+        None
+    };
+    // iceoryx2 when a neighbour or the orchestrator is reached over it
+    let needs_iox = kind == TransportKind::Iceoryx2
+        || (kind == TransportKind::Auto && !local.is_empty())
+        || args.orchestrator.is_none();
+    let node = if needs_iox {
+        let cfg = iox::config(prefix)?;
+        Some(iox::node(&cfg, &format!("agent{id}"))?)
+    } else {
+        None
+    };
+    let mut telemetry: Box<dyn TelemetrySink> = match (&session, &node) {
+        (Some(s), _) if args.orchestrator.is_some() => {
+            Box::new(ZenohTelemetry::open(s, prefix, id)?)
+        }
+        (_, Some(n)) => Box::new(IoxTelemetry::open(
+            n,
+            plan.agents(),
+            crate::telemetry::max_sample_len(plan.problem.dim),
+        )?),
+        _ => return Err(NodeError::Setup("no way to reach the orchestrator".into())),
+    };
+    let telemetry = telemetry.as_mut();
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let yield_core = plan.agents() > cores;
+    let result = match (kind, &node, &session) {
+        (TransportKind::Uds, _, _) => {
             let mut transport = UdsTransport::open(prefix, &plan.graph, id, max_payload)?;
-            drive(plan, id, bench, fault, &mut transport, &mut telemetry)
+            drive(plan, id, bench, fault, &mut transport, telemetry)
         }
+        (TransportKind::Auto, Some(node), Some(s)) if !remote.is_empty() && !local.is_empty() => {
+            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload)?;
+            let zen = ZenohTransport::open(s, prefix, id, &remote)?;
+            let routes = crate::transport::mixed::routes(nb, &remote);
+            let iox_side = ports.transport(WaitStrategy::Block, yield_core)?;
+            let mut transport = MixedTransport::new(iox_side, zen, routes);
+            drive(plan, id, bench, fault, &mut transport, telemetry)
+        }
+        (TransportKind::Zenoh | TransportKind::Auto, _, Some(s)) if !remote.is_empty() => {
+            let mut transport = ZenohTransport::open(s, prefix, id, &remote)?;
+            drive(plan, id, bench, fault, &mut transport, telemetry)
+        }
+        (_, Some(node), _) => {
+            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload)?;
+            let mut transport = ports.transport(wait, yield_core)?;
+            drive(plan, id, bench, fault, &mut transport, telemetry)
+        }
+        _ => Err(NodeError::Setup(format!(
+            "agent {id} has no transport to its neighbours"
+        ))),
     };
     if let Err(e) = &result {
         // best effort: the orchestrator also reads our stderr
@@ -174,6 +311,11 @@ fn run(
         let _ = telemetry.send(head, text.len(), &mut |out| {
             out.copy_from_slice(text.as_bytes())
         });
+    }
+    if let Some(s) = session {
+        // a graceful close delivers what is queued (a failure notice, the
+        // last telemetry) and tells the peers at once
+        zenoh_session::close(s);
     }
     result
 }

@@ -82,6 +82,42 @@ pub trait TelemetrySink {
     fn connect(&mut self, timeout: std::time::Duration) -> Result<(), TransportError>;
 }
 
+/// The orchestrator's end: where it reads what agents sent (iceoryx2 for
+/// agents on its host, zenoh for the others).
+pub trait Collector {
+    /// Hands queued messages to `f`, oldest first per agent, until none is
+    /// queued or `until` has passed; returns how many.
+    fn drain(
+        &mut self,
+        until: std::time::Instant,
+        f: &mut dyn FnMut(Head, &[u8]),
+    ) -> Result<usize, TransportError>;
+}
+
+/// Several collectors drained as one.
+#[derive(Default)]
+pub struct Collectors(pub Vec<Box<dyn Collector>>);
+
+impl std::fmt::Debug for Collectors {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Collectors({})", self.0.len())
+    }
+}
+
+impl Collector for Collectors {
+    fn drain(
+        &mut self,
+        until: std::time::Instant,
+        f: &mut dyn FnMut(Head, &[u8]),
+    ) -> Result<usize, TransportError> {
+        let mut n = 0;
+        for c in self.0.iter_mut() {
+            n += c.drain(until, f)?;
+        }
+        Ok(n)
+    }
+}
+
 /// Writes `x` as little-endian f64 into `out`.
 pub fn write_iterate(x: &[f64], out: &mut [u8]) {
     for (v, o) in x.iter().zip(out.chunks_exact_mut(8)) {

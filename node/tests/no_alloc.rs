@@ -149,7 +149,9 @@ fn iceoryx2_round_loop_does_not_allocate() {
                     let (plan, cfg) = (&plan, &cfg);
                     s.spawn(move || {
                         let node = iox::node(cfg, &format!("agent{id}")).unwrap();
-                        let ports = IoxPorts::open(&node, &plan.graph, id, 4096).unwrap();
+                        let ports =
+                            IoxPorts::open(&node, &plan.graph, id, plan.graph.neighbors(id), 4096)
+                                .unwrap();
                         let mut t = ports.transport(WaitStrategy::Block, false).unwrap();
                         let mut rec = recorder();
                         runtime::run(plan, id, &mut t, &mut rec).unwrap();

@@ -31,7 +31,7 @@ pub enum Command {
         /// The run folder (holding summary.json).
         dir: PathBuf,
     },
-    /// Compare transports end to end: iceoryx2 against Unix sockets.
+    /// Compare transports end to end: iceoryx2, Unix sockets and zenoh.
     Bench(crate::command::bench::BenchArgs),
     /// Remove shared memory left by cpsgd runs that died.
     Clean,
@@ -53,6 +53,10 @@ pub enum TransportArg {
     Iceoryx2,
     /// Unix-domain stream sockets, the baseline.
     Uds,
+    /// zenoh over TCP for every edge (on one host: loopback).
+    Zenoh,
+    /// iceoryx2 between agents on the same host, zenoh across hosts.
+    Auto,
 }
 
 impl TransportArg {
@@ -61,6 +65,8 @@ impl TransportArg {
         match self {
             TransportArg::Iceoryx2 => "iceoryx2",
             TransportArg::Uds => "uds",
+            TransportArg::Zenoh => "zenoh",
+            TransportArg::Auto => "auto",
         }
     }
 }
@@ -86,6 +92,9 @@ pub struct RunArgs {
     /// How agents exchange messages (process engine).
     #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
     pub transport: TransportArg,
+    /// Run the agents on the hosts of this file (see the README's Hosts).
+    #[arg(long)]
+    pub hosts: Option<PathBuf>,
     /// Override `rounds` (0 is left to the config's validation).
     #[arg(long, value_parser = whole_number, allow_hyphen_values = true)]
     pub rounds: Option<u64>,

@@ -17,13 +17,18 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     // started under the agent's name (see process::spawn): be the agent
-    if process::spawn::invoked_as_agent() {
-        return node::agent_main::main();
+    if let Some(args) = process::spawn::invoked_as_agent() {
+        return node::agent_main::main_from(args);
     }
     let args = cli::Cli::parse();
-    // logging through `tracing`, filtered by RUST_LOG (default: warnings)
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    // logging through `tracing`, filtered by RUST_LOG (default: warnings,
+    // but zenoh's only from errors: it warns about features cpsgd turns off
+    // on purpose, such as gossip)
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new(
+            "warn,zenoh=error,zenoh_transport=error,zenoh_link_tcp=error,zenoh_config=error",
+        )
+    });
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

@@ -11,6 +11,7 @@ pub mod compress;
 pub mod config;
 pub mod engine;
 pub mod graph;
+pub mod hosts;
 pub mod metrics;
 pub mod problem;
 pub mod rng;

@@ -4,6 +4,8 @@ mod bad_input;
 mod cli;
 mod failures;
 mod first_use;
+mod hosts;
+mod netns;
 mod observe;
 mod processes;
 mod report;

@@ -95,6 +95,14 @@ fn processes_and_in_process_traces_are_byte_identical() {
         assert_same_traces(&u, &i);
         assert_eq!(summary(&u)["transport"], "uds");
         assert_clean(&u);
+        if tag == "paper" {
+            // zenoh over loopback TCP: same protocol, same trajectory
+            let z = s.path().join(format!("{tag}-z"));
+            run_with(&cfg, &z, &["--transport", "zenoh"]);
+            assert_same_traces(&z, &i);
+            assert_eq!(summary(&z)["transport"], "zenoh");
+            assert_clean(&z);
+        }
     }
 }
 
@@ -132,12 +140,15 @@ fn the_transport_benchmark_runs_and_compares() {
     assert!(o.status.success(), "{}", stderr(&o));
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&a).unwrap()).unwrap();
     let cases = r["cases"].as_array().unwrap();
-    assert_eq!(cases.len(), 2 * 3 * 3, "topologies x payloads x transports");
+    assert_eq!(cases.len(), 2 * 3 * 4, "topologies x payloads x transports");
     for c in cases {
         assert!(c["round_time_p50_us"].as_f64().unwrap() > 0.0);
         assert!(c["rounds_per_second"].as_f64().unwrap() > 0.0);
     }
     assert_eq!(r["ratios"].as_array().unwrap().len(), 6);
+    for ratio in r["ratios"].as_array().unwrap() {
+        assert!(ratio["zenoh_over_iceoryx2_p50"].as_f64().unwrap() > 0.0);
+    }
     // a report compared with itself shows no regression
     let b = s.path().join("b.json");
     let o = run_cpsgd(&[

@@ -210,14 +210,18 @@ impl std::fmt::Debug for IoxPorts {
 
 impl IoxPorts {
     /// Opens agent `id`'s outbox (for messages of at most `max_payload`
-    /// bytes), its subscriptions to every neighbour, and the wake-ups.
+    /// bytes), its subscriptions to the neighbours in `local` (those on
+    /// this host: all of them, unless some are reached another way), and
+    /// the wake-ups. Services are sized by the graph, so every process asks
+    /// for the same.
     pub fn open(
         node: &Node<ipc::Service>,
         graph: &Graph,
         id: usize,
+        local: &[usize],
         max_payload: usize,
     ) -> Result<Self, TransportError> {
-        let neighbors = graph.neighbors(id).to_vec();
+        let neighbors = local.to_vec();
         let outbox = outbox_service(node, graph, id)?;
         let publisher = outbox
             .publisher_builder()
@@ -382,8 +386,20 @@ impl IoxTransport<'_> {
         Ok(())
     }
 
+    /// The descriptor that becomes readable when a neighbour notifies.
+    pub fn wake_fd(&self) -> i32 {
+        // SAFETY: the descriptor is only polled, never closed or moved; the
+        // listener owns it for as long as these ports live.
+        unsafe { self.ports.listener.file_descriptor().native_handle() }
+    }
+
+    /// Consumes pending wake-ups (before checking for samples).
+    pub fn drain_wake(&self) {
+        let _ = self.ports.listener.try_wait(|_| {});
+    }
+
     /// Whether a neighbour we still wait for has a sample queued.
-    fn any_pending(&self, have: &[bool]) -> bool {
+    pub fn any_pending(&self, have: &[bool]) -> bool {
         self.ports
             .subscribers
             .iter()

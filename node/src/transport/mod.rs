@@ -3,9 +3,13 @@
 
 pub mod cleanup;
 pub mod iox;
+pub mod mixed;
 pub mod names;
 pub mod telemetry_iox;
+pub mod telemetry_zenoh;
 pub mod uds;
+pub mod zenoh_peer;
+pub mod zenoh_session;
 
 use shared::wire::MessageHeader;
 use std::time::Duration;

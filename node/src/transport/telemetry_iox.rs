@@ -5,7 +5,7 @@
 use super::TransportError;
 use super::iox::backpressure;
 use super::names;
-use crate::telemetry::{Head, TelemetrySink};
+use crate::telemetry::{Collector, Head, TelemetrySink};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -170,13 +170,13 @@ impl IoxCollector {
             subscriber,
         })
     }
+}
 
-    /// Hands queued messages to `f`, oldest first, until the queue is
-    /// empty or `until` has passed; returns how many. Agents may publish
-    /// faster than `f` consumes, so the queue need never run dry: the
-    /// deadline keeps the caller's other duties (stop requests, exits)
-    /// on time.
-    pub fn drain(
+impl Collector for IoxCollector {
+    /// Agents may publish faster than `f` consumes, so the queue need never
+    /// run dry: the deadline keeps the caller's other duties (stop
+    /// requests, exits) on time.
+    fn drain(
         &mut self,
         until: Instant,
         f: &mut dyn FnMut(Head, &[u8]),

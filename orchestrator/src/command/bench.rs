@@ -1,5 +1,6 @@
 //! `cpsgd bench`: the end-to-end transport comparison. iceoryx2 (adaptive
-//! spin-then-block, and plain blocking) against Unix-domain sockets, on a
+//! spin-then-block, and plain blocking) against Unix-domain sockets and
+//! zenoh over loopback TCP, on a
 //! 2-agent ping-pong and the paper's 6-agent graph, at 64 B, 4 KiB and
 //! 1 MiB payloads, exchange only (no gradient, no codec), all in one run on
 //! the same machine. Writes JSON; `--compare` checks it against a baseline.
@@ -83,6 +84,9 @@ pub struct Ratio {
     /// Median round time of UDS over that of iceoryx2 (spin-then-block):
     /// above 1, iceoryx2 is faster.
     pub uds_over_iceoryx2_p50: f64,
+    /// The same for zenoh over loopback TCP (absent in older reports).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zenoh_over_iceoryx2_p50: Option<f64>,
 }
 
 /// The file `cpsgd bench` writes.
@@ -127,6 +131,7 @@ fn measure(
         transport: transport.into(),
         bench_payload: Some(payload),
         announce: false,
+        hosts: None,
     };
     let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
     if let Some(f) = o.failure {
@@ -188,6 +193,7 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 ("iceoryx2", "spin-then-block"),
                 ("iceoryx2", "block"),
                 ("uds", "block"),
+                ("zenoh", "block"),
             ] {
                 let dir = root.join(format!("{topology}-{payload}-{transport}-{wait}"));
                 let c = measure(
@@ -231,8 +237,12 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     output::write_atomic(&out, json.as_bytes()).map_err(Failure::Run)?;
     for r in &report.ratios {
         println!(
-            "{:<9} {:>8} B  UDS / iceoryx2 median round time = {:.2}",
-            r.topology, r.payload_bytes, r.uds_over_iceoryx2_p50
+            "{:<9} {:>8} B  median round time over iceoryx2's: UDS {:.2}, zenoh {}",
+            r.topology,
+            r.payload_bytes,
+            r.uds_over_iceoryx2_p50,
+            r.zenoh_over_iceoryx2_p50
+                .map_or("-".to_string(), |z| format!("{z:.2}"))
         );
     }
     println!("wrote {}", out.display());
@@ -271,10 +281,16 @@ fn ratios(cases: &[Case]) -> Vec<Ratio> {
                 && i.topology == c.topology
                 && i.payload_bytes == c.payload_bytes
         }) {
+            let zenoh = cases.iter().find(|z| {
+                z.transport == "zenoh"
+                    && z.topology == c.topology
+                    && z.payload_bytes == c.payload_bytes
+            });
             out.push(Ratio {
                 topology: c.topology.clone(),
                 payload_bytes: c.payload_bytes,
                 uds_over_iceoryx2_p50: c.round_time_p50_us / i.round_time_p50_us,
+                zenoh_over_iceoryx2_p50: zenoh.map(|z| z.round_time_p50_us / i.round_time_p50_us),
             });
         }
     }

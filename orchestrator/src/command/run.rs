@@ -20,6 +20,10 @@ pub fn run(args: RunArgs) -> CmdResult {
     let mut loaded = load_config(args.config.as_deref())?;
     apply_overrides(&mut loaded, &args);
     let plan = resolve(&loaded)?;
+    let hosts = match &args.hosts {
+        Some(path) => Some(load_hosts(path, plan.agents(), args.transport)?),
+        None => None,
+    };
     let node_bin = match args.engine {
         Engine::Processes => Some(
             crate::process::spawn::node_binary(args.node_bin.as_deref()).map_err(Failure::Usage)?,
@@ -38,6 +42,7 @@ pub fn run(args: RunArgs) -> CmdResult {
         },
         node_bin,
         transport: args.transport,
+        hosts,
         quiet: args.quiet,
         bars: !args.quiet,
         clean_dead_runs: true,
@@ -58,6 +63,8 @@ pub struct Job {
     pub node_bin: Option<PathBuf>,
     /// Transport of the process engine.
     pub transport: TransportArg,
+    /// The hosts agents run on (none: all on this host).
+    pub hosts: Option<shared::hosts::Hosts>,
     /// Print no results table, notes or report path.
     pub quiet: bool,
     /// Draw the progress bars (when stderr is a terminal).
@@ -116,6 +123,7 @@ pub fn execute(job: Job) -> CmdResult {
                 transport: job.transport.name().into(),
                 bench_payload: None,
                 announce: !job.quiet,
+                hosts: job.hosts.clone(),
             };
             let o = crate::process::run(&inst, &out, bin, &opts, &bars).map_err(Failure::Run)?;
             if !o.leftovers.is_empty() && !job.quiet {
@@ -205,6 +213,34 @@ pub fn execute(job: Job) -> CmdResult {
             failed.join("; ")
         )))
     }
+}
+
+/// Reads and checks a hosts file for a run of `agents` agents; a bad one
+/// is bad usage, named by file and key.
+fn load_hosts(
+    path: &Path,
+    agents: usize,
+    transport: TransportArg,
+) -> CmdResult<shared::hosts::Hosts> {
+    use shared::hosts::Hosts;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Failure::Usage(anyhow::anyhow!(
+            "hosts {}: cannot read it: {e}",
+            path.display()
+        ))
+    })?;
+    let hosts = Hosts::parse(&text)
+        .and_then(|f| Hosts::resolve(&f, agents))
+        .map_err(|e| Failure::Usage(anyhow::anyhow!("hosts {}: {e}", path.display())))?;
+    let one_host = hosts.hosts.len() == 1 && hosts.hosts[0].is_local();
+    if !one_host && matches!(transport, TransportArg::Iceoryx2 | TransportArg::Uds) {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "hosts {}: --transport {} cannot reach other hosts; use --transport zenoh or auto",
+            path.display(),
+            transport.name()
+        )));
+    }
+    Ok(hosts)
 }
 
 fn apply_overrides(loaded: &mut Loaded, args: &RunArgs) {

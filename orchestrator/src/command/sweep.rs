@@ -882,6 +882,7 @@ fn run_point(
         },
         node_bin: node_bin.map(Path::to_path_buf),
         transport: TransportArg::Iceoryx2,
+        hosts: None,
         quiet: true,
         bars,
         clean_dead_runs: false,

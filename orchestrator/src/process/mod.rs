@@ -4,6 +4,7 @@
 
 mod assemble;
 pub mod latency;
+pub mod layout;
 pub mod spawn;
 
 use crate::command::run::experiment_summary;
@@ -13,11 +14,13 @@ use assemble::Assembly;
 use hdrhistogram::Histogram;
 use latency::{Percentiles, write_hlog};
 use node::stats::{AgentStats, PHASES, histogram};
-use node::telemetry::{Head, Status, kind};
+use node::telemetry::{Collector, Collectors, Head, Status, kind};
 use node::transport::cleanup;
 use node::transport::iox;
 use node::transport::names;
 use node::transport::telemetry_iox::IoxCollector;
+use node::transport::telemetry_zenoh::ZenohCollector;
+use node::transport::zenoh_session;
 use shared::engine::Instance;
 use spawn::{Agents, describe};
 use std::io::IsTerminal as _;
@@ -56,12 +59,49 @@ pub fn run(
             watch.display()
         );
     }
+    let plane = layout::Plane::from_name(&opts.transport)
+        .with_context(|| format!("unknown transport {:?}", opts.transport))?;
+    let lay = layout::layout(&inst.plan.graph, plane, opts.hosts.as_ref())?;
+    if let Some(h) = &opts.hosts {
+        let limit = Duration::from_millis(inst.plan.config.runtime.startup_timeout_ms);
+        layout::probe(h, node_bin, limit)?;
+    }
     let result = {
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
         cleanup::restrict_permissions(&prefix);
-        let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
-        supervise(inst, out, node_bin, &prefix, opts, collector, bars)
+        let mut collectors = Collectors(vec![Box::new(
+            IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?,
+        )]);
+        // agents on other hosts send their telemetry over zenoh
+        let session = match &lay.orchestrator {
+            Some(endpoint) => {
+                let s = zenoh_session::open(std::slice::from_ref(endpoint), &[])
+                    .map_err(|e| anyhow!("{e}"))?;
+                collectors.0.push(Box::new(
+                    ZenohCollector::create(&s, &prefix).map_err(|e| anyhow!("{e}"))?,
+                ));
+                Some(s)
+            }
+            None => None,
+        };
+        let r = supervise(
+            inst,
+            out,
+            node_bin,
+            &prefix,
+            opts,
+            &lay.launches,
+            collectors,
+            bars,
+        );
+        if let Some(s) = session {
+            zenoh_session::close(s);
+        }
+        r
     };
+    if let Some(h) = &opts.hosts {
+        layout::clean_remote(h, node_bin, &prefix);
+    }
     let leftovers = cleanup::remove_run(&prefix)
         .into_iter()
         .filter(|f| !cleanup::left_by_design(f, &prefix))
@@ -165,13 +205,15 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn supervise(
     inst: &Instance,
     out: &Path,
     node_bin: &Path,
     prefix: &str,
     opts: &spawn::Options,
-    mut collector: IoxCollector,
+    launches: &[spawn::AgentLaunch],
+    mut collector: Collectors,
     bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
@@ -191,7 +233,7 @@ fn supervise(
         &out.join("config.toml"),
         prefix,
         opts,
-        n,
+        launches,
         &out.join("logs"),
     )?;
     let mut partial = None;
@@ -200,7 +242,7 @@ fn supervise(
     // long, so a stop request or an agent's exit is seen within it (plus
     // one message's work) however fast the agents publish
     const DRAIN_SLICE: Duration = Duration::from_millis(20);
-    let drain = |collector: &mut IoxCollector, st: &mut State<'_>, slice: Duration| -> usize {
+    let drain = |collector: &mut Collectors, st: &mut State<'_>, slice: Duration| -> usize {
         let mut err = None;
         let r = collector.drain(Instant::now() + slice, &mut |h, p| {
             if err.is_none()
@@ -314,6 +356,14 @@ fn diagnose(
     st: &mut State<'_>,
 ) -> anyhow::Error {
     let mut exits = vec![(first, status)];
+    let tail = |agents: &Agents, i: usize| {
+        let t = agents.stderr_tail(i, 12);
+        if t.is_empty() {
+            String::new()
+        } else {
+            format!("\n--- last lines of agent {i}'s stderr ---\n{t}")
+        }
+    };
     let start = Instant::now();
     let timeouts_of = |st: &State<'_>| {
         st.failed
@@ -322,13 +372,30 @@ fn diagnose(
             .collect::<Vec<_>>()
     };
     drain(st);
-    if !timeouts_of(st).is_empty() {
-        // others are likely about to time out too
+    let reported = |st: &State<'_>, i: usize| st.failed.iter().any(|(a, _)| *a == i);
+    if !timeouts_of(st).is_empty() || reported(st, first) {
+        // others are likely about to time out too, or the first to fail
+        // only reported a neighbour that died (across hosts, a peer's
+        // death can be noticed before its own exit is)
         while start.elapsed() < Duration::from_millis(600) {
             drain(st);
             exits.extend(agents.poll());
             std::thread::sleep(Duration::from_millis(5));
         }
+    }
+    // an agent that died without a word is the cause, not those that
+    // reported losing it
+    if let Some(&(silent, status)) = exits
+        .iter()
+        .find(|(i, s)| !s.success() && !reported(st, *i) && timeouts_of(st).is_empty())
+        && silent != first
+    {
+        return anyhow!(
+            "agent {silent} (pid {}) {} before finishing{}",
+            agents.pid(silent),
+            describe(status),
+            tail(agents, silent)
+        );
     }
     let timeouts = timeouts_of(st);
     let waiters: Vec<usize> = timeouts.iter().map(|(a, _)| *a).collect();
@@ -345,14 +412,6 @@ fn diagnose(
             .find(|(a, _)| *a == i)
             .map(|(_, m)| format!(": {m}"))
             .unwrap_or_default()
-    };
-    let tail = |agents: &Agents, i: usize| {
-        let t = agents.stderr_tail(i, 12);
-        if t.is_empty() {
-            String::new()
-        } else {
-            format!("\n--- last lines of agent {i}'s stderr ---\n{t}")
-        }
     };
     if !suspects.is_empty() {
         let names: Vec<String> = suspects.iter().map(|a| a.to_string()).collect();

@@ -10,14 +10,29 @@ use std::time::{Duration, Instant};
 /// The name agents run under.
 pub const AGENT_NAME: &str = "cpsgd-node";
 
+/// The first argument that makes `cpsgd` the agent program where its name
+/// cannot be chosen (a command started through a launch prefix).
+pub const AGENT_ARG: &str = "node";
+
 /// Whether this process was started as an agent: `cpsgd` carries the agent
-/// program too and becomes it when run under the agent's name.
-pub fn invoked_as_agent() -> bool {
-    std::env::args_os()
-        .next()
+/// program too and becomes it when run under the agent's name, or as
+/// `cpsgd node …`. Returns the agent's arguments (program name first).
+pub fn invoked_as_agent() -> Option<Vec<std::ffi::OsString>> {
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let named = args
+        .first()
         .map(PathBuf::from)
         .and_then(|p| p.file_name().map(|n| n == AGENT_NAME))
-        .unwrap_or(false)
+        .unwrap_or(false);
+    if named {
+        return Some(args);
+    }
+    if args.get(1).is_some_and(|a| a == AGENT_ARG) {
+        args.remove(1);
+        args[0] = AGENT_NAME.into();
+        return Some(args);
+    }
+    None
 }
 
 /// The agent program: `--node-bin`, else `cpsgd-node` next to this
@@ -36,13 +51,25 @@ pub fn node_binary(explicit: Option<&Path>) -> Result<PathBuf> {
 /// How to start the agents.
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// `iceoryx2` or `uds`.
+    /// `iceoryx2`, `uds`, `zenoh` or `auto`.
     pub transport: String,
     /// Exchange-only benchmark rounds of this many payload bytes.
     pub bench_payload: Option<usize>,
     /// Tell the person at the terminal how to watch the run with
     /// iceoryx2's tools.
     pub announce: bool,
+    /// The hosts agents run on (none: all on this host).
+    pub hosts: Option<shared::hosts::Hosts>,
+}
+
+/// What differs between agents' command lines.
+#[derive(Debug, Clone, Default)]
+pub struct AgentLaunch {
+    /// A command that starts a process on the agent's host, put before the
+    /// agent program (`ip netns exec NS`, `ssh HOST`); empty: this host.
+    pub wrapper: Vec<String>,
+    /// Arguments for this agent only.
+    pub args: Vec<String>,
 }
 
 /// The running agents of one run.
@@ -64,9 +91,10 @@ impl Agents {
         config: &Path,
         prefix: &str,
         opts: &Options,
-        n: usize,
+        launches: &[AgentLaunch],
         logs: &Path,
     ) -> Result<Self> {
+        let n = launches.len();
         std::fs::create_dir_all(logs)
             .with_context(|| format!("cannot create {}", logs.display()))?;
         // who is who, for a person debugging a run (and for the tests)
@@ -80,13 +108,30 @@ impl Agents {
             exits: Vec::with_capacity(n),
             logs: Vec::with_capacity(n),
         };
-        for i in 0..n {
+        for (i, launch) in launches.iter().enumerate() {
             let log = logs.join(format!("agent-{i}.log"));
             let err =
                 File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
-            let mut cmd = Command::new(bin);
-            // `cpsgd` itself becomes the agent when started under its name
-            cmd.arg0(AGENT_NAME);
+            let mut cmd = match launch.wrapper.split_first() {
+                None => {
+                    let mut c = Command::new(bin);
+                    // `cpsgd` itself becomes the agent when started under its name
+                    c.arg0(AGENT_NAME);
+                    c
+                }
+                Some((first, rest)) => {
+                    let mut c = Command::new(first);
+                    c.args(rest).arg(bin);
+                    if bin.file_name().is_none_or(|n| n != AGENT_NAME) {
+                        c.arg(AGENT_ARG);
+                    }
+                    c
+                }
+            };
+            if std::env::var_os(node::transport::zenoh_session::RUNTIME_ENV.0).is_none() {
+                let (k, v) = node::transport::zenoh_session::RUNTIME_ENV;
+                cmd.env(k, v);
+            }
             if let Some(b) = opts.bench_payload {
                 cmd.arg("--bench-payload").arg(b.to_string());
             }
@@ -99,6 +144,7 @@ impl Agents {
                 .arg(prefix)
                 .arg("--transport")
                 .arg(&opts.transport)
+                .args(&launch.args)
                 .stdin(Stdio::piped())
                 .stdout(Stdio::null())
                 .stderr(err)

@@ -1,0 +1,99 @@
+//! zenoh sessions as cpsgd uses them: peers with an explicit topology
+//! (no scouting, no gossip: a session talks to the endpoints it is given
+//! and those that connect to it), TCP only, no shared memory (processes
+//! that stand for separate hosts on one machine must really cross the
+//! network), reliable, and a generous bound on how long a blocked
+//! publisher waits before zenoh gives up on the link.
+
+use super::TransportError;
+use ::zenoh::Wait as _;
+use std::time::Duration;
+
+/// How long a put may block on a full link before zenoh closes it (zenoh's
+/// default is 5 s, shorter than a slow neighbour's round may be).
+const BLOCK_BEFORE_CLOSE: Duration = Duration::from_secs(60);
+
+/// A zenoh session of a run.
+pub type Session = ::zenoh::Session;
+
+/// The key of everything of a run: `cpsgd/<prefix>/…`. A prefix ends in `_`,
+/// which is a valid key character; it is kept as is so keys match the
+/// iceoryx2 prefix of the same run.
+pub fn key(prefix: &str, rest: &str) -> String {
+    format!("cpsgd/{prefix}/{rest}")
+}
+
+/// The thread layout agents run zenoh with (fewer threads per process, the
+/// same latency): used unless the environment already sets one.
+pub const RUNTIME_ENV: (&str, &str) = (
+    "ZENOH_RUNTIME",
+    "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))",
+);
+
+fn set(c: &mut ::zenoh::Config, key: &str, json5: &str) -> Result<(), TransportError> {
+    c.insert_json5(key, json5)
+        .map_err(|e| TransportError(format!("zenoh config {key} = {json5}: {e}")))
+}
+
+fn endpoint_list(endpoints: &[String]) -> String {
+    let quoted: Vec<String> = endpoints.iter().map(|e| format!("{e:?}")).collect();
+    format!("[{}]", quoted.join(","))
+}
+
+/// Opens a peer session that listens on `listen` and connects to every
+/// endpoint of `connect` (retrying while a target is not yet listening).
+pub fn open(listen: &[String], connect: &[String]) -> Result<Session, TransportError> {
+    let mut c = ::zenoh::Config::default();
+    set(&mut c, "mode", r#""peer""#)?;
+    set(&mut c, "listen/endpoints", &endpoint_list(listen))?;
+    set(&mut c, "connect/endpoints", &endpoint_list(connect))?;
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    set(&mut c, "scouting/gossip/enabled", "false")?;
+    set(
+        &mut c,
+        "connect/retry",
+        "{period_init_ms:50,period_max_ms:200,period_increase_factor:2}",
+    )?;
+    set(&mut c, "transport/shared_memory/enabled", "false")?;
+    set(
+        &mut c,
+        "transport/link/tx/queue/congestion_control/block/wait_before_close",
+        &BLOCK_BEFORE_CLOSE.as_micros().to_string(),
+    )?;
+    // the admin space and timestamps are not used
+    set(
+        &mut c,
+        "timestamping/enabled",
+        "{router:false,peer:false,client:false}",
+    )?;
+    ::zenoh::open(c).wait().map_err(|e| {
+        TransportError(format!(
+            "cannot open a zenoh session (listen {listen:?}, connect {connect:?}): {e}"
+        ))
+    })
+}
+
+/// Closes `session` gracefully: what is queued is sent, and peers see it
+/// gone at once (its liveliness tokens disappear).
+pub fn close(session: Session) {
+    let _ = session.close().wait();
+}
+
+/// Reserves `n` free TCP ports on `ip` of this host by binding them at
+/// once, and releases them: the agents started next listen there. (zenoh
+/// cannot report the port it picked for `:0` with its stable API.)
+pub fn free_ports(ip: std::net::IpAddr, n: usize) -> Result<Vec<u16>, TransportError> {
+    let held = (0..n)
+        .map(|_| std::net::TcpListener::bind((ip, 0)))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| TransportError(format!("cannot find a free TCP port on {ip}: {e}")))?;
+    held.iter()
+        .map(|l| l.local_addr().map(|a| a.port()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| TransportError(format!("cannot read a bound port: {e}")))
+}
+
+/// `tcp/<ip>:<port>`, with brackets for IPv6.
+pub fn tcp_endpoint(ip: std::net::IpAddr, port: u16) -> String {
+    format!("tcp/{}", std::net::SocketAddr::new(ip, port))
+}

@@ -1,0 +1,284 @@
+//! Agents on several hosts: throw-away network namespaces stand for the
+//! hosts (see `netns`), agents start through `ip netns exec`, and zenoh
+//! carries what crosses hosts. zenoh is built without shared memory, so
+//! nothing bypasses the veth links even though the namespaces share
+//! /dev/shm.
+
+use crate::netns::TestNet;
+use crate::support::{
+    Scratch, assert_clean, cpsgd_bin, run_cpsgd, run_with_watchdog, stderr, summary,
+};
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+/// A hosts file placing `agents[k]` on host `k` of `net`.
+fn hosts_file(net: &TestNet, agents: &[&[usize]], orchestrator: bool) -> String {
+    let mut s = String::new();
+    if orchestrator {
+        s += "orchestrator = \"10.77.0.254\"\n";
+    }
+    for (k, a) in agents.iter().enumerate() {
+        s += &format!(
+            "[[host]]\nname = \"h{k}\"\nlaunch = [\"ip\", \"netns\", \"exec\", \"{}\"]\naddress = \"{}\"\nagents = {a:?}\n",
+            net.hosts[k],
+            net.address(k)
+        );
+    }
+    s
+}
+
+/// `cpsgd run CFG --hosts HOSTS --out OUT -q EXTRA…` in the orchestrator's
+/// namespace.
+fn run_in(
+    net: &TestNet,
+    cfg: &Path,
+    hosts: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let mut c = net.in_orchestrator(&cpsgd_bin());
+    c.args(["run"])
+        .arg(cfg)
+        .arg("--hosts")
+        .arg(hosts)
+        .arg("--out")
+        .arg(out)
+        .arg("-q")
+        .args(extra)
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::null());
+    run_with_watchdog(c, crate::support::WATCHDOG)
+}
+
+fn assert_same_trace_files(a: &Path, b: &Path) {
+    for e in summary(a)["experiments"].as_array().unwrap() {
+        let name = e["name"].as_str().unwrap();
+        let ta = std::fs::read(a.join(name).join("trace.csv")).unwrap();
+        let tb = std::fs::read(b.join(name).join("trace.csv")).unwrap();
+        assert!(ta.len() > 100, "{name}: empty trace");
+        assert!(
+            ta == tb,
+            "{name}: traces differ between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+#[test]
+fn the_paper_config_over_three_hosts_matches_the_in_process_engine() {
+    let Some(net) = TestNet::new("paper", 3) else {
+        return;
+    };
+    let s = Scratch::new("hosts-paper");
+    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/paper.toml");
+    let cfg = s.write("paper.toml", &std::fs::read_to_string(paper).unwrap());
+    let reference = s.path().join("in-process");
+    let o = run_cpsgd(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--engine",
+        "in-process",
+        "--rounds",
+        "400",
+        "--out",
+        reference.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let layout: &[&[usize]] = &[&[0, 1], &[2, 3], &[4, 5]];
+    // zenoh on every edge, the orchestrator's address given; auto (zenoh
+    // only across hosts), the orchestrator's address found by route
+    for (transport, given) in [("zenoh", true), ("auto", false)] {
+        let hosts = s.write(
+            &format!("hosts-{transport}.toml"),
+            &hosts_file(&net, layout, given),
+        );
+        let out = s.path().join(transport);
+        let o = run_in(
+            &net,
+            &cfg,
+            &hosts,
+            &out,
+            &["--transport", transport, "--rounds", "400"],
+        );
+        assert!(o.status.success(), "{transport}: {}", stderr(&o));
+        assert_same_trace_files(&out, &reference);
+        assert_eq!(summary(&out)["transport"], transport);
+        assert_clean(&out);
+        assert!(
+            net.pids().is_empty(),
+            "{transport}: processes left: {:?}",
+            net.pids()
+        );
+    }
+    let names = net.names();
+    drop(net);
+    assert!(!TestNet::exists(&names), "namespaces left behind");
+}
+
+#[test]
+fn an_agent_killed_on_another_host_fails_the_run_naming_it() {
+    let Some(net) = TestNet::new("kill", 2) else {
+        return;
+    };
+    let s = Scratch::new("hosts-kill");
+    let cfg = s.write(
+        "long.toml",
+        "rounds = 10000000\nseed = 1\nlog_every = 500\n[problem]\nkind = \"logistic-nonconvex\"\nsamples_per_agent = 20\n[graph]\nkind = \"ring\"\nagents = 4\n[[experiment]]\nname = \"cp\"\nalgorithm = \"cp-sgd\"\ncompressor = { kind = \"top-k\", k = 2 }\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n",
+    );
+    let hosts = s.write("hosts.toml", &hosts_file(&net, &[&[0, 1], &[2, 3]], true));
+    let out = s.path().join("out");
+    let mut c = net.in_orchestrator(&cpsgd_bin());
+    c.arg("run")
+        .arg(&cfg)
+        .arg("--hosts")
+        .arg(&hosts)
+        .args(["--transport", "auto", "--out"])
+        .arg(&out)
+        .arg("-q")
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let child = crate::support::KillOnDrop(Some(c.spawn().expect("spawn cpsgd")));
+    // bounded wait until rounds are logged
+    let trace = out.join("cp/trace.csv");
+    let start = Instant::now();
+    while std::fs::read_to_string(&trace).map_or(0, |t| t.lines().count()) < 3 {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the run never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let victim = crate::support::agent_pid(&out, 2).expect("agent 2 listed");
+    // SAFETY: killing a process this test started (through cpsgd).
+    unsafe { libc::kill(victim as i32, libc::SIGKILL) };
+    let o = crate::support::finish(child, Duration::from_secs(120));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.contains("agent 2") && first.contains("SIGKILL"),
+        "{err}"
+    );
+    assert_eq!(summary(&out)["partial"], true);
+    assert_clean(&out);
+    assert!(net.pids().is_empty(), "processes left: {:?}", net.pids());
+}
+
+#[test]
+fn a_rate_limited_link_takes_at_least_the_serialisation_time() {
+    let Some(net) = TestNet::new("tbf", 2) else {
+        return;
+    };
+    for k in 0..2 {
+        net.limit_rate(k, "100mbit");
+    }
+    let s = Scratch::new("hosts-tbf");
+    let (d, rounds) = (100_000u64, 12u64);
+    let cfg = s.write(
+        "wide.toml",
+        &format!(
+            "rounds = {rounds}\nseed = 1\nlog_every = {rounds}\n[problem]\nkind = \"quadratic\"\ndim = {d}\n[graph]\nkind = \"path\"\nagents = 2\n[[experiment]]\nname = \"id\"\nalgorithm = \"dsgd\"\ncompressor = {{ kind = \"identity\" }}\neta = 0.1\n"
+        ),
+    );
+    let hosts = s.write("hosts.toml", &hosts_file(&net, &[&[0], &[1]], true));
+    let out = s.path().join("out");
+    let o = run_in(&net, &cfg, &hosts, &out, &["--transport", "zenoh"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = &summary(&out)["experiments"][0];
+    let message = e["message_bytes"].as_u64().unwrap();
+    assert_eq!(message, 40 + 4 * d);
+    // each host sends `rounds` messages through a 100 Mbit/s bucket of
+    // 64 KiB: a lower bound on the time (TCP and IP headers only add)
+    let bound = ((rounds * message) as f64 - 65536.0) * 8.0 / 1e8;
+    let wall = e["wall_seconds"].as_f64().unwrap();
+    assert!(
+        wall >= bound,
+        "{rounds} rounds of {message} B took {wall} s, below {bound} s"
+    );
+    assert_clean(&out);
+}
+
+#[test]
+fn bad_hosts_files_are_refused_with_one_line() {
+    let s = Scratch::new("hosts-bad");
+    let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/paper.toml");
+    let cfg = paper.to_str().unwrap();
+    let host = |launch: &str, agents: &str| {
+        format!(
+            "[[host]]\nname = \"a\"\nlaunch = {launch}\naddress = \"127.0.0.1\"\nagents = {agents}\n"
+        )
+    };
+    let two = |a: &str, b: &str| {
+        format!(
+            "{}{}",
+            host("[]", a),
+            host("[]", b).replace("\"a\"", "\"b\"")
+        )
+    };
+    // exit 2, nothing run: unknown agent, an agent on two hosts, one on none
+    for (text, expect) in [
+        (
+            host("[]", "[0, 1, 2, 3, 4, 5, 6]"),
+            "host[0].agents: agent 6 does not exist",
+        ),
+        (
+            two("[0, 1, 2]", "[2, 3, 4, 5]"),
+            "host[1].agents: agent 2 is also on host \"a\"",
+        ),
+        (host("[]", "[0, 1, 2, 3, 4]"), "agent(s) [5] are on no host"),
+    ] {
+        let f = s.write("bad.toml", &text);
+        let out = s.path().join("never");
+        let o = run_cpsgd(&[
+            "run",
+            cfg,
+            "--hosts",
+            f.to_str().unwrap(),
+            "--transport",
+            "zenoh",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.starts_with("error: hosts ") && err.contains(expect),
+            "{err}"
+        );
+        assert!(!out.exists(), "nothing may be created for a bad hosts file");
+    }
+    // a launch prefix that fails: exit 1 before any agent starts
+    for (launch, expect) in [
+        ("[\"false\"]", "exited with status 1"),
+        ("[\"/no/such/launcher\"]", "cannot run"),
+    ] {
+        let f = s.write("launch.toml", &host(launch, "[0, 1, 2, 3, 4, 5]"));
+        let out = s.path().join("launch");
+        let o = run_cpsgd(&[
+            "run",
+            cfg,
+            "--hosts",
+            f.to_str().unwrap(),
+            "--transport",
+            "zenoh",
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains("host \"a\": cannot start") && err.contains(expect),
+            "{err}"
+        );
+        assert!(!out.join("logs").exists(), "no agent may start");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
