@@ -29,8 +29,9 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Parser)]
 #[command(name = "cpsgd-node", version)]
 struct Args {
-    /// The resolved config of the run.
-    #[arg(long, required_unless_present = "remove_run")]
+    /// The resolved config of the run (default: the plan the orchestrator
+    /// sends on stdin).
+    #[arg(long)]
     config: Option<PathBuf>,
     /// This agent's index.
     #[arg(long, required_unless_present = "remove_run")]
@@ -107,14 +108,19 @@ where
         println!("removed {} files", removed.len());
         return ExitCode::SUCCESS;
     }
-    let (Some(id), Some(config)) = (args.agent, args.config.clone()) else {
-        eprintln!("--agent and --config are required");
+    let Some(id) = args.agent else {
+        eprintln!("--agent is required");
         return ExitCode::from(2);
     };
     signals::install();
     crate::control::watch_stdin();
-    let plan = match std::fs::read_to_string(&config)
-        .map_err(|e| format!("cannot read {}: {e}", config.display()))
+    let text = match &args.config {
+        Some(path) => std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display())),
+        None => crate::control::wait_for_plan(PLAN_TIMEOUT)
+            .and_then(|b| String::from_utf8(b).map_err(|_| "the plan is not UTF-8".to_string())),
+    };
+    let plan = match text
         .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
         .and_then(|c| Plan::resolve(c).map_err(|e| e.to_string()))
     {
@@ -136,6 +142,9 @@ where
         }
     }
 }
+
+/// How long an agent waits for its plan on stdin.
+const PLAN_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// After the last experiment an agent stays, its ports open, until the
 /// orchestrator releases it, so neighbours can still read its last messages.

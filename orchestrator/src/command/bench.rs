@@ -40,6 +40,11 @@ pub struct BenchArgs {
     /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
     #[arg(long)]
     pub node_bin: Option<PathBuf>,
+    /// Place the agents on the hosts of this file and measure zenoh and
+    /// auto across them (repeatable: each topology takes the first file
+    /// that fits its number of agents; a topology no file fits is skipped).
+    #[arg(long)]
+    pub hosts: Vec<PathBuf>,
 }
 
 /// One measured case.
@@ -63,13 +68,22 @@ pub struct Case {
     pub round_time_p99_us: f64,
     /// Median message latency, µs.
     pub message_p50_us: f64,
+    /// The hosts file the agents were placed by (none: this host).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hosts: Option<String>,
 }
 
 impl Case {
     fn key(&self) -> String {
         format!(
-            "{}/{}B/{}/{}",
-            self.topology, self.payload_bytes, self.transport, self.wait
+            "{}/{}B/{}/{}{}",
+            self.topology,
+            self.payload_bytes,
+            self.transport,
+            self.wait,
+            self.hosts
+                .as_deref()
+                .map_or(String::new(), |h| format!("@{h}"))
         )
     }
 }
@@ -113,6 +127,15 @@ fn config(topology: &str, rounds: u64, wait: &str) -> String {
     )
 }
 
+/// Where a case's agents run: this host, or the hosts of a file.
+#[derive(Debug, Clone)]
+struct Placement {
+    /// The file's name, for the report.
+    name: String,
+    hosts: shared::hosts::Hosts,
+}
+
+#[allow(clippy::too_many_arguments)]
 fn measure(
     dir: &Path,
     bin: &Path,
@@ -121,6 +144,7 @@ fn measure(
     transport: &str,
     wait: &str,
     rounds: u64,
+    placement: Option<&Placement>,
 ) -> anyhow::Result<Case> {
     let text = config(topology, rounds, wait);
     let plan = Plan::resolve(Config::parse(&text)?)?;
@@ -131,7 +155,7 @@ fn measure(
         transport: transport.into(),
         bench_payload: Some(payload),
         announce: false,
-        hosts: None,
+        hosts: placement.map(|p| p.hosts.clone()),
     };
     let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
     if let Some(f) = o.failure {
@@ -155,7 +179,13 @@ fn measure(
         round_time_p50_us: l.round_time.p50_us,
         round_time_p99_us: l.round_time.p99_us,
         message_p50_us: l.message.p50_us,
+        hosts: placement.map(|p| p.name.clone()),
     })
+}
+
+/// The agents of each topology.
+fn agents_of(topology: &str) -> usize {
+    if topology == "paper" { 6 } else { 2 }
 }
 
 /// Runs `cpsgd bench`.
@@ -186,26 +216,75 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     let _cleanup = RemoveOnDrop(root.clone());
     node::signals::install();
     let scale = if args.quick { 10 } else { 1 };
+    let mut files = Vec::new();
+    for p in &args.hosts {
+        let text = std::fs::read_to_string(p).usage_ctx(format!("cannot read {}", p.display()))?;
+        let file = shared::hosts::Hosts::parse(&text)
+            .map_err(|e| Failure::Usage(anyhow::anyhow!("hosts {}: {e}", p.display())))?;
+        files.push((p.display().to_string(), file));
+    }
     let mut cases = Vec::new();
     for topology in ["pingpong", "paper"] {
-        for (payload, rounds) in [(64usize, 20_000u64), (4096, 10_000), (1 << 20, 600)] {
-            for (transport, wait) in [
+        let placement = if files.is_empty() {
+            None
+        } else {
+            let fit = files.iter().find_map(|(name, f)| {
+                shared::hosts::Hosts::resolve(f, agents_of(topology))
+                    .ok()
+                    .map(|hosts| Placement {
+                        name: name.clone(),
+                        hosts,
+                    })
+            });
+            match fit {
+                Some(p) => Some(p),
+                None => {
+                    eprintln!(
+                        "{topology}: no hosts file fits its {} agents; skipped",
+                        agents_of(topology)
+                    );
+                    continue;
+                }
+            }
+        };
+        let transports: &[(&str, &str)] = if placement.is_some() {
+            &[("zenoh", "block"), ("auto", "spin-then-block")]
+        } else {
+            &[
                 ("iceoryx2", "spin-then-block"),
                 ("iceoryx2", "block"),
                 ("uds", "block"),
                 ("zenoh", "block"),
-            ] {
+            ]
+        };
+        for (payload, rounds) in [(64usize, 20_000u64), (4096, 10_000), (1 << 20, 600)] {
+            for &(transport, wait) in transports {
                 let dir = root.join(format!("{topology}-{payload}-{transport}-{wait}"));
-                let c = measure(
-                    &dir,
-                    &bin,
-                    topology,
-                    payload,
-                    transport,
-                    wait,
-                    rounds / scale,
-                )
-                .run_ctx("benchmark case failed")?;
+                let mut best: Option<Case> = None;
+                for _ in 0..args.repeat {
+                    let _ = std::fs::remove_dir_all(&dir);
+                    let c = measure(
+                        &dir,
+                        &bin,
+                        topology,
+                        payload,
+                        transport,
+                        wait,
+                        rounds / scale,
+                        placement.as_ref(),
+                    )
+                    .run_ctx("benchmark case failed")?;
+                    if best
+                        .as_ref()
+                        .is_none_or(|b| c.round_time_p50_us < b.round_time_p50_us)
+                    {
+                        best = Some(c);
+                    }
+                    if node::signals::requested() {
+                        return Err(Failure::Run(anyhow::anyhow!("interrupted")));
+                    }
+                }
+                let c = best.expect("at least one repeat");
                 eprintln!(
                     "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs",
                     c.topology,
@@ -217,9 +296,6 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                     c.round_time_p99_us
                 );
                 cases.push(c);
-                if node::signals::requested() {
-                    return Err(Failure::Run(anyhow::anyhow!("interrupted")));
-                }
             }
         }
     }
@@ -349,6 +425,7 @@ mod tests {
             round_time_p50_us: p50,
             round_time_p99_us: p50,
             message_p50_us: p50,
+            hosts: None,
         }
     }
 

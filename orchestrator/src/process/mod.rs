@@ -228,14 +228,10 @@ fn supervise(
         error: None,
         parts: vec![Vec::new(); n],
     };
-    let mut agents = Agents::spawn(
-        node_bin,
-        &out.join("config.toml"),
-        prefix,
-        opts,
-        launches,
-        &out.join("logs"),
-    )?;
+    // agents read their plan from stdin, not from this folder: one on
+    // another host needs no copy of it
+    let plan = inst.plan.config.to_toml().into_bytes();
+    let mut agents = Agents::spawn(node_bin, &plan, prefix, opts, launches, &out.join("logs"))?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
     // one pass of the supervision loop drains telemetry for at most this

@@ -82,13 +82,14 @@ pub struct Agents {
 }
 
 impl Agents {
-    /// Starts agents `0..n`. Each gets its own process group (a Ctrl-C in
-    /// the terminal reaches only the orchestrator, which then stops them in
-    /// order), a stdin pipe it watches (EOF: the orchestrator is done with
-    /// it, or gone), and its stderr in `logs/agent-<i>.log`.
+    /// Starts one agent per launch. Each gets its own process group (a
+    /// Ctrl-C in the terminal reaches only the orchestrator, which then
+    /// stops them in order), a stdin pipe it watches (first `plan`, the
+    /// run's config; EOF: the orchestrator is done with it, or gone), and
+    /// its stderr in `logs/agent-<i>.log`.
     pub fn spawn(
         bin: &Path,
-        config: &Path,
+        plan: &[u8],
         prefix: &str,
         opts: &Options,
         launches: &[AgentLaunch],
@@ -136,8 +137,6 @@ impl Agents {
                 cmd.arg("--bench-payload").arg(b.to_string());
             }
             let spawned = cmd
-                .arg("--config")
-                .arg(config)
                 .arg("--agent")
                 .arg(i.to_string())
                 .arg("--prefix")
@@ -162,6 +161,14 @@ impl Agents {
             agents.children.push(child);
             agents.exits.push(None);
             agents.logs.push(log);
+        }
+        // every agent reads its plan from stdin as soon as it runs, so the
+        // writes finish while the later agents start
+        let framed = node::control::frame(node::control::PLAN, plan);
+        for s in agents.stdins.iter_mut().flatten() {
+            use std::io::Write as _;
+            // an agent that is gone is noticed by `poll`
+            let _ = s.write_all(&framed).and_then(|()| s.flush());
         }
         for (i, c) in agents.children.iter().enumerate() {
             who.push_str(&format!("agent {i} {}\n", c.id()));
@@ -211,7 +218,7 @@ impl Agents {
         for s in self.stdins.iter_mut().flatten() {
             // an agent that is gone is noticed by `poll`
             let _ = s
-                .write_all(&[node::control::GO_BYTE])
+                .write_all(&node::control::frame(node::control::GO, &[]))
                 .and_then(|()| s.flush());
         }
     }
