@@ -7,7 +7,8 @@
 //! likes, so the agent starts afresh every [`FRESH_EVERY`] rounds: one
 //! iteration in a thousand pays one agent set-up.
 
-use shared::algorithm::{Agent, AgentSetup, ExperimentSpec};
+use shared::algorithm::{Agent, AgentSetup, AlgorithmKind, ExperimentSpec};
+use shared::compress::CompressorSpec;
 use shared::config::{Config, Plan};
 use std::hint::black_box;
 
@@ -20,15 +21,13 @@ pub fn plan(dim: u64) -> Plan {
     c.problem.dim = Some(dim);
     let k = (dim / 5).max(1);
     for e in &mut c.experiments {
-        if let Some(comp) = &mut e.compressor
-            && comp.kind == "top-k"
-        {
-            comp.k = Some(k);
+        if let Some(CompressorSpec::TopK { k: top }) = &mut e.compressor {
+            *top = k;
         }
     }
     let mut pd = c.experiments[2].clone();
     pd.name = "PD-SGD".into();
-    pd.algorithm = "pd-sgd".into();
+    pd.algorithm = AlgorithmKind::PdSgd;
     pd.compressor = None;
     pd.alpha_x = None;
     c.experiments.push(pd);

@@ -11,7 +11,6 @@ use crate::fault::{Fault, Faulty};
 use crate::runtime::{self, NodeError};
 use crate::signals;
 use crate::telemetry::{Head, TelemetrySink, kind};
-use crate::transport::Transport;
 use crate::transport::iox::{self, IoxPorts, WaitStrategy};
 use crate::transport::mixed::MixedTransport;
 use crate::transport::telemetry_iox::IoxTelemetry;
@@ -19,8 +18,9 @@ use crate::transport::telemetry_zenoh::ZenohTelemetry;
 use crate::transport::uds::UdsTransport;
 use crate::transport::zenoh_peer::ZenohTransport;
 use crate::transport::zenoh_session;
+use crate::transport::{Transport, TransportKind};
 use clap::Parser;
-use shared::config::{Config, Plan};
+use shared::config::{Config, Plan, WaitKind};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -72,20 +72,6 @@ fn parse_peer(s: &str) -> Result<(usize, String), String> {
         .parse()
         .map_err(|_| format!("{s:?}: {a:?} is not an agent index"))?;
     Ok((a, e.to_string()))
-}
-
-/// Data-plane transports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum TransportKind {
-    /// Zero-copy shared memory.
-    Iceoryx2,
-    /// Unix-domain stream sockets (the baseline).
-    Uds,
-    /// zenoh over TCP: agents on different hosts.
-    Zenoh,
-    /// iceoryx2 to the neighbours on this host, zenoh to the others (those
-    /// given with `--zenoh-peer`).
-    Auto,
 }
 
 pub fn main() -> ExitCode {
@@ -234,12 +220,12 @@ fn zenoh_layout(
 fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
     let (prefix, kind, bench) = (args.prefix.as_str(), args.transport, args.bench_payload);
     let max_payload = max_payload(plan, bench)?;
-    let wait = match plan.wait.as_str() {
-        "spin" => WaitStrategy::Spin,
-        "spin-then-block" => {
+    let wait = match plan.config.runtime.wait {
+        WaitKind::Block => WaitStrategy::Block,
+        WaitKind::Spin => WaitStrategy::Spin,
+        WaitKind::SpinThenBlock => {
             WaitStrategy::SpinThenBlock(Duration::from_micros(plan.config.runtime.spin_us))
         }
-        _ => WaitStrategy::Block,
     };
     let fault = Fault::from_env(id).map_err(NodeError::Setup)?;
     let nb = plan.graph.neighbors(id);
@@ -310,7 +296,27 @@ fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
         ))),
     };
     if let Err(e) = &result {
-        // best effort: the orchestrator also reads our stderr
+        // best effort: the orchestrator also reads our stderr. A timeout
+        // goes as data too, so the orchestrator can tell whom every agent
+        // waited for without reading text.
+        if let NodeError::Timeout {
+            missing,
+            experiment,
+            round,
+            ..
+        } = e
+        {
+            let head = Head {
+                kind: kind::TIMEOUT,
+                agent: id as u32,
+                experiment: *experiment as u32,
+                round: *round,
+                ..Head::default()
+            };
+            let _ = telemetry.send(head, missing.len() * 4, &mut |out| {
+                crate::telemetry::write_missing(missing, out)
+            });
+        }
         let text = e.to_string();
         let head = Head {
             kind: kind::FAILED,

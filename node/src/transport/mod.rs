@@ -15,6 +15,36 @@ use shared::wire::MessageHeader;
 use std::time::Duration;
 use thiserror::Error;
 
+/// The data-plane transports: the one list the command line, the agent
+/// and the summaries read.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum TransportKind {
+    /// Zero-copy iceoryx2 shared memory.
+    Iceoryx2,
+    /// Unix-domain stream sockets, the baseline.
+    Uds,
+    /// zenoh over TCP for every edge: agents on several hosts (on one
+    /// host, over loopback).
+    Zenoh,
+    /// iceoryx2 between agents on the same host, zenoh across hosts.
+    Auto,
+}
+
+impl TransportKind {
+    /// Its name on the command line and in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportKind::Iceoryx2 => "iceoryx2",
+            TransportKind::Uds => "uds",
+            TransportKind::Zenoh => "zenoh",
+            TransportKind::Auto => "auto",
+        }
+    }
+}
+
 /// A failure of the transport itself.
 #[derive(Debug, Error)]
 #[error("{0}")]

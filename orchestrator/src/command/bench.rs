@@ -1,51 +1,19 @@
 //! `cpsgd bench`: the end-to-end transport comparison. iceoryx2 (adaptive
 //! spin-then-block, and plain blocking) against Unix-domain sockets and
-//! zenoh over loopback TCP, on a
+//! zenoh over loopback TCP (or, with `--hosts`, zenoh and auto across
+//! hosts), on a
 //! 2-agent ping-pong and the paper's 6-agent graph, at 64 B, 4 KiB and
 //! 1 MiB payloads, exchange only (no gradient, no codec), all in one run on
 //! the same machine. Writes JSON; `--compare` checks it against a baseline.
 
+use crate::cli::{BenchArgs, TransportKind};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::output;
 use crate::process;
 use serde::{Deserialize, Serialize};
-use shared::config::{Config, Plan};
+use shared::config::{Config, Plan, WaitKind};
 use shared::engine::Instance;
 use std::path::{Path, PathBuf};
-
-/// Arguments of `cpsgd bench`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct BenchArgs {
-    /// Where to write the results (default: runs/bench-<UTC time>/bench.json).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// A baseline to compare against; exit 1 when a figure regressed.
-    #[arg(long)]
-    pub compare: Option<PathBuf>,
-    /// Allowed regression of an in-run ratio (UDS median over iceoryx2
-    /// median): fail when it shrinks below baseline / threshold.
-    #[arg(long, default_value_t = 3.0, value_parser = crate::cli::factor)]
-    pub threshold: f64,
-    /// Allowed regression of an absolute median round time: fail when it
-    /// grows above baseline × this.
-    #[arg(long, default_value_t = 3.0, value_parser = crate::cli::factor)]
-    pub abs_threshold: f64,
-    /// A tenth of the rounds: a quick look, noisier.
-    #[arg(long)]
-    pub quick: bool,
-    /// Runs per case; the one with the lowest median counts (where
-    /// processes land on cores is luck on a small machine).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
-    pub repeat: u32,
-    /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
-    #[arg(long)]
-    pub node_bin: Option<PathBuf>,
-    /// Place the agents on the hosts of this file and measure zenoh and
-    /// auto across them (repeatable: each topology takes the first file
-    /// that fits its number of agents; a topology no file fits is skipped).
-    #[arg(long)]
-    pub hosts: Vec<PathBuf>,
-}
 
 /// One measured case.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -54,10 +22,10 @@ pub struct Case {
     pub topology: String,
     /// Payload bytes per message (the header's 40 bytes come on top).
     pub payload_bytes: usize,
-    /// `iceoryx2` or `uds`.
-    pub transport: String,
+    /// The transport.
+    pub transport: TransportKind,
     /// Wait strategy (iceoryx2).
-    pub wait: String,
+    pub wait: WaitKind,
     /// Rounds run.
     pub rounds: u64,
     /// Rounds per second.
@@ -79,8 +47,8 @@ impl Case {
             "{}/{}B/{}/{}{}",
             self.topology,
             self.payload_bytes,
-            self.transport,
-            self.wait,
+            self.transport.name(),
+            self.wait.name(),
             self.hosts
                 .as_deref()
                 .map_or(String::new(), |h| format!("@{h}"))
@@ -116,23 +84,29 @@ pub struct Report {
     pub ratios: Vec<Ratio>,
 }
 
-fn config(topology: &str, rounds: u64, wait: &str) -> String {
+fn config(topology: &str, rounds: u64, wait: WaitKind) -> String {
     let graph = if topology == "paper" {
         "kind = \"paper\"".to_string()
     } else {
         "kind = \"path\"\nagents = 2".to_string()
     };
     format!(
-        "rounds = {rounds}\nseed = 1\nlog_every = {rounds}\n[problem]\nkind = \"quadratic\"\ndim = 1\n[graph]\n{graph}\n[runtime]\nwait = \"{wait}\"\nround_timeout_ms = 30000\n[[experiment]]\nname = \"exchange\"\nalgorithm = \"dsgd\"\neta = 0.1\n"
+        "rounds = {rounds}\nseed = 1\nlog_every = {rounds}\n[problem]\nkind = \"quadratic\"\ndim = 1\n[graph]\n{graph}\n[runtime]\nwait = \"{}\"\nround_timeout_ms = 30000\n[[experiment]]\nname = \"exchange\"\nalgorithm = \"dsgd\"\neta = 0.1\n",
+        wait.name()
     )
 }
 
-/// Where a case's agents run: this host, or the hosts of a file.
+/// Where a case's agents run: the hosts of a file.
 #[derive(Debug, Clone)]
 struct Placement {
     /// The file's name, for the report.
     name: String,
     hosts: shared::hosts::Hosts,
+}
+
+/// The agents of each topology.
+fn agents_of(topology: &str) -> usize {
+    if topology == "paper" { 6 } else { 2 }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -141,8 +115,8 @@ fn measure(
     bin: &Path,
     topology: &str,
     payload: usize,
-    transport: &str,
-    wait: &str,
+    transport: TransportKind,
+    wait: WaitKind,
     rounds: u64,
     placement: Option<&Placement>,
 ) -> anyhow::Result<Case> {
@@ -152,14 +126,14 @@ fn measure(
     std::fs::create_dir_all(dir)?;
     output::write_atomic(&dir.join("config.toml"), text.as_bytes())?;
     let opts = process::spawn::Options {
-        transport: transport.into(),
+        transport,
         bench_payload: Some(payload),
         announce: false,
         hosts: placement.map(|p| p.hosts.clone()),
     };
     let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
     if let Some(f) = o.failure {
-        return Err(f.context(format!("{topology}/{payload}B/{transport}")));
+        return Err(f.context(format!("{topology}/{payload}B/{}", transport.name())));
     }
     let e = o
         .experiments
@@ -172,8 +146,8 @@ fn measure(
     Ok(Case {
         topology: topology.into(),
         payload_bytes: payload,
-        transport: transport.into(),
-        wait: wait.into(),
+        transport,
+        wait,
         rounds,
         rounds_per_second: e.rounds_per_second.unwrap_or(0.0),
         round_time_p50_us: l.round_time.p50_us,
@@ -181,11 +155,6 @@ fn measure(
         message_p50_us: l.message.p50_us,
         hosts: placement.map(|p| p.name.clone()),
     })
-}
-
-/// The agents of each topology.
-fn agents_of(topology: &str) -> usize {
-    if topology == "paper" { 6 } else { 2 }
 }
 
 /// Runs `cpsgd bench`.
@@ -247,19 +216,26 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 }
             }
         };
-        let transports: &[(&str, &str)] = if placement.is_some() {
-            &[("zenoh", "block"), ("auto", "spin-then-block")]
+        let transports: &[(TransportKind, WaitKind)] = if placement.is_some() {
+            &[
+                (TransportKind::Zenoh, WaitKind::Block),
+                (TransportKind::Auto, WaitKind::SpinThenBlock),
+            ]
         } else {
             &[
-                ("iceoryx2", "spin-then-block"),
-                ("iceoryx2", "block"),
-                ("uds", "block"),
-                ("zenoh", "block"),
+                (TransportKind::Iceoryx2, WaitKind::SpinThenBlock),
+                (TransportKind::Iceoryx2, WaitKind::Block),
+                (TransportKind::Uds, WaitKind::Block),
+                (TransportKind::Zenoh, WaitKind::Block),
             ]
         };
         for (payload, rounds) in [(64usize, 20_000u64), (4096, 10_000), (1 << 20, 600)] {
             for &(transport, wait) in transports {
-                let dir = root.join(format!("{topology}-{payload}-{transport}-{wait}"));
+                let dir = root.join(format!(
+                    "{topology}-{payload}-{}-{}",
+                    transport.name(),
+                    wait.name()
+                ));
                 let mut best: Option<Case> = None;
                 for _ in 0..args.repeat {
                     let _ = std::fs::remove_dir_all(&dir);
@@ -289,8 +265,8 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                     "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs",
                     c.topology,
                     c.payload_bytes,
-                    c.transport,
-                    c.wait,
+                    c.transport.name(),
+                    c.wait.name(),
                     c.rounds_per_second,
                     c.round_time_p50_us,
                     c.round_time_p99_us
@@ -350,15 +326,16 @@ impl Drop for RemoveOnDrop {
 
 fn ratios(cases: &[Case]) -> Vec<Ratio> {
     let mut out = Vec::new();
-    for c in cases.iter().filter(|c| c.transport == "uds") {
+    for c in cases.iter().filter(|c| c.transport == TransportKind::Uds) {
         if let Some(i) = cases.iter().find(|i| {
-            i.transport == "iceoryx2"
-                && i.wait == "spin-then-block"
+            i.transport == TransportKind::Iceoryx2
+                && i.wait == WaitKind::SpinThenBlock
                 && i.topology == c.topology
                 && i.payload_bytes == c.payload_bytes
         }) {
             let zenoh = cases.iter().find(|z| {
-                z.transport == "zenoh"
+                z.transport == TransportKind::Zenoh
+                    && z.hosts.is_none()
                     && z.topology == c.topology
                     && z.payload_bytes == c.payload_bytes
             });
@@ -414,12 +391,12 @@ pub fn compare(now: &Report, base: &Report, threshold: f64, abs_threshold: f64) 
 mod tests {
     use super::*;
 
-    fn case(t: &str, wait: &str, p50: f64) -> Case {
+    fn case(transport: TransportKind, wait: WaitKind, p50: f64) -> Case {
         Case {
             topology: "paper".into(),
             payload_bytes: 64,
-            transport: t.into(),
-            wait: wait.into(),
+            transport,
+            wait,
             rounds: 10,
             rounds_per_second: 1.0,
             round_time_p50_us: p50,
@@ -431,8 +408,8 @@ mod tests {
 
     fn report(iox: f64, uds: f64) -> Report {
         let cases = vec![
-            case("iceoryx2", "spin-then-block", iox),
-            case("uds", "block", uds),
+            case(TransportKind::Iceoryx2, WaitKind::SpinThenBlock, iox),
+            case(TransportKind::Uds, WaitKind::Block, uds),
         ];
         Report {
             cpsgd_version: "x".into(),

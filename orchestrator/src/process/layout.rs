@@ -5,6 +5,7 @@
 
 use super::spawn::AgentLaunch;
 use anyhow::{Context as _, Result, anyhow};
+use node::transport::TransportKind;
 use node::transport::zenoh_session::{free_ports, tcp_endpoint};
 use shared::graph::Graph;
 use shared::hosts::{DEFAULT_PORT, Host, Hosts};
@@ -12,32 +13,6 @@ use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// The data-plane transports `cpsgd run` offers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Plane {
-    /// iceoryx2 shared memory: one host.
-    Iceoryx2,
-    /// Unix-domain sockets: one host.
-    Uds,
-    /// zenoh over TCP for every edge.
-    Zenoh,
-    /// iceoryx2 within a host, zenoh across hosts.
-    Auto,
-}
-
-impl Plane {
-    /// From the name agents take.
-    pub fn from_name(s: &str) -> Option<Self> {
-        Some(match s {
-            "iceoryx2" => Self::Iceoryx2,
-            "uds" => Self::Uds,
-            "zenoh" => Self::Zenoh,
-            "auto" => Self::Auto,
-            _ => return None,
-        })
-    }
-}
 
 /// The agents' launches, and the endpoint the orchestrator must listen on
 /// for zenoh telemetry (when an agent is on another host).
@@ -64,12 +39,12 @@ fn route_source(to: IpAddr) -> Result<IpAddr> {
 
 /// Lays out a run of `plane` over `graph` on `hosts` (none: every agent
 /// on this host).
-pub fn layout(graph: &Graph, plane: Plane, hosts: Option<&Hosts>) -> Result<Layout> {
+pub fn layout(graph: &Graph, plane: TransportKind, hosts: Option<&Hosts>) -> Result<Layout> {
     let n = graph.len();
     let mut launches = vec![AgentLaunch::default(); n];
-    let uses_zenoh = matches!(plane, Plane::Zenoh | Plane::Auto);
+    let uses_zenoh = matches!(plane, TransportKind::Zenoh | TransportKind::Auto);
     let Some(hosts) = hosts else {
-        if plane == Plane::Zenoh {
+        if plane == TransportKind::Zenoh {
             let ip = IpAddr::from([127, 0, 0, 1]);
             let ports = free_ports(ip, n).map_err(|e| anyhow!("{e}"))?;
             for (i, l) in launches.iter_mut().enumerate() {
@@ -90,7 +65,7 @@ pub fn layout(graph: &Graph, plane: Plane, hosts: Option<&Hosts>) -> Result<Layo
     if !uses_zenoh && (hosts.hosts.len() > 1 || remote > 0) {
         anyhow::bail!(
             "--transport {} cannot reach other hosts; use --transport zenoh or auto",
-            if plane == Plane::Uds {
+            if plane == TransportKind::Uds {
                 "uds"
             } else {
                 "iceoryx2"
@@ -140,7 +115,7 @@ pub fn layout(graph: &Graph, plane: Plane, hosts: Option<&Hosts>) -> Result<Layo
             .neighbors(i)
             .iter()
             .copied()
-            .filter(|&j| plane == Plane::Zenoh || !hosts.same_host(i, j))
+            .filter(|&j| plane == TransportKind::Zenoh || !hosts.same_host(i, j))
             .collect();
         if !zenoh_nb.is_empty() {
             l.args.push(format!("--zenoh-listen={}", endpoint[i]));
@@ -280,7 +255,7 @@ mod tests {
             "orchestrator = \"127.0.0.1\"\n[[host]]\nname = \"a\"\nlaunch = [\"x\"]\naddress = \"10.1.0.1\"\nagents = [0, 1]\n[[host]]\nname = \"b\"\nlaunch = [\"y\"]\naddress = \"10.1.0.2\"\nagents = [2, 3]\nport = 9000\n",
             4,
         );
-        let l = layout(&g, Plane::Auto, Some(&h)).unwrap();
+        let l = layout(&g, TransportKind::Auto, Some(&h)).unwrap();
         // ring 0-1-2-3-0: agent 1 reaches 2 over zenoh, 0 over iceoryx2
         let a1 = &l.launches[1];
         assert_eq!(a1.wrapper, vec!["x".to_string()]);
@@ -302,13 +277,13 @@ mod tests {
                 .iter()
                 .any(|a| a.starts_with("--orchestrator=tcp/127.0.0.1:"))
         );
-        let z = layout(&g, Plane::Zenoh, Some(&h)).unwrap();
+        let z = layout(&g, TransportKind::Zenoh, Some(&h)).unwrap();
         assert!(
             z.launches[1]
                 .args
                 .iter()
                 .any(|a| a.starts_with("--zenoh-peer=0="))
         );
-        assert!(layout(&g, Plane::Iceoryx2, Some(&h)).is_err());
+        assert!(layout(&g, TransportKind::Iceoryx2, Some(&h)).is_err());
     }
 }

@@ -7,14 +7,12 @@ pub mod latency;
 pub mod layout;
 pub mod spawn;
 
-use crate::command::run::experiment_summary;
-use crate::summary::{ExperimentSummary, Latency};
+use crate::summary::{self, ExperimentSummary, Latency, Percentiles, experiment_summary};
 use anyhow::{Context as _, Result, anyhow};
 use assemble::Assembly;
 use hdrhistogram::Histogram;
-use latency::{Percentiles, write_hlog};
-use node::stats::{AgentStats, PHASES, histogram};
-use node::telemetry::{Collector, Collectors, Head, Status, kind};
+use latency::write_hlog;
+use node::telemetry::{Collector, Collectors};
 use node::transport::cleanup;
 use node::transport::iox;
 use node::transport::names;
@@ -22,6 +20,7 @@ use node::transport::telemetry_iox::IoxCollector;
 use node::transport::telemetry_zenoh::ZenohCollector;
 use node::transport::zenoh_session;
 use shared::engine::Instance;
+use shared::telemetry::{AgentStats, Decoder, Event, Head, PHASES, RunShape, Status, histogram};
 use spawn::{Agents, describe};
 use std::io::IsTerminal as _;
 use std::path::Path;
@@ -59,9 +58,7 @@ pub fn run(
             watch.display()
         );
     }
-    let plane = layout::Plane::from_name(&opts.transport)
-        .with_context(|| format!("unknown transport {:?}", opts.transport))?;
-    let lay = layout::layout(&inst.plan.graph, plane, opts.hosts.as_ref())?;
+    let lay = layout::layout(&inst.plan.graph, opts.transport, opts.hosts.as_ref())?;
     if let Some(h) = &opts.hosts {
         let limit = Duration::from_millis(inst.plan.config.runtime.startup_timeout_ms);
         layout::probe(h, node_bin, limit)?;
@@ -125,82 +122,66 @@ fn write_observer_config(out: &Path, prefix: &str) -> Result<std::path::PathBuf>
 
 struct State<'a> {
     asm: Vec<Assembly<'a>>,
+    decoder: Decoder,
     ready: usize,
     finished: Vec<bool>,
     started: Option<Instant>,
-    failed: Vec<(usize, String)>,
+    /// Per agent: the error it stopped with (the first it sent).
+    failed: Vec<Option<String>>,
+    /// Per agent: the round and the agents it gave up waiting for.
+    timeouts: Vec<Option<(u64, Vec<usize>)>>,
     error: Option<anyhow::Error>,
-    parts: Vec<Vec<u8>>,
 }
 
+/// Applies one telemetry message; an error names the agent that sent it.
 fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
     let agent = head.agent as usize;
     let e = head.experiment as usize;
-    match head.kind {
-        kind::READY => {
+    let event = st
+        .decoder
+        .decode(head, payload)
+        .with_context(|| format!("agent {agent} sent bad telemetry"))?;
+    let Some(event) = event else {
+        return Ok(());
+    };
+    let bad = |m: anyhow::Error| m.context(format!("agent {agent} sent bad telemetry"));
+    match event {
+        Event::Ready => {
             st.ready += 1;
             st.started.get_or_insert_with(Instant::now);
             if st.ready == st.finished.len() {
                 tracing::info!(agents = st.ready, "every agent is connected and ready");
             }
         }
-        kind::ITERATE => {
-            let a = st
-                .asm
-                .get_mut(e)
-                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
-            a.iterate(agent, head.round, head.bits, head.wire_bytes, payload)?;
+        Event::Iterate {
+            round,
+            bits,
+            wire_bytes,
+            x,
+        } => st.asm[e]
+            .iterate(agent, round, bits, wire_bytes, x)
+            .map_err(bad)?,
+        Event::Diverged(text) => {
+            st.asm[e].divergence.get_or_insert(text);
         }
-        kind::DIVERGED => {
-            let a = st
-                .asm
-                .get_mut(e)
-                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
-            a.divergence
-                .get_or_insert_with(|| String::from_utf8_lossy(payload).into_owned());
-        }
-        kind::STATS_PART => {
-            let buf = st
-                .parts
-                .get_mut(agent)
-                .with_context(|| format!("unknown agent {agent}"))?;
+        Event::Done { status, stats } => {
+            let a = &mut st.asm[e];
             anyhow::ensure!(
-                head.round as usize == buf.len() && head.bits <= 1 << 30,
-                "agent {agent}: statistics part at offset {} after {} bytes",
-                head.round,
-                buf.len()
+                a.done[agent].is_none(),
+                "agent {agent} sent bad telemetry: experiment {e} ended twice"
             );
-            buf.extend_from_slice(payload);
-        }
-        kind::DONE => {
-            let a = st
-                .asm
-                .get_mut(e)
-                .with_context(|| format!("telemetry for unknown experiment {e}"))?;
-            let status = Status::from_u32(head.status)
-                .with_context(|| format!("bad status {}", head.status))?;
-            let record = std::mem::take(
-                st.parts
-                    .get_mut(agent)
-                    .with_context(|| format!("unknown agent {agent}"))?,
-            );
-            let stats = AgentStats::decode(&record).map_err(|m| anyhow!("agent {agent}: {m}"))?;
-            *a.done
-                .get_mut(agent)
-                .with_context(|| format!("unknown agent {agent}"))? = Some((status, stats));
+            a.done[agent] = Some((status, *stats));
             if a.complete() {
                 a.finish_trace()?;
             }
         }
-        kind::FINISHED => {
-            if let Some(f) = st.finished.get_mut(agent) {
-                *f = true;
-            }
+        Event::Finished => st.finished[agent] = true,
+        Event::Failed(text) => {
+            st.failed[agent].get_or_insert(text);
         }
-        kind::FAILED => st
-            .failed
-            .push((agent, String::from_utf8_lossy(payload).into_owned())),
-        k => anyhow::bail!("telemetry of unknown kind {k} from agent {agent}"),
+        Event::Timeout { round, missing } => {
+            st.timeouts[agent].get_or_insert((round, missing));
+        }
     }
     Ok(())
 }
@@ -217,21 +198,34 @@ fn supervise(
     bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
+    let plan = &inst.plan;
     let mut st = State {
-        asm: (0..inst.plan.experiments.len())
+        asm: (0..plan.experiments.len())
             .map(|i| Assembly::new(inst, i, out, bars.clone()))
             .collect::<Result<_>>()?,
+        decoder: Decoder::new(RunShape {
+            dim: plan.problem.dim,
+            experiments: plan.experiments.len(),
+            neighbors: (0..n).map(|i| plan.graph.neighbors(i).to_vec()).collect(),
+        }),
         ready: 0,
         finished: vec![false; n],
         started: None,
-        failed: Vec::new(),
+        failed: vec![None; n],
+        timeouts: vec![None; n],
         error: None,
-        parts: vec![Vec::new(); n],
     };
     // agents read their plan from stdin, not from this folder: one on
     // another host needs no copy of it
-    let plan = inst.plan.config.to_toml().into_bytes();
-    let mut agents = Agents::spawn(node_bin, &plan, prefix, opts, launches, &out.join("logs"))?;
+    let plan_text = inst.plan.config.to_toml().into_bytes();
+    let mut agents = Agents::spawn(
+        node_bin,
+        &plan_text,
+        prefix,
+        opts,
+        launches,
+        &out.join("logs"),
+    )?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
     // one pass of the supervision loop drains telemetry for at most this
@@ -352,6 +346,7 @@ fn diagnose(
     st: &mut State<'_>,
 ) -> anyhow::Error {
     let mut exits = vec![(first, status)];
+    let start = Instant::now();
     let tail = |agents: &Agents, i: usize| {
         let t = agents.stderr_tail(i, 12);
         if t.is_empty() {
@@ -360,16 +355,8 @@ fn diagnose(
             format!("\n--- last lines of agent {i}'s stderr ---\n{t}")
         }
     };
-    let start = Instant::now();
-    let timeouts_of = |st: &State<'_>| {
-        st.failed
-            .iter()
-            .filter_map(|(a, m)| node::runtime::parse_timeout(m).map(|w| (*a, w)))
-            .collect::<Vec<_>>()
-    };
     drain(st);
-    let reported = |st: &State<'_>, i: usize| st.failed.iter().any(|(a, _)| *a == i);
-    if !timeouts_of(st).is_empty() || reported(st, first) {
+    if st.timeouts.iter().any(Option::is_some) || st.failed[first].is_some() {
         // others are likely about to time out too, or the first to fail
         // only reported a neighbour that died (across hosts, a peer's
         // death can be noticed before its own exit is)
@@ -381,9 +368,10 @@ fn diagnose(
     }
     // an agent that died without a word is the cause, not those that
     // reported losing it
+    let no_timeouts = st.timeouts.iter().all(Option::is_none);
     if let Some(&(silent, status)) = exits
         .iter()
-        .find(|(i, s)| !s.success() && !reported(st, *i) && timeouts_of(st).is_empty())
+        .find(|(i, s)| !s.success() && st.failed[*i].is_none() && no_timeouts)
         && silent != first
     {
         return anyhow!(
@@ -393,34 +381,19 @@ fn diagnose(
             tail(agents, silent)
         );
     }
-    let timeouts = timeouts_of(st);
-    let waiters: Vec<usize> = timeouts.iter().map(|(a, _)| *a).collect();
-    let mut suspects: Vec<usize> = timeouts
-        .iter()
-        .flat_map(|(_, w)| w.missing.iter().copied())
-        .filter(|a| !waiters.contains(a))
-        .collect();
-    suspects.sort_unstable();
-    suspects.dedup();
+    let (suspects, waiters, round) = culprits(&st.timeouts);
     let reason = |i: usize| {
-        st.failed
-            .iter()
-            .find(|(a, _)| *a == i)
-            .map(|(_, m)| format!(": {m}"))
+        st.failed[i]
+            .as_ref()
+            .map(|m| format!(": {m}"))
             .unwrap_or_default()
     };
     if !suspects.is_empty() {
         let names: Vec<String> = suspects.iter().map(|a| a.to_string()).collect();
-        let mut w = waiters.clone();
-        w.sort_unstable();
-        let round = timeouts
-            .iter()
-            .find(|(_, t)| t.missing.iter().any(|m| suspects.contains(m)))
-            .map_or(0, |(_, t)| t.round);
         return anyhow!(
             "agent {} stopped responding (stopped, hung or overloaded): agent(s) {:?} timed out waiting for its round-{round} message{}",
             names.join(", "),
-            w,
+            waiters,
             tail(agents, suspects[0])
         );
     }
@@ -431,6 +404,29 @@ fn diagnose(
         reason(first),
         tail(agents, first)
     )
+}
+
+/// From every agent's structured timeout (the round and the agents it
+/// waited for): the agents waited for that did not time out themselves
+/// (the culprits), the agents that timed out, and the round waited for.
+fn culprits(timeouts: &[Option<(u64, Vec<usize>)>]) -> (Vec<usize>, Vec<usize>, u64) {
+    let waiters: Vec<usize> = (0..timeouts.len())
+        .filter(|&a| timeouts[a].is_some())
+        .collect();
+    let mut suspects: Vec<usize> = timeouts
+        .iter()
+        .flatten()
+        .flat_map(|(_, missing)| missing.iter().copied())
+        .filter(|a| !waiters.contains(a))
+        .collect();
+    suspects.sort_unstable();
+    suspects.dedup();
+    let round = timeouts
+        .iter()
+        .flatten()
+        .find(|(_, missing)| missing.iter().any(|m| suspects.contains(m)))
+        .map_or(0, |(r, _)| *r);
+    (suspects, waiters, round)
 }
 
 fn finalize(
@@ -444,18 +440,21 @@ fn finalize(
     let statuses: Vec<Status> = a.done.iter().flatten().map(|(s, _)| *s).collect();
     let (status, error) = if !complete {
         (
-            "stopped",
+            summary::Status::Stopped,
             Some("the run ended before this experiment finished".to_string()),
         )
     } else if statuses.contains(&Status::Diverged) || a.divergence.is_some() {
         (
-            "diverged",
+            summary::Status::Diverged,
             a.divergence.clone().or(Some("an agent diverged".into())),
         )
     } else if statuses.contains(&Status::Aborted) {
-        ("failed", Some("aborted without a divergence report".into()))
+        (
+            summary::Status::Failed,
+            Some("aborted without a divergence report".into()),
+        )
     } else {
-        ("ok", None)
+        (summary::Status::Ok, None)
     };
     let wall = a
         .done
@@ -467,7 +466,7 @@ fn finalize(
         / 1e9;
     tracing::info!(
         experiment = %inst.plan.experiments[index].name,
-        status,
+        status = status.name(),
         rounds = a.progress.last.map_or(0, |r| r.round),
         seconds = wall,
         "experiment ended"
@@ -484,9 +483,10 @@ fn finalize(
         summary.latency = Some(write_latency(&dir, &stats)?);
         let rounds = stats.iter().map(|(_, s)| s.rounds).min().unwrap_or(0);
         summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);
-        a.bars.finish(index, status, rounds, wall);
+        a.bars.finish(index, status.name(), rounds, wall);
         summary.bytes_published = Some(stats.iter().map(|(_, s)| s.bytes_published).sum());
         summary.agent_peak_rss_kib = stats.iter().map(|(_, s)| s.peak_rss_kib).max();
+        summary.clock_anomalies = Some(stats.iter().map(|(_, s)| s.clock_anomalies).sum());
         summary.bytes_delivered = Some(
             stats
                 .iter()
@@ -494,20 +494,24 @@ fn finalize(
                 .sum(),
         );
     } else {
-        a.bars.finish(index, status, 0, 0.0);
+        a.bars.finish(index, status.name(), 0, 0.0);
     }
     Ok(summary)
 }
 
 fn write_latency(dir: &Path, stats: &[(usize, &AgentStats)]) -> Result<Latency> {
-    let merge = |pick: &dyn Fn(&AgentStats) -> Vec<&Histogram<u64>>| {
+    // the decoder only accepts histograms of the standard bounds, so a
+    // merge cannot fail; if it ever did, the run fails naming the agent
+    let merge = |pick: &dyn Fn(&AgentStats) -> Vec<&Histogram<u64>>| -> Result<Histogram<u64>> {
         let mut m = histogram();
-        for (_, s) in stats {
+        for (i, s) in stats {
             for h in pick(s) {
-                m.add(h).expect("same bounds");
+                m.add(h).map_err(|e| {
+                    anyhow!("agent {i} sent a histogram that does not merge: {e:?}")
+                })?;
             }
         }
-        m
+        Ok(m)
     };
     let dur = |s: &AgentStats| Duration::from_nanos(s.wall_ns);
     let per_agent = |pick: &dyn Fn(&AgentStats) -> &Histogram<u64>| -> Vec<(String, &Histogram<u64>, Duration)> {
@@ -541,15 +545,36 @@ fn write_latency(dir: &Path, stats: &[(usize, &AgentStats)]) -> Result<Latency> 
         }
     }
     write_hlog(&dir.join("phases.hlog"), "phase times per agent", &phases)?;
-    let phase = |p: usize| Percentiles::of(&merge(&|s| vec![&s.phases[p]]));
+    let phase = |p: usize| merge(&|s| vec![&s.phases[p]]).map(|h| Percentiles::of(&h));
     Ok(Latency {
-        round_time: Percentiles::of(&merge(&|s| vec![&s.round_time])),
-        exchange: Percentiles::of(&merge(&|s| vec![&s.exchange])),
-        message: Percentiles::of(&merge(&|s| s.message.iter().collect())),
-        gradient: phase(0),
-        encode: phase(1),
-        wait: phase(2),
-        decode: phase(3),
-        step: phase(4),
+        round_time: Percentiles::of(&merge(&|s| vec![&s.round_time])?),
+        exchange: Percentiles::of(&merge(&|s| vec![&s.exchange])?),
+        message: Percentiles::of(&merge(&|s| s.message.iter().collect())?),
+        gradient: phase(0)?,
+        encode: phase(1)?,
+        wait: phase(2)?,
+        decode: phase(3)?,
+        step: phase(4)?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_culprit_is_named_from_structured_timeouts() {
+        // agent 3 hung: its neighbours 2 and 4 time out waiting for it;
+        // agent 1 times out waiting for agent 2, which itself timed out
+        let mut t: Vec<Option<(u64, Vec<usize>)>> = vec![None; 6];
+        t[2] = Some((30, vec![3]));
+        t[4] = Some((30, vec![3, 5]));
+        t[1] = Some((31, vec![2]));
+        let (suspects, waiters, round) = culprits(&t);
+        assert_eq!(suspects, [3, 5]);
+        assert_eq!(waiters, [1, 2, 4]);
+        assert_eq!(round, 30);
+        // no timeouts: no culprit
+        assert_eq!(culprits(&[None, None]).0, Vec::<usize>::new());
+    }
 }

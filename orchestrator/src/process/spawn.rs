@@ -51,8 +51,8 @@ pub fn node_binary(explicit: Option<&Path>) -> Result<PathBuf> {
 /// How to start the agents.
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// `iceoryx2`, `uds`, `zenoh` or `auto`.
-    pub transport: String,
+    /// How agents exchange messages.
+    pub transport: node::transport::TransportKind,
     /// Exchange-only benchmark rounds of this many payload bytes.
     pub bench_payload: Option<usize>,
     /// Tell the person at the terminal how to watch the run with
@@ -142,7 +142,7 @@ impl Agents {
                 .arg("--prefix")
                 .arg(prefix)
                 .arg("--transport")
-                .arg(&opts.transport)
+                .arg(opts.transport.name())
                 .args(&launch.args)
                 .stdin(Stdio::piped())
                 .stdout(Stdio::null())
@@ -177,7 +177,7 @@ impl Agents {
         tracing::info!(
             agents = n,
             program = %bin.display(),
-            transport = %opts.transport,
+            transport = opts.transport.name(),
             prefix,
             "started the agent processes"
         );
