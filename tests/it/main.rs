@@ -7,6 +7,7 @@ mod first_use;
 mod hosts;
 mod netns;
 mod observe;
+mod optimum;
 mod processes;
 mod report;
 mod support;

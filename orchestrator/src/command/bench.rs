@@ -288,7 +288,7 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     let json = serde_json::to_string_pretty(&report).expect("serializes");
     output::write_atomic(&out, json.as_bytes()).map_err(Failure::Run)?;
     for r in &report.ratios {
-        println!(
+        say!(
             "{:<9} {:>8} B  median round time over iceoryx2's: UDS {:.2}, zenoh {}",
             r.topology,
             r.payload_bytes,
@@ -297,7 +297,7 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 .map_or("-".to_string(), |z| format!("{z:.2}"))
         );
     }
-    println!("wrote {}", out.display());
+    say!("wrote {}", out.display());
     if let Some(b) = baseline {
         let problems = compare(&report, &b, args.threshold, args.abs_threshold);
         if !problems.is_empty() {
@@ -308,7 +308,7 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 problems.join("\n  ")
             )));
         }
-        println!(
+        say!(
             "no regression against {}",
             args.compare.as_ref().expect("set").display()
         );

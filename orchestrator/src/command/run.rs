@@ -8,7 +8,8 @@ use crate::outdir::{self, OutRequest};
 use crate::output::{self, TraceWriter};
 use crate::progress::Bars;
 use crate::summary::{
-    Claim, ExperimentSummary, GraphSummary, Status, Summary, Verdict, experiment_summary,
+    Claim, ExperimentSummary, GraphSummary, OptimumSummary, Remark, Status, Summary, Verdict,
+    experiment_summary,
 };
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
@@ -93,6 +94,15 @@ pub fn execute(job: Job) -> CmdResult {
             }));
         }
     };
+    // before the run, so a long run does not hide that its x* is doubtful
+    let optimum = OptimumSummary::new(&inst.optimum);
+    for r in optimum.remarks(inst.optimum.f_star, inst.optimum.grad_norm) {
+        match r {
+            Remark::Warning(w) => eprintln!("warning: {w}"),
+            Remark::Note(n) if !job.quiet => eprintln!("note: {n}"),
+            Remark::Note(_) => {}
+        }
+    }
     output::write_atomic(
         &out.join("config.toml"),
         inst.plan.config.to_toml().as_bytes(),
@@ -174,7 +184,7 @@ pub fn execute(job: Job) -> CmdResult {
     let report_error = match crate::report::render(&out) {
         Ok(_) => {
             if !job.quiet {
-                println!("report: {}", out.join(crate::report::INDEX).display());
+                say!("report: {}", out.join(crate::report::INDEX).display());
             }
             None
         }
@@ -394,6 +404,7 @@ fn build_summary(
         x_star: inst.optimum.x_star.clone(),
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
+        optimum: Some(OptimumSummary::new(&inst.optimum)),
         target_residual: plan.config.report.target_residual,
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,
@@ -402,16 +413,27 @@ fn build_summary(
 }
 
 fn print_summary(s: &Summary, out: &Path) {
-    println!(
+    say!(
         "{} agents, d = {}, {} rounds; f* = {:.6}, ‖∇f(x*)‖ = {:.1e}",
-        s.agents, s.dim, s.rounds, s.f_star, s.optimum_grad_norm
+        s.agents,
+        s.dim,
+        s.rounds,
+        s.f_star,
+        s.optimum_grad_norm
     );
-    println!(
+    say!(
         "{:<22} {:<10} {:<8} {:>11} {:>11} {:>9} {:>11} {:>8}",
-        "experiment", "algorithm", "comp.", "final R_k", "min R_k", "to target", "bits", "status"
+        "experiment",
+        "algorithm",
+        "comp.",
+        "final R_k",
+        "min R_k",
+        "to target",
+        "bits",
+        "status"
     );
     for e in &s.experiments {
-        println!(
+        say!(
             "{:<22} {:<10} {:<8} {:>11.3e} {:>11.3e} {:>9} {:>11} {:>8}",
             e.name,
             e.algorithm,
@@ -434,10 +456,12 @@ fn print_summary(s: &Summary, out: &Path) {
         } else {
             "tuned row, not in the paper"
         };
-        println!(
+        say!(
             "claim: {} [{}, {label}]: {mark}\n       {}",
-            c.claim, c.subject, c.evidence
+            c.claim,
+            c.subject,
+            c.evidence
         );
     }
-    println!("wrote {} in {:.2} s", out.display(), s.wall_seconds);
+    say!("wrote {} in {:.2} s", out.display(), s.wall_seconds);
 }

@@ -7,9 +7,12 @@
 //! `schema` is the file format, `syntax` turns a TOML or type error into
 //! one line naming its key, `resolve` validates a config into a [`Plan`].
 
+mod optimum;
 mod resolve;
 mod schema;
 mod syntax;
+
+pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, MAX_STARTS, OptimumConfig, OptimumSpec};
 
 pub use resolve::{DataSource, InitialPoints, Plan, ProblemSpec};
 pub use schema::{

@@ -51,8 +51,8 @@ pub struct ProblemSpec {
     pub x0: InitialPoints,
     /// Oracle.
     pub oracle: OracleKind,
-    /// Tolerance of the optimum search.
-    pub optimum_tolerance: f64,
+    /// How `x*` is found, or the `x*` given.
+    pub optimum: super::OptimumSpec,
 }
 
 /// A validated config, ready to run.
@@ -68,7 +68,7 @@ pub struct Plan {
     pub experiments: Vec<ExperimentSpec>,
 }
 
-fn read(path: &str) -> Result<String, ConfigError> {
+pub(super) fn read(path: &str) -> Result<String, ConfigError> {
     std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
         // a name with a newline in it must not break the one-line message
         path: if path.chars().any(char::is_control) {
@@ -80,7 +80,7 @@ fn read(path: &str) -> Result<String, ConfigError> {
     })
 }
 
-fn positive(key: &str, v: f64) -> Result<f64, ConfigError> {
+pub(super) fn positive(key: &str, v: f64) -> Result<f64, ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
@@ -351,10 +351,6 @@ impl Plan {
                 format!("must be finite, got {}", p.noise_mean),
             ));
         }
-        let tolerance = positive(
-            "problem.optimum_tolerance",
-            p.optimum_tolerance.unwrap_or(1e-10),
-        )?;
         if let Some(d) = p.dim
             && !(1..=100_000_000).contains(&d)
         {
@@ -498,6 +494,7 @@ impl Plan {
             Some(f) => InitialPoints::File(parse_x0_csv(&read(f)?, f, n, dim)?),
             None => InitialPoints::UnitCube,
         };
+        let optimum = super::optimum::resolve(p.optimum.as_ref(), p.x_star_file.as_deref(), dim)?;
         if c.experiments.is_empty() {
             return Err(invalid("experiment", "the config has no [[experiment]]"));
         }
@@ -524,7 +521,7 @@ impl Plan {
                 data,
                 x0,
                 oracle,
-                optimum_tolerance: tolerance,
+                optimum,
             },
             graph,
             experiments,

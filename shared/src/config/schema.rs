@@ -131,9 +131,12 @@ pub struct ProblemConfig {
     /// CSV of initial points, one row per agent (default uniform on [0,1]^d).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub x0_file: Option<String>,
-    /// `‖∇f(x*)‖` the optimum search must reach (default 1e-10).
+    /// CSV of `x*` (one row of d numbers): given, not searched for.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub optimum_tolerance: Option<f64>,
+    pub x_star_file: Option<String>,
+    /// The optimum search: `{ tolerance, starts }`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimum: Option<super::OptimumConfig>,
 }
 
 /// `[graph]`.
@@ -380,6 +383,9 @@ impl Config {
             files.iter_mut().for_each(fix);
         }
         if let Some(f) = &mut self.problem.x0_file {
+            fix(f);
+        }
+        if let Some(f) = &mut self.problem.x_star_file {
             fix(f);
         }
         if let Some(f) = &mut self.graph.file {
