@@ -44,6 +44,10 @@ mod nan_as_null {
     }
 }
 
+fn nan() -> f64 {
+    f64::NAN
+}
+
 /// Which engine ran the agents.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -76,6 +80,9 @@ impl std::fmt::Display for Engine {
 pub enum Status {
     /// Every round ran.
     Ok,
+    /// Every round ran, but the raw residual grows (a warning: the running
+    /// minimum `R_k` hides it).
+    Growing,
     /// An iterate became NaN or infinite.
     Diverged,
     /// It could not run to the end (an agent failed, a file not written).
@@ -89,10 +96,18 @@ impl Status {
     pub fn name(self) -> &'static str {
         match self {
             Status::Ok => "ok",
+            Status::Growing => "growing",
             Status::Diverged => "diverged",
             Status::Failed => "failed",
             Status::Stopped => "stopped",
         }
+    }
+}
+
+impl Status {
+    /// True when every round ran (`ok`, or `growing` with its warning).
+    pub fn finished(self) -> bool {
+        matches!(self, Status::Ok | Status::Growing)
     }
 }
 
@@ -164,9 +179,18 @@ pub struct Summary {
     /// summaries of older versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimum: Option<OptimumSummary>,
+    /// The resolved `[network]`, when the run modelled one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<shared::config::NetworkConfig>,
     /// Residual target of the `*_to_target` fields.
     #[serde(with = "nan_as_null")]
     pub target_residual: f64,
+    /// For a relative target, the fraction of `r_0` it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_relative: Option<f64>,
+    /// `r_0 = Σ_i ‖x_i,0 − x*‖²`.
+    #[serde(default = "nan", with = "nan_as_null")]
+    pub initial_residual: f64,
     /// Total wall time, s.
     #[serde(with = "nan_as_null")]
     pub wall_seconds: f64,
@@ -175,6 +199,25 @@ pub struct Summary {
     /// The paper's claims checked against this run (paper rows only).
     #[serde(default)]
     pub claims: Vec<Claim>,
+}
+
+impl Summary {
+    /// The target as the page says it: `0.5`, or `0.01 r_0 = 1.694e-1`.
+    pub fn target_text(&self) -> String {
+        match self.target_relative {
+            Some(f) => format!("{f} r_0 = {:.3e}", self.target_residual),
+            None => self.target_residual.to_string(),
+        }
+    }
+
+    /// Bytes delivered by `e`: measured by the process engine, else every
+    /// broadcast counted once per receiving neighbour (2 × edges × message
+    /// × rounds).
+    pub fn bytes_delivered(&self, e: &ExperimentSummary) -> u64 {
+        e.bytes_delivered.unwrap_or_else(|| {
+            2 * self.graph.edges as u64 * e.message_bytes as u64 * e.rounds_completed
+        })
+    }
 }
 
 /// Graph figures.
@@ -234,6 +277,16 @@ pub struct ExperimentSummary {
     pub bits_to_target: Option<u64>,
     /// Wire bytes sent by then.
     pub wire_bytes_to_target: Option<u64>,
+    /// `time_s` by then: seconds from round 0 (absent in summaries of
+    /// older versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds_to_target: Option<f64>,
+    /// `time_s` of the last round (null in summaries of older versions).
+    #[serde(with = "nan_as_null", default = "nan")]
+    pub time_s: f64,
+    /// Traffic per link, on a modelled network.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub links: Option<LinkFigures>,
     /// Wall time, s.
     #[serde(with = "nan_as_null")]
     pub wall_seconds: f64,
@@ -258,6 +311,43 @@ pub struct ExperimentSummary {
     /// agent (process engine): 0 when all agents share one clock.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clock_anomalies: Option<u64>,
+}
+
+/// Traffic on the modelled links of one experiment.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LinkFigures {
+    /// Wire bytes each directed edge carried (every edge carries one
+    /// message per round; all messages of an experiment have one size).
+    pub bytes_per_directed_edge: u64,
+    /// The busiest transmitter: `[from, to]`, `from == to` for an
+    /// agent's shared uplink or broadcast.
+    pub busiest_link: [usize; 2],
+    /// Its busy time over the experiment's `time_s`.
+    #[serde(with = "nan_as_null")]
+    pub busiest_link_utilisation: f64,
+}
+
+impl LinkFigures {
+    /// The figures of `rounds` rounds of `message_bytes` messages over
+    /// `time_s` seconds.
+    pub fn new(
+        net: &shared::links::Network,
+        graph: &shared::graph::Graph,
+        message_bytes: u64,
+        rounds: u64,
+        time_s: f64,
+    ) -> Option<Self> {
+        let (from, to, busy) = net.busiest(graph, message_bytes, rounds)?;
+        Some(Self {
+            bytes_per_directed_edge: message_bytes * rounds,
+            busiest_link: [from, to],
+            busiest_link_utilisation: if time_s > 0.0 {
+                busy as f64 / 1e9 / time_s
+            } else {
+                f64::NAN
+            },
+        })
+    }
 }
 
 /// Latency figures of one experiment, µs.
@@ -366,6 +456,10 @@ pub fn experiment_summary(
         .build(inst.plan.problem.dim, inst.plan.config.wire_float)
         .expect("validated by the plan");
     let last = progress.last;
+    let (status, error) = match (status, progress.growth.verdict()) {
+        (Status::Ok, Some(why)) => (Status::Growing, Some(why)),
+        _ => (status, error),
+    };
     ExperimentSummary {
         name: spec.name.clone(),
         algorithm: spec.kind.name().into(),
@@ -384,6 +478,19 @@ pub fn experiment_summary(
         rounds_to_target: progress.hit.map(|h| h.round),
         bits_to_target: progress.hit.map(|h| h.bits),
         wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
+        seconds_to_target: progress.hit.map(|h| h.time_s).filter(|t| t.is_finite()),
+        time_s: last.map_or(f64::NAN, |r| r.time_s),
+        links: inst.plan.network.as_ref().and_then(|net| {
+            let rounds = last.map_or(0, |r| r.round);
+            let bytes = (codec.payload_len() + HEADER_LEN) as u64;
+            LinkFigures::new(
+                net,
+                &inst.plan.graph,
+                bytes,
+                rounds,
+                last.map_or(0.0, |r| r.time_s),
+            )
+        }),
         wall_seconds,
         rounds_per_second: None,
         latency: None,

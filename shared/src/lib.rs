@@ -9,9 +9,11 @@
 pub mod algorithm;
 pub mod compress;
 pub mod config;
+pub mod dynamics;
 pub mod engine;
 pub mod graph;
 pub mod hosts;
+pub mod links;
 pub mod metrics;
 pub mod problem;
 pub mod rng;

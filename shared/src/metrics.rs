@@ -72,7 +72,7 @@ impl<'a> Evaluator<'a> {
 
 /// Header of `trace.csv`.
 pub const TRACE_HEADER: &str =
-    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes";
+    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s";
 
 /// One row of `trace.csv`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,6 +93,12 @@ pub struct TraceRow {
     pub bits: u64,
     /// Cumulative wire bytes (header included) of those messages.
     pub wire_bytes: u64,
+    /// Seconds from the experiment's round 0 to the end of round `k`
+    /// (the slowest agent): measured by the process engine, modelled by
+    /// the in-process engine. Not a convergence column: it is the one
+    /// column that differs between engines and runs. NaN in a trace
+    /// written before the column existed.
+    pub time_s: f64,
 }
 
 impl TraceRow {
@@ -100,7 +106,7 @@ impl TraceRow {
     /// form, so equal values give equal bytes.
     pub fn csv(&self) -> String {
         format!(
-            "{},{:e},{:e},{:e},{:e},{:e},{},{}",
+            "{},{:e},{:e},{:e},{:e},{:e},{},{},{:e}",
             self.round,
             self.residual,
             self.min_residual,
@@ -108,11 +114,13 @@ impl TraceRow {
             self.grad_norm_sq,
             self.suboptimality,
             self.bits,
-            self.wire_bytes
+            self.wire_bytes,
+            self.time_s
         )
     }
 
-    /// Parses [`TraceRow::csv`].
+    /// Parses [`TraceRow::csv`] (or a row of the 8 columns before
+    /// `time_s`).
     pub fn parse(line: &str) -> Result<Self, String> {
         let f: Vec<&str> = line.trim_end().split(',').collect();
         if f.len() < 8 {
@@ -135,6 +143,7 @@ impl TraceRow {
             suboptimality: fl(5)?,
             bits: int(6)?,
             wire_bytes: int(7)?,
+            time_s: if f.len() > 8 { fl(8)? } else { f64::NAN },
         })
     }
 }
@@ -147,6 +156,8 @@ pub struct TraceBuilder {
     pub bits: u64,
     /// Cumulative wire bytes.
     pub wire_bytes: u64,
+    /// The time of the next row, s.
+    pub time_s: f64,
 }
 
 impl TraceBuilder {
@@ -172,8 +183,25 @@ impl TraceBuilder {
             suboptimality: s.suboptimality,
             bits: self.bits,
             wire_bytes: self.wire_bytes,
+            time_s: self.time_s,
         }
     }
+}
+
+/// The convergence columns of a `trace.csv` (every column but `time_s`):
+/// what must be identical between engines and with or without a network.
+pub fn convergence_columns(trace: &str) -> String {
+    let mut out = String::with_capacity(trace.len());
+    for line in trace.lines() {
+        let cut = if line.split(',').count() > 8 {
+            line.rfind(',').unwrap_or(line.len())
+        } else {
+            line.len()
+        };
+        out.push_str(&line[..cut]);
+        out.push('\n');
+    }
+    out
 }
 
 /// When an experiment first reached the residual target.
@@ -185,9 +213,12 @@ pub struct TargetHit {
     pub bits: u64,
     /// Cumulative wire bytes at that round.
     pub wire_bytes: u64,
+    /// `time_s` at that round.
+    pub time_s: f64,
 }
 
-/// Follows a trace: its last row and when it first fell below a target.
+/// Follows a trace: its last row, when it first fell below a target, and
+/// whether its raw residual grows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Progress {
     /// The residual target.
@@ -196,15 +227,18 @@ pub struct Progress {
     pub hit: Option<TargetHit>,
     /// Last row seen.
     pub last: Option<TraceRow>,
+    /// The raw residual's trend.
+    pub growth: Growth,
 }
 
 impl Progress {
-    /// Nothing seen yet.
-    pub fn new(target: f64) -> Self {
+    /// Nothing seen yet of a run of `rounds` rounds.
+    pub fn new(target: f64, rounds: u64) -> Self {
         Self {
             target,
             hit: None,
             last: None,
+            growth: Growth::new(rounds),
         }
     }
 
@@ -215,15 +249,155 @@ impl Progress {
                 round: row.round,
                 bits: row.bits,
                 wire_bytes: row.wire_bytes,
+                time_s: row.time_s,
             });
         }
+        self.growth.observe(row);
         self.last = Some(*row);
+    }
+}
+
+/// A raw residual ending above its start by this factor is growing.
+pub const GROWTH_OVER_START: f64 = 10.0;
+/// A raw residual whose last tenth lies above the tenth before the
+/// half-way round by this factor is growing.
+pub const GROWTH_OVER_HALF: f64 = 1.25;
+
+/// Whether the raw residual `r_k` grows, which its running minimum `R_k`
+/// hides: it ends above `GROWTH_OVER_START · r_0`, or rises over the
+/// second half of the run. Windows are geometric means (robust to a noisy
+/// floor) over the rounds `(0.4 K, 0.5 K]` and `(0.9 K, K]` of a run of
+/// `K` rounds; O(1) memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Growth {
+    rounds: u64,
+    start: Option<f64>,
+    middle: LogMean,
+    end: LogMean,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct LogMean {
+    sum: f64,
+    count: u64,
+}
+
+impl LogMean {
+    fn add(&mut self, v: f64) {
+        if v.is_finite() && v > 0.0 {
+            self.sum += v.ln();
+            self.count += 1;
+        }
+    }
+
+    fn mean(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.sum / self.count as f64).exp())
+    }
+}
+
+impl Growth {
+    /// Nothing seen of a run of `rounds` rounds.
+    pub fn new(rounds: u64) -> Self {
+        Self {
+            rounds,
+            start: None,
+            middle: LogMean::default(),
+            end: LogMean::default(),
+        }
+    }
+
+    fn observe(&mut self, row: &TraceRow) {
+        if self.start.is_none() {
+            self.start = Some(row.residual);
+        }
+        // window bounds in exact integer arithmetic: round k is in
+        // (a K / 10, b K / 10] when a K < 10 k <= b K
+        let (k, n) = (u128::from(row.round) * 10, u128::from(self.rounds));
+        if row.round > 0 && 4 * n < k && k <= 5 * n {
+            self.middle.add(row.residual);
+        }
+        if row.round > 0 && 9 * n < k && k <= 10 * n {
+            self.end.add(row.residual);
+        }
+    }
+
+    /// Why the residual counts as growing; `None` when it does not, or
+    /// when the run did not reach its last tenth.
+    pub fn verdict(&self) -> Option<String> {
+        let end = self.end.mean()?;
+        if let Some(r0) = self.start.filter(|r| r.is_finite() && *r > 0.0)
+            && end > GROWTH_OVER_START * r0
+        {
+            return Some(format!(
+                "the residual r_k grows: {end:.3e} over the last tenth of the rounds, above {GROWTH_OVER_START}x its start r_0 = {r0:.3e}"
+            ));
+        }
+        let middle = self.middle.mean()?;
+        (end > GROWTH_OVER_HALF * middle).then(|| {
+            format!(
+                "the residual r_k grows over the second half: {middle:.3e} before the half-way round, {end:.3e} over the last tenth of the rounds (geometric means)"
+            )
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn growth_of(residuals: impl Fn(u64) -> f64, rounds: u64) -> Option<String> {
+        let mut p = Progress::new(1.0, rounds);
+        for k in 0..=rounds {
+            let r = residuals(k);
+            p.observe(&TraceRow {
+                round: k,
+                residual: r,
+                min_residual: r,
+                consensus_error: 0.0,
+                grad_norm_sq: 0.0,
+                suboptimality: 0.0,
+                bits: 0,
+                wire_bytes: 0,
+                time_s: 0.0,
+            });
+        }
+        p.growth.verdict()
+    }
+
+    #[test]
+    fn a_growing_raw_residual_is_seen_and_a_noisy_floor_is_not() {
+        // wide.toml's 2-bit row: 3e6 to 1e7 in 300 rounds, steadily
+        let rising = growth_of(|k| 3e6 + 7e6 * k as f64 / 300.0, 300);
+        assert!(rising.unwrap().contains("second half"));
+        let exploding = growth_of(|k| 2f64.powf(k as f64 / 5.0), 100);
+        assert!(exploding.unwrap().contains("10x its start"));
+        // converging, then a floor that jumps by a factor of two every other round
+        let floor = growth_of(
+            |k| {
+                0.2 * (1.0 + 100.0 * (-(k as f64) / 20.0).exp())
+                    * if k % 2 == 0 { 2.0 } else { 1.0 }
+            },
+            2000,
+        );
+        assert_eq!(floor, None);
+        // a run that stopped before its last tenth is not judged
+        let mut p = Progress::new(1.0, 100);
+        for k in 0..50 {
+            let r = 2f64.powi(k);
+            p.observe(&TraceRow {
+                round: k as u64,
+                residual: r,
+                min_residual: 1.0,
+                consensus_error: 0.0,
+                grad_norm_sq: 0.0,
+                suboptimality: 0.0,
+                bits: 0,
+                wire_bytes: 0,
+                time_s: 0.0,
+            });
+        }
+        assert_eq!(p.growth.verdict(), None);
+    }
 
     #[test]
     fn trace_row_round_trips() {
@@ -236,9 +410,18 @@ mod tests {
             suboptimality: -1e-16,
             bits: 1234,
             wire_bytes: 99,
+            time_s: 0.125,
         };
         assert_eq!(TraceRow::parse(&r.csv()).unwrap(), r);
-        assert_eq!(TRACE_HEADER.split(',').count(), 8);
+        assert_eq!(TRACE_HEADER.split(',').count(), 9);
+        // a trace of the columns before time_s still reads
+        let old = r.csv().rsplit_once(',').unwrap().0.to_string();
+        assert!(TraceRow::parse(&old).unwrap().time_s.is_nan());
+        let trace = format!("{TRACE_HEADER}\n{}\n", r.csv());
+        assert_eq!(
+            convergence_columns(&trace),
+            format!("{}\n{old}\n", TRACE_HEADER.rsplit_once(',').unwrap().0)
+        );
     }
 
     #[test]

@@ -5,6 +5,7 @@ mod cli;
 mod failures;
 mod first_use;
 mod hosts;
+mod links;
 mod netns;
 mod observe;
 mod optimum;

@@ -251,8 +251,9 @@ pub fn start_run(
         if n >= rows && listed == agents {
             return child;
         }
+        // generous: 64 debug-build agents start slowly on a loaded 2-core host
         assert!(
-            start.elapsed() < Duration::from_secs(120),
+            start.elapsed() < Duration::from_secs(300),
             "the run never started"
         );
         std::thread::sleep(Duration::from_millis(20));
@@ -271,4 +272,12 @@ pub fn assert_clean(out: &Path) {
     let prefix = run_prefix(out).expect("the run wrote its roster");
     let left = leftovers(&prefix);
     assert!(left.is_empty(), "files left behind: {left:?}");
+}
+
+/// The convergence columns (all but `time_s`) of a run's trace of
+/// `experiment`: what engines, transports and networks must agree on.
+pub fn convergence(out: &Path, experiment: &str) -> String {
+    let path = out.join(experiment).join("trace.csv");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    shared::metrics::convergence_columns(&text)
 }

@@ -16,7 +16,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// Bytes of an encoded [`Head`].
-pub const HEAD_LEN: usize = 40;
+pub const HEAD_LEN: usize = 48;
 
 /// The key agent `i` sends its telemetry on.
 pub fn telemetry_key(prefix: &str, i: usize) -> String {
@@ -34,7 +34,7 @@ pub fn encode_head(h: &Head, out: &mut [u8]) {
     for (i, w) in words32.iter().enumerate() {
         out[i * 4..i * 4 + 4].copy_from_slice(&w.to_le_bytes());
     }
-    for (i, w) in [h.round, h.bits, h.wire_bytes].iter().enumerate() {
+    for (i, w) in [h.round, h.bits, h.wire_bytes, h.time_ns].iter().enumerate() {
         out[16 + i * 8..24 + i * 8].copy_from_slice(&w.to_le_bytes());
     }
 }
@@ -54,6 +54,7 @@ pub fn decode_head(b: &[u8]) -> Option<Head> {
         round: u64_at(16),
         bits: u64_at(24),
         wire_bytes: u64_at(32),
+        time_ns: u64_at(40),
     })
 }
 
@@ -246,6 +247,7 @@ mod tests {
             round: u64::MAX - 1,
             bits: 12345,
             wire_bytes: 1 << 40,
+            time_ns: u64::MAX - 7,
         };
         let mut b = [0u8; HEAD_LEN];
         encode_head(&h, &mut b);

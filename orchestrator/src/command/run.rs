@@ -14,6 +14,7 @@ use crate::summary::{
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
+use shared::problem::{Loss, OptimumError};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -75,22 +76,73 @@ pub struct Job {
     pub clean_dead_runs: bool,
 }
 
+/// The engines do not run a changing network yet (the config and the
+/// per-round derivation in `shared::dynamics` are done): such a config is
+/// refused, naming its key, rather than run on the static graph under its
+/// name.
+fn refuse_unrun_dynamics(plan: &Plan) -> CmdResult {
+    let c = &plan.config;
+    let dynamics = c.dynamics.as_ref();
+    let key = if c.graph.time_varying.is_some() {
+        Some("graph.time_varying".to_string())
+    } else if dynamics.is_some_and(|d| !d.straggler.is_empty()) {
+        Some("dynamics.straggler".to_string())
+    } else if dynamics.is_some_and(|d| !d.link_down.is_empty()) {
+        Some("dynamics.link_down".to_string())
+    } else {
+        c.experiments
+            .iter()
+            .position(|e| e.trigger.is_some())
+            .map(|i| format!("experiment[{i}].trigger"))
+    };
+    match key {
+        Some(key) => Err(Failure::Usage(anyhow::anyhow!(
+            "{key}: valid, but the engines do not run a changing network yet; `cpsgd check` accepts it"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Problems whose `x*` search takes seconds or more (`d` times the samples
+/// beyond this) say so before it starts, so a wait is never silent.
+const LONG_SEARCH_WORK: usize = 10_000_000;
+
+/// Says what the optimum search is about to do, when it is doubtful or long.
+fn announce_search(plan: &Plan, quiet: bool) {
+    if let Some(w) = plan.optimum_warning() {
+        eprintln!("warning: {w}");
+    }
+    let work = plan.problem.dim.saturating_mul(plan.total_samples());
+    let searched = plan.problem.optimum.given.is_none() && plan.problem.loss != Loss::Quadratic;
+    if !quiet && searched && work >= LONG_SEARCH_WORK {
+        eprintln!(
+            "note: searching for x* (d = {}, {} samples); Ctrl-C stops it, problem.x_star_file skips it",
+            plan.problem.dim,
+            plan.total_samples()
+        );
+    }
+}
+
 /// Runs every experiment of `job.plan` and writes the run folder:
 /// `config.toml`, the traces, `summary.json` and the report.
 pub fn execute(job: Job) -> CmdResult {
     let started = Instant::now();
+    refuse_unrun_dynamics(&job.plan)?;
     // the folder is claimed before anything runs: a bad one is bad usage
     let out = outdir::prepare(&job.out).map_err(Failure::Usage)?;
     // a stop request from here on is ours to handle, also during set-up
     node::signals::install();
-    let inst = match Instance::new(job.plan) {
+    announce_search(&job.plan, job.quiet);
+    let inst = match Instance::new_unless(job.plan, &node::signals::requested) {
         Ok(i) if !node::signals::requested() => i,
         result => {
             // nothing of this run is in the folder yet: leave no empty one
             let _ = std::fs::remove_dir(&out);
             return Err(Failure::Run(match result {
+                Err(OptimumError::Interrupted) | Ok(_) => {
+                    anyhow::anyhow!("interrupted before any experiment started")
+                }
                 Err(e) => anyhow::Error::new(e).context("cannot compute the optimum x*"),
-                Ok(_) => anyhow::anyhow!("interrupted before any experiment started"),
             }));
         }
     };
@@ -152,7 +204,7 @@ pub fn execute(job: Job) -> CmdResult {
             )
         }
     };
-    let target = inst.plan.config.report.target_residual;
+    let target = inst.target_residual();
     let claims = claims::assess(&experiments, target);
     let mut summary = build_summary(
         &inst,
@@ -173,6 +225,17 @@ pub fn execute(job: Job) -> CmdResult {
     {
         summary.partial = true;
         summary.reason = e.error.clone();
+    }
+    for e in summary
+        .experiments
+        .iter()
+        .filter(|e| e.status == Status::Growing)
+    {
+        eprintln!(
+            "warning: {}: {}",
+            e.name,
+            e.error.as_deref().unwrap_or("the residual grows")
+        );
     }
     let json = serde_json::to_string_pretty(&summary).expect("a summary serializes");
     output::write_atomic(&out.join("summary.json"), json.as_bytes()).map_err(Failure::Run)?;
@@ -212,7 +275,7 @@ pub fn execute(job: Job) -> CmdResult {
     let failed: Vec<String> = summary
         .experiments
         .iter()
-        .filter(|e| e.status != Status::Ok)
+        .filter(|e| !e.status.finished())
         .map(|e| {
             let why = e.error.clone().unwrap_or_else(|| e.status.to_string());
             format!("{}: {why}", e.name)
@@ -312,8 +375,7 @@ fn run_in_process(inst: &Instance, out: &Path, bars: &Bars) -> Vec<ExperimentSum
 fn run_one(inst: &Instance, index: usize, dir: &Path, bars: &Bars) -> ExperimentSummary {
     let started = Instant::now();
     tracing::info!(experiment = %inst.plan.experiments[index].name, "experiment started");
-    let target = inst.plan.config.report.target_residual;
-    let mut progress = Progress::new(target);
+    let mut progress = Progress::new(inst.target_residual(), inst.plan.rounds());
     let mut write_error = None;
     let result = match TraceWriter::create(dir) {
         Err(e) => Err(e),
@@ -405,7 +467,10 @@ fn build_summary(
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
         optimum: Some(OptimumSummary::new(&inst.optimum)),
-        target_residual: plan.config.report.target_residual,
+        network: plan.config.network.clone(),
+        target_residual: inst.target_residual(),
+        target_relative: plan.config.report.target_residual.relative(),
+        initial_residual: inst.initial_residual(),
         wall_seconds: started.elapsed().as_secs_f64(),
         experiments,
         claims,
@@ -426,8 +491,8 @@ fn print_summary(s: &Summary, out: &Path) {
         "experiment",
         "algorithm",
         "comp.",
-        "final R_k",
-        "min R_k",
+        "final r_k",
+        "R_K=min r_k",
         "to target",
         "bits",
         "status"

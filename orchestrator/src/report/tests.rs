@@ -52,6 +52,9 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         rounds_to_target: Some(7),
         bits_to_target: Some(500),
         wire_bytes_to_target: Some(2000),
+        seconds_to_target: Some(0.007),
+        time_s: 0.02,
+        links: None,
         wall_seconds: 0.01,
         rounds_per_second: None,
         latency: None,
@@ -85,7 +88,10 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         f_star: 0.6,
         optimum_grad_norm: 1e-12,
         optimum: None,
+        network: None,
         target_residual: 1.0,
+        target_relative: None,
+        initial_residual: 26.0,
         wall_seconds: 0.5,
         experiments,
         claims: vec![Claim {
@@ -115,6 +121,7 @@ fn rows(n: u64, residual: impl Fn(u64) -> f64) -> Vec<TraceRow> {
                 suboptimality: 0.0,
                 bits: k * 320,
                 wire_bytes: k * 4 * 50,
+                time_s: k as f64 * 1e-3,
             }
         })
         .collect()
@@ -185,6 +192,8 @@ fn check_files(paths: &[PathBuf], names: &[String]) {
             "residual_vs_round.svg",
             "residual_vs_bits.svg",
             "residual_vs_wire_bytes.svg",
+            "residual_vs_time.svg",
+            "convergence.svg",
             "bytes_per_round.svg",
             "latency.svg",
             "index.html"
@@ -234,7 +243,7 @@ fn edge_cases_render_without_panicking_and_deterministically() {
     let second = render(&d.0).unwrap();
     assert_eq!(first, second);
     assert_eq!(a, read_all(&second), "the same folder gives the same bytes");
-    let latency = std::fs::read_to_string(&first[4]).unwrap();
+    let latency = std::fs::read_to_string(&first[6]).unwrap();
     assert!(latency.contains("no latency figures for an in-process run"));
     let round = std::fs::read_to_string(&first[0]).unwrap();
     assert!(round.contains("same-as-A (same curve as A&lt;&amp;&gt;)"));
@@ -281,14 +290,14 @@ fn process_runs_plot_percentile_distributions_from_hlogs() {
     write_summary(&d.0, &s);
     let paths = render(&d.0).unwrap();
     check_files(&paths, &names);
-    let latency = std::fs::read_to_string(&paths[4]).unwrap();
-    for tick in ["0%", "90%", "99%", "99.9%", "99.99%"] {
+    let latency = std::fs::read_to_string(&paths[6]).unwrap();
+    for tick in ["0%", "90%", "99%", "99.9%", "99.99%", "max"] {
         assert!(latency.contains(&format!("\n{tick}\n")), "tick {tick}");
     }
     assert!(latency.contains("round time, all agents"));
     assert!(latency.contains("message latency, all directed edges"));
     assert!(latency.contains("no latency curves for zeros"));
-    let html = std::fs::read_to_string(&paths[5]).unwrap();
+    let html = std::fs::read_to_string(&paths[7]).unwrap();
     assert!(html.contains("round time p99, µs") && html.contains("1234.5"));
     let again = render(&d.0).unwrap();
     assert_eq!(read_all(&paths), read_all(&again));

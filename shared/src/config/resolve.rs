@@ -1,7 +1,7 @@
 //! Validation of a config into a [`Plan`]: every value checked, every
 //! input file read.
 
-use super::schema::{Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, Param};
+use super::schema::{Config, ExperimentConfig, GraphConfig, GraphKind, OracleName, Param, Target};
 use super::{ConfigError, invalid};
 use crate::algorithm::{AlgorithmKind, ExperimentSpec, Params};
 use crate::compress::CompressorSpec;
@@ -66,6 +66,10 @@ pub struct Plan {
     pub problem: ProblemSpec,
     /// The experiments.
     pub experiments: Vec<ExperimentSpec>,
+    /// The modelled network, if `[network]` is given.
+    pub network: Option<crate::links::Network>,
+    /// Stragglers, outages and the time-varying graph, if any is given.
+    pub dynamics: Option<crate::dynamics::Dynamics>,
 }
 
 pub(super) fn read(path: &str) -> Result<String, ConfigError> {
@@ -192,6 +196,10 @@ fn resolve_graph(g: &GraphConfig, seed: u64) -> Result<Graph, ConfigError> {
                 .ok_or_else(|| invalid("graph.radius", "required by graph \"geometric\""))?;
             Graph::geometric(agents(true)?, positive("graph.radius", r)?, gseed)?
         }
+        K::Hypercube => Graph::hypercube(agents(true)?).map_err(|e| match e {
+            crate::graph::GraphError::Parameter(m) => invalid("graph.agents", m),
+            other => other.into(),
+        })?,
         K::Edges => {
             let f = g
                 .file
@@ -286,6 +294,37 @@ fn resolve_experiment(
             format!("must be in (0, 1], got {}", a.scale),
         )));
     }
+    let trigger = match e.trigger {
+        None => None,
+        Some(_) if !matches!(kind, AlgorithmKind::CpSgd | AlgorithmKind::ChocoSgd) => {
+            return Err(ctx(invalid(
+                key("trigger"),
+                format!(
+                    "not a parameter of {}: only cp-sgd and choco-sgd send a difference a trigger can skip",
+                    kind.name()
+                ),
+            )));
+        }
+        Some(p) => {
+            let s = p.schedule();
+            if !(s.scale.is_finite() && s.scale >= 0.0) {
+                return Err(ctx(invalid(
+                    key("trigger"),
+                    format!("scale must be a non-negative number, got {}", s.scale),
+                )));
+            }
+            if !s.power.is_finite() || s.power.abs() > 10.0 {
+                return Err(ctx(invalid(
+                    key("trigger"),
+                    format!(
+                        "power must be a finite number in [-10, 10], got {}",
+                        s.power
+                    ),
+                )));
+            }
+            Some(s)
+        }
+    };
     let compressor = match &e.compressor {
         Some(c) => {
             c.validate(dim)
@@ -309,6 +348,7 @@ fn resolve_experiment(
             gamma,
             omega,
             alpha_x,
+            trigger,
         },
     })
 }
@@ -327,7 +367,12 @@ impl Plan {
         if c.log_every == 0 {
             return Err(invalid("log_every", "must be at least 1"));
         }
-        positive("report.target_residual", c.report.target_residual)?;
+        match c.report.target_residual {
+            Target::Absolute(v) => positive("report.target_residual", v).map(drop)?,
+            Target::Relative { relative } => {
+                positive("report.target_residual.relative", relative)?;
+            }
+        }
         if c.runtime.round_timeout_ms == Some(0) {
             return Err(invalid("runtime.round_timeout_ms", "must be at least 1"));
         }
@@ -335,6 +380,12 @@ impl Plan {
             return Err(invalid("runtime.startup_timeout_ms", "must be at least 1"));
         }
         let graph = resolve_graph(&c.graph, c.seed)?;
+        let network = c
+            .network
+            .as_ref()
+            .map(|net| super::network::resolve(net, &graph, c.seed))
+            .transpose()?;
+        let dynamics = super::dynamics::resolve(c, &graph)?;
         let n = graph.len();
         let p = &c.problem;
         let loss = p.kind.loss();
@@ -525,6 +576,8 @@ impl Plan {
             },
             graph,
             experiments,
+            network,
+            dynamics,
             config,
         })
     }
@@ -554,6 +607,31 @@ impl Plan {
                 agent,
             )),
         }
+    }
+
+    /// Samples of every agent together.
+    pub fn total_samples(&self) -> usize {
+        match &self.problem.data {
+            DataSource::Synthetic { samples } => samples * self.agents(),
+            DataSource::Files(locals) => locals.iter().map(|l| l.samples()).sum(),
+        }
+    }
+
+    /// Said before the optimum search, when the search is sure to be slow
+    /// and its `x*` far off: `d` at least the number of samples makes the
+    /// data linearly separable (points in general position), so the
+    /// logistic loss keeps falling along a separating direction and the
+    /// bounded regularizer cannot hold a minimum near the data.
+    pub fn optimum_warning(&self) -> Option<String> {
+        let (d, m) = (self.problem.dim, self.total_samples());
+        let searched = self.problem.optimum.given.is_none();
+        (searched && self.problem.loss == Loss::Logistic && d >= m).then(|| {
+            format!(
+                "problem.dim = {d} is at least the {m} samples: the data are separable, so the logistic \
+                 loss has no minimum near them and the x* search may take very long and end far \
+                 away; least squares, a quadratic, more samples or problem.x_star_file avoid it"
+            )
+        })
     }
 
     /// The global objective.

@@ -8,7 +8,8 @@ fn err_of(text: &str) -> String {
     }
 }
 
-const BASE: &str = r#"
+/// A small valid config the tests edit.
+pub(super) const BASE: &str = r#"
 rounds = 10
 seed = 1
 [problem]
@@ -88,7 +89,7 @@ fn errors_name_the_key() {
             "experiment[0].algorithm",
         ),
         ("agents = 4", "agents = 1", "graph.agents"),
-        ("kind = \"ring\"", "kind = \"hypercube\"", "graph.kind"),
+        ("kind = \"ring\"", "kind = \"hypertorus\"", "graph.kind"),
         (
             "kind = \"logistic-nonconvex\"",
             "kind = \"svm\"",
@@ -472,4 +473,363 @@ fn optimum_keys_are_resolved_and_survive_a_toml_round_trip() {
     std::fs::remove_dir_all(&dir).unwrap();
     assert!(err_of(&with("optimum = { starts = 1001 }")).starts_with("problem.optimum.starts:"));
     assert!(err_of(&with("optimum = { tolerance = 0 }")).starts_with("problem.optimum.tolerance:"));
+}
+
+fn with_network(table: &str) -> String {
+    format!("{BASE}\n[network]\n{table}\n")
+}
+
+#[test]
+fn bad_network_values_name_their_key() {
+    let cases: &[(&str, &str)] = &[
+        ("bandwidth_mbps = 0", "network.bandwidth_mbps"),
+        ("bandwidth_mbps = -1", "network.bandwidth_mbps"),
+        ("bandwidth_mbps = nan", "network.bandwidth_mbps"),
+        ("bandwidth_mbps = inf", "network.bandwidth_mbps"),
+        ("bandwidth_mbps = 1\nlatency_us = -1", "network.latency_us"),
+        ("bandwidth_mbps = 1\nlatency_us = nan", "network.latency_us"),
+        ("bandwidth_mbps = 1\njitter_us = -3", "network.jitter_us"),
+        ("bandwidth_mbps = 1\nmedium = \"mesh\"", "network.medium"),
+        ("bandwidth_mbps = 1\nspeed = 3", "speed"),
+        ("latency_us = 1", "bandwidth_mbps"),
+        ("bandwidth_mbps = 1\ncompute_us = -1", "network.compute_us"),
+        (
+            "bandwidth_mbps = 1\ncompute = \"measured\"\ncompute_us = 4",
+            "network.compute_us",
+        ),
+        (
+            "bandwidth_mbps = 1\ncompute = \"guessed\"",
+            "network.compute",
+        ),
+        (
+            "bandwidth_mbps = 1\n[[network.link]]\nbetween = [0, 2]\nbandwidth_mbps = 3",
+            "network.link[0].between",
+        ),
+        (
+            "bandwidth_mbps = 1\n[[network.link]]\nbetween = [0, 9]",
+            "network.link[0].between",
+        ),
+        (
+            "bandwidth_mbps = 1\n[[network.link]]\nbetween = [1, 1]",
+            "network.link[0].between",
+        ),
+        (
+            "bandwidth_mbps = 1\n[[network.link]]\nbetween = [0, 1]\nbandwidth_mbps = 0",
+            "network.link[0].bandwidth_mbps",
+        ),
+        (
+            "bandwidth_mbps = 1\n[[network.link]]\nbetween = [0, 1]\nlatency_us = nan",
+            "network.link[0].latency_us",
+        ),
+        (
+            "bandwidth_mbps = 1\n[[network.link]]\nbetween = [0, 1]\n[[network.link]]\nbetween = [1, 0]",
+            "network.link[1].between",
+        ),
+        (
+            "bandwidth_mbps = 1\n[[network.link]]\nbetween = [0, 1]\nwidth = 3",
+            "width",
+        ),
+    ];
+    for (table, key) in cases {
+        let e = err_of(&with_network(table));
+        assert!(e.contains(key), "{table:?}: {e:?} does not name {key}");
+    }
+}
+
+#[test]
+fn the_network_table_resolves_into_the_link_model() {
+    use crate::links::{Compute, Medium};
+    let plan = Plan::resolve(Config::parse(BASE).unwrap()).unwrap();
+    assert_eq!(plan.network, None, "no [network]: no model");
+    let text = with_network(
+        "latency_us = 500\nbandwidth_mbps = 100\njitter_us = 3\nmedium = \"shared-uplink\"\n\
+         compute_us = 40\n[[network.link]]\nbetween = [0, 3]\nbandwidth_mbps = 10\n\
+         latency_us = 20000\n[[network.link]]\nbetween = [1, 2]\ndirected = true\njitter_us = 0",
+    );
+    let net = Plan::resolve(Config::parse(&text).unwrap())
+        .unwrap()
+        .network
+        .unwrap();
+    assert_eq!(net.medium, Medium::SharedUplink);
+    assert_eq!(net.compute, Compute::Fixed(40_000));
+    assert_eq!(
+        (
+            net.default.bandwidth_bps,
+            net.default.latency_ns,
+            net.default.jitter_ns
+        ),
+        (1e8, 500_000, 3_000)
+    );
+    for (a, b) in [(0, 3), (3, 0)] {
+        let l = net.link(a, b);
+        assert_eq!(
+            (l.bandwidth_bps, l.latency_ns, l.jitter_ns),
+            (1e7, 20_000_000, 3_000)
+        );
+    }
+    assert_eq!(net.link(1, 2).jitter_ns, 0);
+    assert_eq!(net.link(2, 1), net.default, "directed: one way only");
+    let measured = with_network("bandwidth_mbps = 1\ncompute = \"measured\"");
+    let net = Plan::resolve(Config::parse(&measured).unwrap())
+        .unwrap()
+        .network
+        .unwrap();
+    assert_eq!(net.compute, Compute::Measured);
+}
+
+#[test]
+fn a_relative_target_is_a_fraction_of_r0_and_its_errors_name_the_key() {
+    let base = PAPER_CONFIG.replace(
+        "target_residual = 1.0",
+        "target_residual = { relative = 0.01 }",
+    );
+    assert_ne!(base, PAPER_CONFIG, "the paper config sets the target");
+    let c = Config::parse(&base).unwrap();
+    assert_eq!(
+        c.report.target_residual,
+        Target::Relative { relative: 0.01 }
+    );
+    assert_eq!(c.report.target_residual.resolve(300.0), 3.0);
+    assert_eq!(Target::Absolute(0.5).resolve(300.0), 0.5);
+    for (bad, key) in [
+        ("{ relative = -1.0 }", "report.target_residual.relative"),
+        ("{ relative = 0.0 }", "report.target_residual.relative"),
+        ("{ fraction = 0.1 }", "report.target_residual"),
+        ("\"small\"", "report.target_residual"),
+    ] {
+        let text =
+            PAPER_CONFIG.replace("target_residual = 1.0", &format!("target_residual = {bad}"));
+        let err = err_of(&text);
+        assert!(err.contains(key), "{bad}: {err}");
+    }
+}
+
+fn with_dynamics(graph_extra: &str, tables: &str) -> String {
+    let base = BASE.replacen("agents = 4", &format!("agents = 4\n{graph_extra}"), 1);
+    format!("{base}\n{tables}\n")
+}
+
+#[test]
+fn bad_dynamics_values_name_their_key() {
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 4",
+            "dynamics.straggler[0].agent",
+        ),
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 1\nslowdown = 0.5",
+            "dynamics.straggler[0].slowdown",
+        ),
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 1\nslowdown = nan",
+            "dynamics.straggler[0].slowdown",
+        ),
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 1\n[[dynamics.straggler]]\nagent = 1",
+            "dynamics.straggler[1].agent",
+        ),
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 1\ndelay_us = { distribution = \"exponential\", mean = -2 }",
+            "dynamics.straggler[0].delay_us.mean",
+        ),
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 1\ndelay_us = { distribution = \"uniform\", min = 5, max = 2 }",
+            "dynamics.straggler[0].delay_us.max",
+        ),
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 1\ndelay_us = { distribution = \"pareto\", mean = 2 }",
+            "dynamics.straggler[0].delay_us",
+        ),
+        (
+            "",
+            "[[dynamics.straggler]]\nagent = 1\ndelay_us = { distribution = \"constant\", mean = 2 }",
+            "mean",
+        ),
+        ("", "[[dynamics.straggler]]\nagents = 1", "agents"),
+        (
+            "",
+            "[[dynamics.link_down]]\nbetween = [0, 2]\nrounds = [1, 3]",
+            "dynamics.link_down[0].between",
+        ),
+        (
+            "",
+            "[[dynamics.link_down]]\nbetween = [0, 7]\nrounds = [1, 3]",
+            "dynamics.link_down[0].between",
+        ),
+        (
+            "",
+            "[[dynamics.link_down]]\nbetween = [0, 1]\nrounds = [3, 3]",
+            "dynamics.link_down[0].rounds",
+        ),
+        (
+            "",
+            "[[dynamics.link_down]]\nbetween = [0, 1]\nevery = 0",
+            "dynamics.link_down[0].every",
+        ),
+        (
+            "",
+            "[[dynamics.link_down]]\nbetween = [0, 1]",
+            "dynamics.link_down[0].rounds",
+        ),
+        ("", "[dynamics]\nslow = 1", "slow"),
+        (
+            "time_varying = { edge_probability = 1.5 }",
+            "",
+            "graph.time_varying.edge_probability",
+        ),
+        (
+            "time_varying = { edge_probability = nan }",
+            "",
+            "graph.time_varying.edge_probability",
+        ),
+        ("time_varying = { p = 0.5 }", "", "graph.time_varying"),
+        ("time_varying = \"one-peer-ring\"", "", "graph.time_varying"),
+        // a ring of 4 lacks the hypercube's edges 0-2 and 1-3
+        (
+            "time_varying = \"one-peer-hypercube\"",
+            "",
+            "graph.time_varying",
+        ),
+    ];
+    for (graph_extra, tables, key) in cases {
+        let e = err_of(&with_dynamics(graph_extra, tables));
+        assert!(
+            e.contains(key),
+            "{graph_extra:?} {tables:?}: {e:?} does not name {key}"
+        );
+    }
+    let six = BASE.replacen("agents = 4", "agents = 6", 1);
+    let e = err_of(&six.replacen("kind = \"ring\"", "kind = \"hypercube\"", 1));
+    assert!(
+        e.starts_with("graph.agents:") && e.contains("power of two"),
+        "{e}"
+    );
+    let e = err_of(&six.replacen(
+        "agents = 6",
+        "agents = 6\ntime_varying = \"one-peer-hypercube\"",
+        1,
+    ));
+    assert!(
+        e.starts_with("graph.time_varying:") && e.contains("power of two"),
+        "{e}"
+    );
+}
+
+#[test]
+fn bad_triggers_name_their_key() {
+    let choco = "algorithm = \"choco-sgd\"\ncompressor = { kind = \"top-k\", k = 2 }\ngamma = 0.5";
+    for (algorithm, trigger, want) in [
+        ("algorithm = \"dsgd\"", "1e-3", "not a parameter of dsgd"),
+        (choco, "-1e-3", "non-negative"),
+        (choco, "{ scale = 1e-3, power = nan }", "power"),
+        (choco, "{ scale = 1e-3, offset = 1 }", "offset"),
+    ] {
+        let text = BASE
+            .replacen("algorithm = \"dsgd\"", algorithm, 1)
+            .replacen("eta = 0.1", &format!("eta = 0.1\ntrigger = {trigger}"), 1);
+        let e = err_of(&text);
+        assert!(
+            e.contains("experiment[0].trigger") && e.contains(want),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn the_dynamics_resolve_into_the_derivation() {
+    use crate::dynamics::{Delay, Outage, Straggler, Topology};
+    let plan = Plan::resolve(Config::parse(BASE).unwrap()).unwrap();
+    assert_eq!(plan.dynamics, None, "no dynamics: nothing changes");
+    let text = with_dynamics(
+        "time_varying = \"random-matching\"",
+        "[[dynamics.straggler]]\nagent = 3\nslowdown = 4.0\n\
+         delay_us = { distribution = \"exponential\", mean = 200 }\n\
+         [[dynamics.link_down]]\nbetween = [3, 0]\nrounds = [500, 800]\n\
+         [[dynamics.link_down]]\nbetween = [1, 2]\nevery = 10",
+    );
+    let d = Plan::resolve(Config::parse(&text).unwrap())
+        .unwrap()
+        .dynamics
+        .unwrap();
+    assert_eq!(d.topology, Topology::RandomMatching);
+    assert_eq!(
+        d.outages,
+        [
+            Outage {
+                a: 0,
+                b: 3,
+                from: 500,
+                to: 800,
+                every: 1
+            },
+            Outage {
+                a: 1,
+                b: 2,
+                from: 0,
+                to: u64::MAX,
+                every: 10
+            }
+        ]
+    );
+    assert_eq!(
+        d.stragglers[3],
+        Some(Straggler {
+            slowdown: 4.0,
+            delay: Delay::Exponential { mean: 200_000 }
+        })
+    );
+    assert_eq!(d.stragglers.iter().flatten().count(), 1);
+    let cube = BASE.replacen(
+        "kind = \"ring\"\nagents = 4",
+        "kind = \"hypercube\"\nagents = 16\ntime_varying = \"one-peer-hypercube\"",
+        1,
+    );
+    let plan = Plan::resolve(Config::parse(&cube).unwrap()).unwrap();
+    assert_eq!(plan.graph.edge_count(), 32);
+    assert_eq!(plan.dynamics.unwrap().topology, Topology::OnePeerHypercube);
+    let triggered = BASE.replacen(
+        "algorithm = \"dsgd\"\neta = 0.1",
+        "algorithm = \"cp-sgd\"\ncompressor = { kind = \"top-k\", k = 2 }\neta = 0.1\n\
+         gamma = 1\nomega = 1\nalpha_x = 0.5\ntrigger = { scale = 1e-3, power = -1.0 }",
+        1,
+    );
+    let plan = Plan::resolve(Config::parse(&triggered).unwrap()).unwrap();
+    assert_eq!(
+        plan.experiments[0].params.trigger,
+        Some(Schedule {
+            scale: 1e-3,
+            power: -1.0
+        })
+    );
+    let round_trip = Config::parse(&text).unwrap();
+    assert_eq!(Config::parse(&round_trip.to_toml()).unwrap(), round_trip);
+}
+
+#[test]
+fn a_logistic_problem_with_more_dimensions_than_samples_is_warned_of() {
+    let plan_of = |problem: &str| {
+        let text = BASE.replace("kind = \"logistic-nonconvex\"\n", problem);
+        Plan::resolve(Config::parse(&text).unwrap()).unwrap()
+    };
+    let wide = plan_of("kind = \"logistic-nonconvex\"\ndim = 800\nsamples_per_agent = 200\n");
+    let w = wide.optimum_warning().expect("d = 800 = 4 · 200 samples");
+    assert!(
+        w.contains("problem.dim = 800") && w.contains("800 samples"),
+        "{w}"
+    );
+    let tall = plan_of("kind = \"logistic-nonconvex\"\ndim = 799\nsamples_per_agent = 200\n");
+    assert_eq!(tall.optimum_warning(), None);
+    let quadratic = plan_of("kind = \"quadratic\"\ndim = 800\n");
+    assert_eq!(quadratic.optimum_warning(), None);
+    assert_eq!(
+        Plan::resolve(Config::paper()).unwrap().optimum_warning(),
+        None
+    );
 }
