@@ -62,6 +62,9 @@ struct Args {
     /// lower index, the others dial it.
     #[arg(long = "zenoh-peer", value_parser = parse_peer)]
     zenoh_peers: Vec<(usize, String)>,
+    /// Run this seed instead of the config's (one of a run's several seeds).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 fn parse_peer(s: &str) -> Result<(usize, String), String> {
@@ -108,8 +111,12 @@ where
     };
     let plan = match text
         .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
-        .and_then(|c| Plan::resolve(c).map_err(|e| e.to_string()))
-    {
+        .and_then(|mut c| {
+            if let Some(s) = args.seed {
+                c.seed = s;
+            }
+            Plan::resolve(c).map_err(|e| e.to_string())
+        }) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("agent {id}: bad config: {e}");
@@ -269,25 +276,26 @@ fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
     let telemetry = telemetry.as_mut();
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     let yield_core = plan.agents() > cores;
+    let buffer = crate::transport::names::outbox_buffer(plan);
     let result = match (kind, &node, &session) {
         (TransportKind::Uds, _, _) => {
             let mut transport = UdsTransport::open(prefix, &plan.graph, id, max_payload)?;
             drive(plan, id, bench, fault, &mut transport, telemetry)
         }
         (TransportKind::Auto, Some(node), Some(s)) if !remote.is_empty() && !local.is_empty() => {
-            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload)?;
-            let zen = ZenohTransport::open(s, prefix, id, &remote)?;
+            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload, buffer)?;
+            let zen = ZenohTransport::open(s, prefix, id, &remote, buffer)?;
             let routes = crate::transport::mixed::routes(nb, &remote);
             let iox_side = ports.transport(WaitStrategy::Block, yield_core)?;
             let mut transport = MixedTransport::new(iox_side, zen, routes);
             drive(plan, id, bench, fault, &mut transport, telemetry)
         }
         (TransportKind::Zenoh | TransportKind::Auto, _, Some(s)) if !remote.is_empty() => {
-            let mut transport = ZenohTransport::open(s, prefix, id, &remote)?;
+            let mut transport = ZenohTransport::open(s, prefix, id, &remote, buffer)?;
             drive(plan, id, bench, fault, &mut transport, telemetry)
         }
         (_, Some(node), _) => {
-            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload)?;
+            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload, buffer)?;
             let mut transport = ports.transport(wait, yield_core)?;
             drive(plan, id, bench, fault, &mut transport, telemetry)
         }

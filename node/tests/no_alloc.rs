@@ -159,12 +159,14 @@ fn iceoryx2_round_loop_does_not_allocate() {
                     let (plan, cfg) = (&plan, &cfg);
                     s.spawn(move || {
                         let node = iox::node(cfg, &format!("agent{id}")).unwrap();
+                        let buffer = names::outbox_buffer(plan);
                         let ports = IoxPorts::open(
                             &node,
                             &plan.graph,
                             id,
                             plan.graph.neighbors(id),
                             payload,
+                            buffer,
                         )
                         .unwrap();
                         let mut t = ports.transport(wait, false).unwrap();

@@ -10,9 +10,80 @@ use shared::metrics::Progress;
 use shared::problem::{Optimum, PointKind, Source};
 use shared::wire::HEADER_LEN;
 
-/// Parses `summary.json`.
+/// Parses `summary.json`. An `x*` written beside it (`x_star_file`) is
+/// not read: [`read`] reads both.
 pub fn parse(text: &str) -> anyhow::Result<Summary> {
     serde_json::from_str(text).map_err(|e| anyhow::anyhow!("not a cpsgd summary: {e}"))
+}
+
+/// The summary's file name in a run folder.
+pub const SUMMARY_FILE: &str = "summary.json";
+
+/// Where a large `x*` goes, beside the summary: one number per line.
+pub const X_STAR_FILE: &str = "x_star.csv";
+
+/// Largest `d` whose `x*` the summary holds inline; a larger one is
+/// written to [`X_STAR_FILE`] (at d = 10^6 it would be 25 MB of JSON).
+pub const X_STAR_INLINE_MAX: usize = 10_000;
+
+/// Writes `summary.json` into the run folder `dir` and, when `d` is above
+/// [`X_STAR_INLINE_MAX`], `x*` into [`X_STAR_FILE`] beside it (first, so
+/// a summary never names a file not yet written). An `x*` with a
+/// non-finite entry stays inline: the CSV holds only numbers.
+pub fn write(dir: &std::path::Path, summary: &Summary) -> anyhow::Result<()> {
+    let beside =
+        summary.x_star.len() > X_STAR_INLINE_MAX && summary.x_star.iter().all(|v| v.is_finite());
+    let json = if beside {
+        crate::output::write_atomic(
+            &dir.join(X_STAR_FILE),
+            x_star_csv(&summary.x_star).as_bytes(),
+        )?;
+        let mut s = summary.clone();
+        s.x_star = Vec::new();
+        s.x_star_file = Some(X_STAR_FILE.to_string());
+        serde_json::to_string_pretty(&s)
+    } else {
+        serde_json::to_string_pretty(summary)
+    }
+    .expect("a summary serializes");
+    crate::output::write_atomic(&dir.join(SUMMARY_FILE), json.as_bytes())
+}
+
+/// `x*` as [`X_STAR_FILE`] holds it: a comment, then one number per line
+/// in shortest round-trip form (what `problem.x_star_file` reads back).
+pub fn x_star_csv(x: &[f64]) -> String {
+    use std::fmt::Write as _;
+    let mut out = format!("# x*: {} numbers, one per line\n", x.len());
+    for v in x {
+        let _ = writeln!(out, "{v:e}");
+    }
+    out
+}
+
+/// Reads the summary of the run folder `dir`, with its `x*` from the file
+/// it names when it is not inline.
+pub fn read(dir: &std::path::Path) -> anyhow::Result<Summary> {
+    use anyhow::Context as _;
+    let path = dir.join(SUMMARY_FILE);
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let mut summary = parse(&text).with_context(|| format!("{}", path.display()))?;
+    if let Some(name) = summary.x_star_file.clone() {
+        // a bare file name: a summary does not point outside its folder
+        if std::path::Path::new(&name).file_name() != Some(std::ffi::OsStr::new(&name)) {
+            anyhow::bail!(
+                "{}: x_star_file = {name:?} is not a file name in the run folder",
+                path.display()
+            );
+        }
+        let file = dir.join(&name);
+        let text = std::fs::read_to_string(&file).with_context(|| {
+            format!("cannot read {} (x* of {})", file.display(), path.display())
+        })?;
+        summary.x_star = shared::problem::parse_x_star_csv(&text, &name, summary.dim)
+            .with_context(|| format!("{}", file.display()))?;
+    }
+    Ok(summary)
 }
 
 /// `serde_json` writes a NaN or infinite float as `null` (a failed
@@ -166,9 +237,17 @@ pub struct Summary {
     pub seed: u64,
     /// The graph.
     pub graph: GraphSummary,
-    /// `x*`.
-    #[serde(with = "nan_as_null::vec")]
+    /// `x*`; absent from the file when `x_star_file` holds it.
+    #[serde(
+        default,
+        skip_serializing_if = "Vec::is_empty",
+        with = "nan_as_null::vec"
+    )]
     pub x_star: Vec<f64>,
+    /// The file beside the summary that holds `x*` (above
+    /// [`X_STAR_INLINE_MAX`] numbers); absent when `x_star` holds it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_star_file: Option<String>,
     /// `f(x*)`.
     #[serde(with = "nan_as_null")]
     pub f_star: f64,
@@ -199,6 +278,14 @@ pub struct Summary {
     /// The paper's claims checked against this run (paper rows only).
     #[serde(default)]
     pub claims: Vec<Claim>,
+    /// The seeds run, first first, when the run repeated over seeds (the
+    /// fields above are the first seed's).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub seeds: Vec<SeedRun>,
+    /// For a grid point of a sweep, the sweep's page relative to this
+    /// folder (`../../index.html`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sweep_page: Option<String>,
 }
 
 impl Summary {
@@ -284,7 +371,7 @@ pub struct ExperimentSummary {
     /// `time_s` of the last round (null in summaries of older versions).
     #[serde(with = "nan_as_null", default = "nan")]
     pub time_s: f64,
-    /// Traffic per link, on a modelled network.
+    /// Traffic per link, on a modelled network whose graph is fixed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub links: Option<LinkFigures>,
     /// Wall time, s.
@@ -311,6 +398,14 @@ pub struct ExperimentSummary {
     /// agent (process engine): 0 when all agents share one clock.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clock_anomalies: Option<u64>,
+    /// Every seed's figures, first first, when the run repeated over
+    /// seeds (the figures above are then the first seed's; `status` and
+    /// `error` the worst seed's).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub seeds: Vec<SeedFigures>,
+    /// The spread of `seeds`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stats: Option<SeedStats>,
 }
 
 /// Traffic on the modelled links of one experiment.
@@ -437,7 +532,199 @@ pub struct Claim {
     pub as_printed: bool,
     /// The verdict.
     pub verdict: Verdict,
-    /// The figures behind it.
+    /// The figures behind it (with seeds: the count, then the first
+    /// seed's figures).
+    pub evidence: String,
+    /// The verdict of every seed it was judged on, when the run repeated
+    /// over seeds (`verdict` is then `holds` only if every seed's is).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub seeds: Vec<SeedVerdict>,
+}
+
+impl Claim {
+    /// The verdict in words: `holds`, or with seeds `holds in 9 of 10 seeds`.
+    pub fn verdict_text(&self) -> String {
+        if self.seeds.is_empty() {
+            return self.verdict.words().to_string();
+        }
+        let holds = self
+            .seeds
+            .iter()
+            .filter(|v| v.verdict == Verdict::Holds)
+            .count();
+        format!("holds in {holds} of {} seeds", self.seeds.len())
+    }
+}
+
+/// One seed of a run repeated over seeds: what differs between seeds
+/// besides the experiments (the data, `x*`, `r_0` and so a relative target
+/// come from the seed).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SeedRun {
+    /// The seed.
+    pub seed: u64,
+    /// `f(x*)` of this seed's problem.
+    #[serde(with = "nan_as_null")]
+    pub f_star: f64,
+    /// `‖∇f(x*)‖`.
+    #[serde(with = "nan_as_null")]
+    pub optimum_grad_norm: f64,
+    /// `r_0`.
+    #[serde(with = "nan_as_null")]
+    pub initial_residual: f64,
+    /// The residual target of this seed's `*_to_target` figures.
+    #[serde(with = "nan_as_null")]
+    pub target_residual: f64,
+}
+
+/// One experiment's figures for one seed: the fields of the same names of
+/// a single-seed run with that seed.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SeedFigures {
+    /// The seed.
+    pub seed: u64,
+    /// How it ended.
+    pub status: Status,
+    /// The error, when not ok.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// Last round in the trace.
+    pub rounds_completed: u64,
+    /// `r_k` of the last round.
+    #[serde(with = "nan_as_null")]
+    pub final_residual: f64,
+    /// `R_K`.
+    #[serde(with = "nan_as_null")]
+    pub min_residual: f64,
+    /// First round with `R_k` below this seed's target.
+    pub rounds_to_target: Option<u64>,
+    /// Bits sent by then.
+    pub bits_to_target: Option<u64>,
+    /// Wire bytes sent by then.
+    pub wire_bytes_to_target: Option<u64>,
+    /// `time_s` by then.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds_to_target: Option<f64>,
+    /// `time_s` of the last round.
+    #[serde(with = "nan_as_null", default = "nan")]
+    pub time_s: f64,
+    /// Wall time, s.
+    #[serde(with = "nan_as_null")]
+    pub wall_seconds: f64,
+}
+
+impl SeedFigures {
+    /// The figures of `e`, one seed's entry.
+    pub fn of(seed: u64, e: &ExperimentSummary) -> Self {
+        Self {
+            seed,
+            status: e.status,
+            error: e.error.clone(),
+            rounds_completed: e.rounds_completed,
+            final_residual: e.final_residual,
+            min_residual: e.min_residual,
+            rounds_to_target: e.rounds_to_target,
+            bits_to_target: e.bits_to_target,
+            wire_bytes_to_target: e.wire_bytes_to_target,
+            seconds_to_target: e.seconds_to_target,
+            time_s: e.time_s,
+            wall_seconds: e.wall_seconds,
+        }
+    }
+}
+
+/// Mean, standard deviation, smallest and largest of one figure over the
+/// seeds that have it: residuals over the seeds where they are finite,
+/// `*_to_target` over the seeds that reached the target (`n` says how many;
+/// a seed that never reached it is left out, not counted as the last round).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    /// Seeds the figures are over.
+    pub n: usize,
+    /// Mean (null when `n` is 0).
+    pub mean: Option<f64>,
+    /// Sample standard deviation, `n − 1` in the denominator (null when
+    /// `n` < 2).
+    pub sd: Option<f64>,
+    /// Smallest.
+    pub min: Option<f64>,
+    /// Largest.
+    pub max: Option<f64>,
+}
+
+impl Spread {
+    /// The spread of `values`, the finite ones only.
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
+        let v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        let n = v.len();
+        if n == 0 {
+            return Self {
+                n,
+                mean: None,
+                sd: None,
+                min: None,
+                max: None,
+            };
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let sd = (n > 1).then(|| {
+            (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64).sqrt()
+        });
+        Self {
+            n,
+            mean: Some(mean),
+            sd,
+            min: v.iter().copied().reduce(f64::min),
+            max: v.iter().copied().reduce(f64::max),
+        }
+    }
+}
+
+/// An experiment's figures over its seeds.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SeedStats {
+    /// Seeds run.
+    pub seeds: usize,
+    /// `R_K`.
+    pub min_residual: Spread,
+    /// The last round's `r_k`.
+    pub final_residual: Spread,
+    /// Over the seeds that reached the target (`n` of them).
+    pub rounds_to_target: Spread,
+    /// Over the seeds that reached the target.
+    pub bits_to_target: Spread,
+    /// Over the seeds that reached the target.
+    pub wire_bytes_to_target: Spread,
+    /// Over the seeds that reached the target with a time.
+    pub seconds_to_target: Spread,
+}
+
+impl SeedStats {
+    /// The stats of `seeds`.
+    pub fn of(seeds: &[SeedFigures]) -> Self {
+        let count = |f: fn(&SeedFigures) -> Option<u64>| {
+            Spread::of(seeds.iter().filter_map(f).map(|v| v as f64))
+        };
+        Self {
+            seeds: seeds.len(),
+            min_residual: Spread::of(seeds.iter().map(|s| s.min_residual)),
+            final_residual: Spread::of(seeds.iter().map(|s| s.final_residual)),
+            rounds_to_target: count(|s| s.rounds_to_target),
+            bits_to_target: count(|s| s.bits_to_target),
+            wire_bytes_to_target: count(|s| s.wire_bytes_to_target),
+            seconds_to_target: Spread::of(seeds.iter().filter_map(|s| s.seconds_to_target)),
+        }
+    }
+}
+
+/// A claim's verdict on one seed.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SeedVerdict {
+    /// The seed.
+    pub seed: u64,
+    /// Its verdict.
+    pub verdict: Verdict,
+    /// Its figures.
     pub evidence: String,
 }
 
@@ -480,17 +767,24 @@ pub fn experiment_summary(
         wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),
         seconds_to_target: progress.hit.map(|h| h.time_s).filter(|t| t.is_finite()),
         time_s: last.map_or(f64::NAN, |r| r.time_s),
-        links: inst.plan.network.as_ref().and_then(|net| {
-            let rounds = last.map_or(0, |r| r.round);
-            let bytes = (codec.payload_len() + HEADER_LEN) as u64;
-            LinkFigures::new(
-                net,
-                &inst.plan.graph,
-                bytes,
-                rounds,
-                last.map_or(0.0, |r| r.time_s),
-            )
-        }),
+        // the figures assume every edge carries one message per round: not
+        // on a graph that changes
+        links: inst
+            .plan
+            .network
+            .as_ref()
+            .filter(|_| inst.plan.changing_graph().is_none())
+            .and_then(|net| {
+                let rounds = last.map_or(0, |r| r.round);
+                let bytes = (codec.payload_len() + HEADER_LEN) as u64;
+                LinkFigures::new(
+                    net,
+                    &inst.plan.graph,
+                    bytes,
+                    rounds,
+                    last.map_or(0.0, |r| r.time_s),
+                )
+            }),
         wall_seconds,
         rounds_per_second: None,
         latency: None,
@@ -498,6 +792,8 @@ pub fn experiment_summary(
         bytes_delivered: None,
         agent_peak_rss_kib: None,
         clock_anomalies: None,
+        seeds: Vec::new(),
+        stats: None,
     }
 }
 
@@ -718,6 +1014,67 @@ mod tests {
                 Remark::Warning(t) => format!("warning: {t}"),
             })
             .collect()
+    }
+
+    fn with_x_star(x: Vec<f64>) -> Summary {
+        let mut s: Summary = serde_json::from_value(serde_json::json!({
+            "cpsgd_version": "0", "partial": false, "engine": "in-process",
+            "transport": "none", "config_source": "x", "agents": 2, "dim": x.len(),
+            "rounds": 1, "seed": 1,
+            "graph": { "kind": "ring", "edges": 1, "max_degree": 1,
+                       "laplacian_lambda2": 2.0, "mixing_spectral_gap": 0.5 },
+            "f_star": 0.5, "optimum_grad_norm": 0.0, "target_residual": 1.0,
+            "wall_seconds": 0.0, "experiments": []
+        }))
+        .expect("a summary");
+        s.x_star = x;
+        s
+    }
+
+    #[test]
+    fn a_large_x_star_goes_beside_the_summary_and_reads_back_to_the_bit() {
+        let dir = std::env::temp_dir().join(format!("cpsgd-x-star-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let d = X_STAR_INLINE_MAX + 1;
+        let x: Vec<f64> = (0..d)
+            .map(|i| (i as f64 * 0.37).sin() * 10f64.powi(i as i32 % 40 - 20))
+            .collect();
+        write(&dir, &with_x_star(x.clone())).unwrap();
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).unwrap())
+                .unwrap();
+        assert!(
+            json.get("x_star").is_none(),
+            "x* is not inline above the size"
+        );
+        assert_eq!(json["x_star_file"], X_STAR_FILE);
+        let back = read(&dir).unwrap();
+        assert_eq!(back.x_star.len(), d);
+        assert!(
+            back.x_star
+                .iter()
+                .zip(&x)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+        // what problem.x_star_file accepts
+        let csv = std::fs::read_to_string(dir.join(X_STAR_FILE)).unwrap();
+        assert_eq!(shared::problem::parse_x_star_csv(&csv, "x", d).unwrap(), x);
+        // a damaged file is an error naming it
+        std::fs::write(dir.join(X_STAR_FILE), "1,2\n").unwrap();
+        let err = format!("{:#}", read(&dir).unwrap_err());
+        assert!(err.contains(X_STAR_FILE), "{err}");
+        // small x* stays inline, and no file is written for it
+        std::fs::remove_file(dir.join(X_STAR_FILE)).unwrap();
+        write(&dir, &with_x_star(vec![0.25, -1.5])).unwrap();
+        assert!(!dir.join(X_STAR_FILE).exists());
+        assert_eq!(read(&dir).unwrap().x_star, [0.25, -1.5]);
+        // a summary does not point outside its folder
+        let mut s = with_x_star(vec![1.0]);
+        s.x_star_file = Some("../x.csv".into());
+        std::fs::write(dir.join(SUMMARY_FILE), serde_json::to_string(&s).unwrap()).unwrap();
+        assert!(format!("{:#}", read(&dir).unwrap_err()).contains("not a file name"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

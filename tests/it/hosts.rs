@@ -6,7 +6,7 @@
 
 use crate::netns::TestNet;
 use crate::support::{
-    Scratch, assert_clean, cpsgd_bin, run_cpsgd, run_with_watchdog, stderr, summary,
+    Scratch, assert_clean, convergence, cpsgd_bin, run_cpsgd, run_with_watchdog, stderr, summary,
 };
 use std::path::Path;
 use std::process::Stdio;
@@ -51,11 +51,11 @@ fn run_in(
     run_with_watchdog(c, crate::support::WATCHDOG)
 }
 
-fn assert_same_trace_files(a: &Path, b: &Path) {
+/// Every experiment's trace, in every column but the measured time.
+fn assert_same_convergence(a: &Path, b: &Path) {
     for e in summary(a)["experiments"].as_array().unwrap() {
         let name = e["name"].as_str().unwrap();
-        let ta = std::fs::read(a.join(name).join("trace.csv")).unwrap();
-        let tb = std::fs::read(b.join(name).join("trace.csv")).unwrap();
+        let (ta, tb) = (convergence(a, name), convergence(b, name));
         assert!(ta.len() > 100, "{name}: empty trace");
         assert!(
             ta == tb,
@@ -104,7 +104,7 @@ fn the_paper_config_over_three_hosts_matches_the_in_process_engine() {
             &["--transport", transport, "--rounds", "400"],
         );
         assert!(o.status.success(), "{transport}: {}", stderr(&o));
-        assert_same_trace_files(&out, &reference);
+        assert_same_convergence(&out, &reference);
         assert_eq!(summary(&out)["transport"], transport);
         assert_clean(&out);
         assert!(
@@ -116,6 +116,42 @@ fn the_paper_config_over_three_hosts_matches_the_in_process_engine() {
     let names = net.names();
     drop(net);
     assert!(!TestNet::exists(&names), "namespaces left behind");
+}
+
+#[test]
+fn a_changing_graph_across_hosts_matches_the_in_process_engine() {
+    // ring 0-…-4 over two hosts: with auto, agents 0, 2, 3 and 4 reach one
+    // neighbour over iceoryx2 and one over zenoh, so a message for one
+    // neighbour alone (a split edge) must go to one side only
+    let Some(net) = TestNet::new("changing", 2) else {
+        return;
+    };
+    let s = Scratch::new("hosts-changing");
+    let outage = "[[dynamics.link_down]]\nbetween = [2, 3]\nrounds = [4, 12]\n\n\
+                  [[dynamics.link_down]]\nbetween = [0, 1]\nrounds = [3, 30]\nevery = 4\n";
+    let graph = "kind = \"ring\"\nagents = 5\ntime_varying = { edge_probability = 0.7 }";
+    let cfg = s.write("ring.toml", &crate::dynamics::config(graph, outage, 30));
+    let reference = s.path().join("in-process");
+    let o = run_cpsgd(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--engine",
+        "in-process",
+        "--out",
+        reference.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let hosts = s.write(
+        "hosts.toml",
+        &hosts_file(&net, &[&[0, 1, 2], &[3, 4]], false),
+    );
+    let out = s.path().join("auto");
+    let o = run_in(&net, &cfg, &hosts, &out, &["--transport", "auto"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_convergence(&out, &reference);
+    assert_clean(&out);
+    assert!(net.pids().is_empty(), "processes left: {:?}", net.pids());
 }
 
 #[test]

@@ -2,6 +2,7 @@
 
 mod bad_input;
 mod cli;
+mod dynamics;
 mod failures;
 mod first_use;
 mod hosts;
@@ -11,5 +12,6 @@ mod observe;
 mod optimum;
 mod processes;
 mod report;
+mod seeds;
 mod support;
 mod sweep;

@@ -1,7 +1,8 @@
 //! `--transport auto`: iceoryx2 for the neighbours on this agent's host,
 //! zenoh for those on other hosts, behind one [`Transport`]. Each message is
 //! encoded once, into the iceoryx2 sample, and the same bytes are put on
-//! zenoh; one `poll(2)` waits for both.
+//! zenoh; a message for some neighbours alone goes only to the sides that
+//! serve one of them. One `poll(2)` waits for both.
 
 use super::iox::IoxTransport;
 use super::zenoh_peer::{ZenohTransport, poll_in};
@@ -44,6 +45,9 @@ pub struct MixedTransport<'a> {
     routes: Vec<Route>,
     have_local: Vec<bool>,
     have_remote: Vec<bool>,
+    /// Scratch: which slots of each side a message is for.
+    to_local: Vec<bool>,
+    to_remote: Vec<bool>,
 }
 
 impl<'a> MixedTransport<'a> {
@@ -60,7 +64,45 @@ impl<'a> MixedTransport<'a> {
             routes,
             have_local: vec![false; nl],
             have_remote: vec![false; nr],
+            to_local: vec![false; nl],
+            to_remote: vec![false; nr],
         }
+    }
+
+    /// Sends to the neighbour slots `to` marks (`None`: all).
+    fn publish<E>(
+        &mut self,
+        mut header: MessageHeader,
+        len: usize,
+        to: Option<&[bool]>,
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        for (slot, r) in self.routes.iter().enumerate() {
+            let t = to.is_none_or(|to| to[slot]);
+            match *r {
+                Route::Local(s) => self.to_local[s] = t,
+                Route::Remote(s) => self.to_remote[s] = t,
+            }
+        }
+        let mut copy = vec![0u8; HEADER_LEN + len];
+        if self.to_local.iter().any(|&t| t) {
+            let sent = self.local.send_to(header, len, &self.to_local, |buf| {
+                fill(buf)?;
+                copy[HEADER_LEN..].copy_from_slice(buf);
+                Ok(())
+            })?;
+            if sent.is_err() {
+                return Ok(sent);
+            }
+        } else if let Err(e) = fill(&mut copy[HEADER_LEN..]) {
+            return Ok(Err(e));
+        }
+        if self.to_remote.iter().any(|&t| t) {
+            header.send_time_ns = clock::now_ns();
+            copy[..HEADER_LEN].copy_from_slice(&header.to_bytes());
+            self.remote.put(copy, Some(&self.to_remote))?;
+        }
+        Ok(Ok(()))
     }
 
     fn split(&mut self, have: &[bool]) {
@@ -82,23 +124,21 @@ impl Transport for MixedTransport<'_> {
 
     fn send<E>(
         &mut self,
-        mut header: MessageHeader,
+        header: MessageHeader,
         len: usize,
         fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
     ) -> Result<Result<(), E>, TransportError> {
-        let mut copy = vec![0u8; HEADER_LEN + len];
-        let sent = self.local.send(header, len, |buf| {
-            fill(buf)?;
-            copy[HEADER_LEN..].copy_from_slice(buf);
-            Ok(())
-        })?;
-        if sent.is_err() {
-            return Ok(sent);
-        }
-        header.send_time_ns = clock::now_ns();
-        copy[..HEADER_LEN].copy_from_slice(&header.to_bytes());
-        self.remote.put(copy)?;
-        Ok(Ok(()))
+        self.publish(header, len, None, fill)
+    }
+
+    fn send_to<E>(
+        &mut self,
+        header: MessageHeader,
+        len: usize,
+        to: &[bool],
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        self.publish(header, len, Some(to), fill)
     }
 
     fn receive<R>(

@@ -34,7 +34,10 @@ pub fn encode_head(h: &Head, out: &mut [u8]) {
     for (i, w) in words32.iter().enumerate() {
         out[i * 4..i * 4 + 4].copy_from_slice(&w.to_le_bytes());
     }
-    for (i, w) in [h.round, h.bits, h.wire_bytes, h.time_ns].iter().enumerate() {
+    for (i, w) in [h.round, h.bits, h.wire_bytes, h.time_ns]
+        .iter()
+        .enumerate()
+    {
         out[16 + i * 8..24 + i * 8].copy_from_slice(&w.to_le_bytes());
     }
 }

@@ -1,10 +1,15 @@
-//! The zenoh transport, for agents on different hosts: each agent puts its
-//! messages on its own key `cpsgd/<prefix>/a<i>` through one reliable
-//! publisher with `CongestionControl::Block` (a full link is back-pressure,
-//! never loss), and subscribes to each neighbour's key. A subscription's
-//! callback queues the sample for the round loop (in order per sender) and
-//! wakes it through an eventfd, so one `poll(2)` can wait for zenoh and
-//! iceoryx2 neighbours at once.
+//! The zenoh transport, for agents on different hosts: agent `i` puts its
+//! messages for neighbour `j` on the key `cpsgd/<prefix>/a<i>/to/a<j>`,
+//! through one reliable publisher per neighbour with
+//! `CongestionControl::Block` (a full link is back-pressure, never loss),
+//! and subscribes to the key of each neighbour's messages for it. One key
+//! per ordered pair keeps the order of a pair's messages (zenoh orders a
+//! publisher's samples), and a message for one neighbour alone (a graph
+//! that changes, [`Transport::send_to`]) crosses the network only to it.
+//! A message for several neighbours is one buffer, shared by their puts. A
+//! subscription's callback queues the sample for the round loop and wakes
+//! it through an eventfd, so one `poll(2)` can wait for zenoh and iceoryx2
+//! neighbours at once.
 //!
 //! Start-up: an agent declares its subscriptions, then its liveliness
 //! token. Declarations travel in order on a link, so once this agent sees
@@ -27,14 +32,15 @@ use std::os::fd::{AsRawFd as _, FromRawFd as _, OwnedFd};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// Messages queued per neighbour before it counts as a protocol breach: a
-/// neighbour is at most one round ahead (two messages, plus an abort
-/// notice), so a correct one never gets near this.
+/// Messages queued per neighbour before it counts as a protocol breach, at
+/// least: on a fixed graph a neighbour is at most one round ahead (two
+/// messages, plus an abort notice), so a correct one never gets near this.
+/// On a changing graph the caller asks for more (`names::outbox_buffer`).
 const INBOX_CAP: usize = 16;
 
-/// The key agent `i` publishes its messages on.
-pub fn outbox_key(prefix: &str, i: usize) -> String {
-    zenoh_session::key(prefix, &format!("a{i}"))
+/// The key agent `i` puts its messages for agent `j` on.
+pub fn outbox_key(prefix: &str, i: usize, j: usize) -> String {
+    zenoh_session::key(prefix, &format!("a{i}/to/a{j}"))
 }
 
 /// The liveliness token of agent `i`.
@@ -93,6 +99,8 @@ struct Slot {
 struct Inbox {
     slots: Mutex<Vec<Slot>>,
     wake: Wake,
+    /// Messages a slot may queue.
+    cap: usize,
 }
 
 impl Inbox {
@@ -105,7 +113,7 @@ impl Inbox {
     fn push(&self, slot: usize, payload: ZBytes) {
         self.with(|s| {
             let s = &mut s[slot];
-            if s.queue.len() >= INBOX_CAP {
+            if s.queue.len() >= self.cap {
                 s.overflow = true;
             } else {
                 s.queue.push_back(payload);
@@ -129,7 +137,8 @@ pub struct ZenohTransport {
     /// Neighbour of each slot this transport serves.
     neighbors: Vec<usize>,
     _session: Session,
-    publisher: ::zenoh::pubsub::Publisher<'static>,
+    /// One per neighbour slot.
+    publishers: Vec<::zenoh::pubsub::Publisher<'static>>,
     _subscribers: Vec<::zenoh::pubsub::Subscriber<()>>,
     _alive: ::zenoh::pubsub::Subscriber<()>,
     _token: ::zenoh::liveliness::LivelinessToken,
@@ -148,18 +157,21 @@ impl std::fmt::Debug for ZenohTransport {
 impl ZenohTransport {
     /// Opens agent `id`'s zenoh side on `session` (listening on its own
     /// endpoint, connected to those of the neighbours it dials): a
-    /// subscription to each of `neighbors` (in slot order), then its
-    /// liveliness token.
+    /// subscription to each of `neighbors` (in slot order) holding up to
+    /// `capacity` messages (at least [`INBOX_CAP`]), a publisher to each,
+    /// then its liveliness token.
     pub fn open(
         session: &Session,
         prefix: &str,
         id: usize,
         neighbors: &[usize],
+        capacity: usize,
     ) -> Result<Self, TransportError> {
         let session = session.clone();
         let inbox = Arc::new(Inbox {
             slots: Mutex::new((0..neighbors.len()).map(|_| Slot::default()).collect()),
             wake: Wake::new()?,
+            cap: capacity.max(INBOX_CAP),
         });
         let zerr = |what: &str, e: ::zenoh::Error| TransportError(format!("{what}: {e}"));
         let mut subscribers = Vec::with_capacity(neighbors.len());
@@ -167,7 +179,7 @@ impl ZenohTransport {
             let inbox = inbox.clone();
             subscribers.push(
                 session
-                    .declare_subscriber(outbox_key(prefix, j))
+                    .declare_subscriber(outbox_key(prefix, j, id))
                     .callback(move |s: Sample| inbox.push(slot, s.payload().clone()))
                     .wait()
                     .map_err(|e| zerr(&format!("cannot subscribe to agent {j}"), e))?,
@@ -196,12 +208,17 @@ impl ZenohTransport {
                 .wait()
                 .map_err(|e| zerr("cannot watch the neighbours' liveliness", e))?
         };
-        let publisher = session
-            .declare_publisher(outbox_key(prefix, id))
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .map_err(|e| zerr("cannot declare the publisher", e))?;
+        let mut publishers = Vec::with_capacity(neighbors.len());
+        for &j in neighbors {
+            publishers.push(
+                session
+                    .declare_publisher(outbox_key(prefix, id, j))
+                    .congestion_control(CongestionControl::Block)
+                    .express(true)
+                    .wait()
+                    .map_err(|e| zerr(&format!("cannot declare the publisher to agent {j}"), e))?,
+            );
+        }
         let token = session
             .liveliness()
             .declare_token(alive_key(prefix, id))
@@ -211,7 +228,7 @@ impl ZenohTransport {
             id,
             neighbors: neighbors.to_vec(),
             _session: session,
-            publisher,
+            publishers,
             _subscribers: subscribers,
             _alive: alive,
             _token: token,
@@ -245,15 +262,40 @@ impl ZenohTransport {
         self.inbox.with(|s| s.iter().all(|s| s.seen))
     }
 
-    /// Sends bytes already laid out as header then payload.
-    pub fn put(&self, message: Vec<u8>) -> Result<(), TransportError> {
-        if self.neighbors.is_empty() {
-            return Ok(());
+    /// Sends bytes already laid out as header then payload to the
+    /// neighbour slots `to` marks (`None`: all); one buffer for all of them.
+    pub fn put(&self, message: Vec<u8>, to: Option<&[bool]>) -> Result<(), TransportError> {
+        let message = ZBytes::from(message);
+        for (slot, p) in self.publishers.iter().enumerate() {
+            if to.is_some_and(|to| !to[slot]) {
+                continue;
+            }
+            p.put(message.clone()).wait().map_err(|e| {
+                TransportError(format!(
+                    "zenoh put to agent {} failed: {e}",
+                    self.neighbors[slot]
+                ))
+            })?;
         }
-        self.publisher
-            .put(message)
-            .wait()
-            .map_err(|e| TransportError(format!("zenoh put failed: {e}")))
+        Ok(())
+    }
+
+    /// Lays out header then payload and puts them to the slots `to` marks.
+    fn publish<E>(
+        &mut self,
+        mut header: MessageHeader,
+        len: usize,
+        to: Option<&[bool]>,
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        let mut msg = vec![0u8; HEADER_LEN + len];
+        if let Err(e) = fill(&mut msg[HEADER_LEN..]) {
+            return Ok(Err(e));
+        }
+        header.send_time_ns = clock::now_ns();
+        msg[..HEADER_LEN].copy_from_slice(&header.to_bytes());
+        self.put(msg, to)?;
+        Ok(Ok(()))
     }
 }
 
@@ -287,18 +329,21 @@ impl Transport for ZenohTransport {
 
     fn send<E>(
         &mut self,
-        mut header: MessageHeader,
+        header: MessageHeader,
         len: usize,
         fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
     ) -> Result<Result<(), E>, TransportError> {
-        let mut msg = vec![0u8; HEADER_LEN + len];
-        if let Err(e) = fill(&mut msg[HEADER_LEN..]) {
-            return Ok(Err(e));
-        }
-        header.send_time_ns = clock::now_ns();
-        msg[..HEADER_LEN].copy_from_slice(&header.to_bytes());
-        self.put(msg)?;
-        Ok(Ok(()))
+        self.publish(header, len, None, fill)
+    }
+
+    fn send_to<E>(
+        &mut self,
+        header: MessageHeader,
+        len: usize,
+        to: &[bool],
+        fill: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<(), E>, TransportError> {
+        self.publish(header, len, Some(to), fill)
     }
 
     fn receive<R>(
@@ -312,7 +357,8 @@ impl Transport for ZenohTransport {
             match s.queue.pop_front() {
                 Some(m) => Ok(Some(m)),
                 None if s.overflow => Err(TransportError(format!(
-                    "agent {peer} sent more than {INBOX_CAP} messages ahead of the round"
+                    "agent {peer} sent more than {} messages ahead of the round",
+                    self.inbox.cap
                 ))),
                 None if s.gone => Err(TransportError(format!(
                     "agent {peer}'s zenoh session closed (it exited, or its host is unreachable)"
@@ -366,4 +412,66 @@ pub fn poll_in(fds: &[i32], timeout: Duration) -> Result<(), TransportError> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::zenoh_session::free_ports;
+    use super::*;
+    use shared::compress::{CodecId, WireFloat};
+    use std::net::{IpAddr, Ipv4Addr};
+
+    const LOOPBACK: IpAddr = IpAddr::V4(Ipv4Addr::LOCALHOST);
+
+    /// The next message of `slot` within `limit`, as (round, recipient).
+    fn next(t: &mut ZenohTransport, slot: usize, limit: Duration) -> Option<(u64, Option<u32>)> {
+        let end = Instant::now() + limit;
+        loop {
+            if let Some(m) = t.receive(slot, |h, _| (h.round, h.recipient())).unwrap() {
+                return Some(m);
+            }
+            let left = end.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return None;
+            }
+            t.wait(&[false], left).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_message_for_one_neighbour_reaches_it_alone() {
+        // a star: agent 0 with neighbours 1 and 2, who dial it
+        let port = free_ports(LOOPBACK, 1).unwrap()[0];
+        let hub = zenoh_session::tcp_endpoint(LOOPBACK, port);
+        let prefix = format!("zenohpeer{}_", std::process::id());
+        let s0 = zenoh_session::open(std::slice::from_ref(&hub), &[]).unwrap();
+        let s1 = zenoh_session::open(&[], std::slice::from_ref(&hub)).unwrap();
+        let s2 = zenoh_session::open(&[], std::slice::from_ref(&hub)).unwrap();
+        let mut t0 = ZenohTransport::open(&s0, &prefix, 0, &[1, 2], 0).unwrap();
+        let mut t1 = ZenohTransport::open(&s1, &prefix, 1, &[0], 0).unwrap();
+        let mut t2 = ZenohTransport::open(&s2, &prefix, 2, &[0], 0).unwrap();
+        let limit = Duration::from_secs(20);
+        for t in [&mut t0, &mut t1, &mut t2] {
+            t.connect(limit).unwrap();
+        }
+        let h = |round| MessageHeader::new(0, 0, round, CodecId::Identity, WireFloat::F32, 4, 0);
+        let fill = |b: &mut [u8]| -> Result<(), ()> {
+            b.fill(7);
+            Ok(())
+        };
+        // round 0 for agent 1 alone, round 1 for both
+        t0.send_to(h(0).to_one(1), 4, &[true, false], fill)
+            .unwrap()
+            .unwrap();
+        t0.send(h(1), 4, fill).unwrap().unwrap();
+        assert_eq!(next(&mut t1, 0, limit), Some((0, Some(1))));
+        assert_eq!(next(&mut t1, 0, limit), Some((1, None)));
+        // agent 2's first message is the shared one: round 0 never came
+        assert_eq!(next(&mut t2, 0, limit), Some((1, None)));
+        assert_eq!(next(&mut t2, 0, Duration::from_millis(200)), None);
+        drop((t0, t1, t2));
+        for s in [s0, s1, s2] {
+            zenoh_session::close(s);
+        }
+    }
 }

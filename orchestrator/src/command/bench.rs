@@ -130,8 +130,15 @@ fn measure(
         bench_payload: Some(payload),
         announce: false,
         hosts: placement.map(|p| p.hosts.clone()),
+        seed: None,
     };
-    let o = process::run(&inst, dir, bin, &opts, &crate::progress::Bars::hidden(1))?;
+    let o = process::run(
+        &inst,
+        &output::Layout::single(dir),
+        bin,
+        &opts,
+        &crate::progress::Bars::hidden(1),
+    )?;
     if let Some(f) = o.failure {
         return Err(f.context(format!("{topology}/{payload}B/{}", transport.name())));
     }

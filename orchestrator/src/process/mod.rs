@@ -43,7 +43,7 @@ pub struct Outcome {
 /// Runs every experiment of `inst` on agent processes.
 pub fn run(
     inst: &Instance,
-    out: &Path,
+    layout: &crate::output::Layout,
     node_bin: &Path,
     opts: &spawn::Options,
     bars: &crate::progress::Bars,
@@ -51,7 +51,7 @@ pub fn run(
     let prefix = names::new_prefix(std::process::id());
     let n = inst.plan.agents();
     let cfg = iox::config(&prefix).map_err(|e| anyhow!("{e}"))?;
-    let watch = write_observer_config(out, &prefix)?;
+    let watch = write_observer_config(&layout.root, &prefix)?;
     if opts.announce && std::io::stderr().is_terminal() {
         eprintln!(
             "watch it with iceoryx2's tools: cd {} && iox2 service list",
@@ -83,7 +83,7 @@ pub fn run(
         };
         let r = supervise(
             inst,
-            out,
+            layout,
             node_bin,
             &prefix,
             opts,
@@ -190,7 +190,7 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
 #[allow(clippy::too_many_arguments)]
 fn supervise(
     inst: &Instance,
-    out: &Path,
+    layout: &crate::output::Layout,
     node_bin: &Path,
     prefix: &str,
     opts: &spawn::Options,
@@ -202,7 +202,10 @@ fn supervise(
     let plan = &inst.plan;
     let mut st = State {
         asm: (0..plan.experiments.len())
-            .map(|i| Assembly::new(inst, i, out, bars.clone()))
+            .map(|i| {
+                let dir = layout.experiment(&inst.plan.experiments[i].name);
+                Assembly::new(inst, i, &dir, bars.clone())
+            })
             .collect::<Result<_>>()?,
         decoder: Decoder::new(RunShape {
             dim: plan.problem.dim,
@@ -219,14 +222,7 @@ fn supervise(
     // agents read their plan from stdin, not from this folder: one on
     // another host needs no copy of it
     let plan_text = inst.plan.config.to_toml().into_bytes();
-    let mut agents = Agents::spawn(
-        node_bin,
-        &plan_text,
-        prefix,
-        opts,
-        launches,
-        &out.join("logs"),
-    )?;
+    let mut agents = Agents::spawn(node_bin, &plan_text, prefix, opts, launches, &layout.logs())?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
     // one pass of the supervision loop drains telemetry for at most this
@@ -322,7 +318,7 @@ fn supervise(
         .asm
         .iter_mut()
         .enumerate()
-        .map(|(i, a)| finalize(inst, i, a, out))
+        .map(|(i, a)| finalize(inst, i, a, layout))
         .collect::<Result<Vec<_>>>()?;
     if failure.is_some() && partial.is_none() {
         partial = Some("an agent failed".into());
@@ -434,7 +430,7 @@ fn finalize(
     inst: &Instance,
     index: usize,
     a: &mut Assembly<'_>,
-    out: &Path,
+    layout: &crate::output::Layout,
 ) -> Result<ExperimentSummary> {
     a.finish_trace()?;
     let complete = a.complete();
@@ -480,7 +476,7 @@ fn finalize(
         .filter_map(|(i, d)| d.as_ref().map(|(_, s)| (i, s)))
         .collect();
     if !stats.is_empty() {
-        let dir = out.join(&inst.plan.experiments[index].name);
+        let dir = layout.experiment(&inst.plan.experiments[index].name);
         summary.latency = Some(write_latency(&dir, &stats)?);
         let rounds = stats.iter().map(|(_, s)| s.rounds).min().unwrap_or(0);
         summary.rounds_per_second = (wall > 0.0).then(|| rounds as f64 / wall);

@@ -60,6 +60,9 @@ pub struct Options {
     pub announce: bool,
     /// The hosts agents run on (none: all on this host).
     pub hosts: Option<shared::hosts::Hosts>,
+    /// The seed the agents run, when it is not the config's (one of
+    /// several seeds of a run).
+    pub seed: Option<u64>,
 }
 
 /// What differs between agents' command lines.
@@ -135,6 +138,9 @@ impl Agents {
             }
             if let Some(b) = opts.bench_payload {
                 cmd.arg("--bench-payload").arg(b.to_string());
+            }
+            if let Some(s) = opts.seed {
+                cmd.arg("--seed").arg(s.to_string());
             }
             let spawned = cmd
                 .arg("--agent")

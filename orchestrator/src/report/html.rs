@@ -1,6 +1,7 @@
 //! `index.html`: one self-contained page (inline CSS and SVG, no script,
 //! nothing fetched) with the run's facts, the paper's claims, the results,
-//! the figures and the resolved config.
+//! the equal-budget table, the figures and the config as written and as
+//! resolved.
 
 use super::load::Run;
 use crate::summary::{ExperimentSummary, OptimumSummary, Remark, Status, Verdict};
@@ -65,6 +66,7 @@ td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; }
 td.num { white-space: nowrap; }
 tbody tr:nth-child(even) td { background: #fafbfc; }
 .scroll { overflow-x: auto; }
+.scroll + .scroll { margin-top: 16px; }
 .verdict { display: inline-block; padding: 1px 8px; border-radius: 10px; font-weight: 600;
   white-space: nowrap; }
 .holds { background: #dff1e3; color: #1c5e2b; }
@@ -98,6 +100,9 @@ figcaption code, p code { font-size: 13px; }
   figure { overflow-x: auto; }
   figure svg { width: 720px; max-width: none; }
 }
+nav.back { margin: 0 0 8px; font-size: 14px; }
+details { margin: 10px 0; }
+details summary { cursor: pointer; color: #2a3a55; }
 pre { background: #f7f8fa; border: 1px solid #e3e6ea; padding: 12px 14px; overflow-x: auto;
   font-size: 13px; line-height: 1.4; }
 "#;
@@ -186,10 +191,21 @@ fn optimum_facts(out: &mut String, o: &OptimumSummary) {
 
 fn header(out: &mut String, run: &Run) {
     let s = &run.summary;
+    // a grid point's page leads back to its sweep (a relative link only)
+    if let Some(link) = s.sweep_page.as_deref().filter(|l| !l.contains(':')) {
+        let _ = write!(
+            out,
+            "<nav class=\"back\"><a href=\"{}\">← the sweep this run is a grid point of</a></nav>",
+            escape(link)
+        );
+    }
     let _ = write!(
         out,
-        "<header><h1>cpsgd run report</h1><p class=\"sub\">{} experiments from {}, written by cpsgd {}</p><dl class=\"facts\">",
-        s.experiments.len(),
+        "<header><h1>cpsgd run report</h1><p class=\"sub\">{} from {}, written by cpsgd {}</p><dl class=\"facts\">",
+        match s.experiments.len() {
+            1 => "1 experiment".to_string(),
+            n => format!("{n} experiments"),
+        },
         escape(&s.config_source),
         escape(&s.cpsgd_version)
     );
@@ -198,7 +214,7 @@ fn header(out: &mut String, run: &Run) {
     fact(out, "agents", &s.agents.to_string());
     fact(out, "dimension d", &s.dim.to_string());
     fact(out, "rounds per experiment", &thousands(s.rounds));
-    fact(out, "seed", &s.seed.to_string());
+    fact(out, "seed", &super::seeds::seed_fact(s));
     fact(
         out,
         "graph",
@@ -327,7 +343,7 @@ fn claims(out: &mut String, run: &Run) {
             escape(&c.claim),
             escape(&c.subject),
             verdict_class(c.verdict),
-            escape(c.verdict.words()),
+            escape(&c.verdict_text()),
             escape(&c.evidence)
         );
     }
@@ -371,6 +387,16 @@ fn results(out: &mut String, run: &Run) {
             .map(|m| format!("<div class=\"err\">{}</div>", escape(m)))
             .unwrap_or_default();
         let never = || "never".to_string();
+        // over seeds: mean ± sd, and how many seeds reached the target
+        let [fin, min, rounds, bits, secs] = super::seeds::cells(e).unwrap_or_else(|| {
+            [
+                sci(e.final_residual),
+                sci(e.min_residual),
+                e.rounds_to_target.map_or_else(never, thousands),
+                e.bits_to_target.map_or_else(never, thousands),
+                seconds_to_target(e),
+            ]
+        });
         let _ = write!(
             out,
             "<tr><td class=\"name\"><strong>{}</strong></td><td>{}</td><td>{}</td>\
@@ -382,11 +408,11 @@ fn results(out: &mut String, run: &Run) {
             escape(&e.algorithm),
             escape(&e.compressor),
             escape(e.status.name()),
-            sci(e.final_residual),
-            sci(e.min_residual),
-            e.rounds_to_target.map_or_else(never, thousands),
-            e.bits_to_target.map_or_else(never, thousands),
-            seconds_to_target(e),
+            fin,
+            min,
+            rounds,
+            bits,
+            secs,
             thousands(e.message_bits),
             thousands(e.payload_bytes as u64),
             thousands(e.message_bytes as u64),
@@ -409,6 +435,7 @@ fn results(out: &mut String, run: &Run) {
         out.push_str("</tr>");
     }
     out.push_str("</tbody></table></div>");
+    super::seeds::results_note(out, s);
     let notes: Vec<String> = run
         .experiments
         .iter()
@@ -445,12 +472,32 @@ fn figures(out: &mut String, figs: &[FigureRef<'_>]) {
 }
 
 fn config(out: &mut String, run: &Run) {
-    out.push_str("<section id=\"config\"><h2>Resolved config</h2>");
+    out.push_str("<section id=\"config\"><h2>Config</h2>");
+    match &run.written {
+        Some(text) => {
+            let _ = write!(
+                out,
+                "<details><summary>The config as written (<code>{}</code>: the file as given, comments \
+                 included; for a grid point of a sweep, the sweep file)</summary><pre>{}</pre></details>",
+                super::WRITTEN_CONFIG,
+                escape(text)
+            );
+        }
+        None => {
+            let _ = write!(
+                out,
+                "<p>The run folder has no <code>{}</code> (the config as written; runs of older versions \
+                 kept only the resolved one).</p>",
+                super::WRITTEN_CONFIG
+            );
+        }
+    }
     match &run.config {
         Some(text) => {
             let _ = write!(
                 out,
-                "<p>The config as run (<code>config.toml</code>: paths absolute, overrides applied).</p><pre>{}</pre>",
+                "<details open><summary>The config as run (<code>config.toml</code>: resolved, paths absolute, \
+                 overrides applied)</summary><pre>{}</pre></details>",
                 escape(text)
             );
         }
@@ -472,6 +519,7 @@ pub fn page(run: &Run, figs: &[FigureRef<'_>]) -> String {
     header(&mut out, run);
     claims(&mut out, run);
     results(&mut out, run);
+    out.push_str(&super::budget::section(run));
     figures(&mut out, figs);
     config(&mut out, run);
     out.push_str("</main></body></html>\n");

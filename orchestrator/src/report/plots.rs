@@ -6,6 +6,7 @@ use super::chart::{
     self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel, Series, Shape,
     decimate, duplicates, truncate,
 };
+use super::html::sci;
 use super::load::{Experiment, Run};
 use super::percentile_axis;
 use anyhow::Result;
@@ -31,6 +32,16 @@ impl ResidualAxis {
             ResidualAxis::Bits => r.bits as f64,
             ResidualAxis::WireBytes => r.wire_bytes as f64,
             ResidualAxis::Time => r.time_s,
+        }
+    }
+
+    /// The unit of a hover text: `round`, `nominal bits`, `wire bytes`, `s`.
+    fn short(self) -> &'static str {
+        match self {
+            ResidualAxis::Round => "round",
+            ResidualAxis::Bits => "nominal bits",
+            ResidualAxis::WireBytes => "wire bytes",
+            ResidualAxis::Time => "s",
         }
     }
 
@@ -99,11 +110,51 @@ fn curves(run: &Run, points: impl Fn(&Experiment) -> Vec<(f64, f64)>) -> Vec<Cur
         .collect()
 }
 
+/// One series per curve that has points, styled by its experiment's
+/// index, with the hover text `hover` gives it: the drawing loop of every
+/// figure whose curves need no legend of their own.
+fn series_of(
+    cs: &[Curve<'_>],
+    style: impl Fn(usize) -> LineStyle,
+    hover: impl Fn(&Curve<'_>) -> String,
+) -> Vec<Series> {
+    cs.iter()
+        .filter(|c| !c.points.is_empty())
+        .map(|c| Series {
+            points: c.points.clone(),
+            styles: vec![style(c.index)],
+            hover: hover(c),
+        })
+        .collect()
+}
+
+/// `name: what = y at <x> x` of the last point, the hover text of a
+/// curve; `x` is `round`, `nominal bits`, `wire bytes` or `s`.
+fn last_point(c: &Curve<'_>, what: &str, x: &str) -> String {
+    let name = &c.experiment.summary.name;
+    match c.points.last() {
+        Some(&(px, py)) => {
+            let at = if px.fract() == 0.0 && (0.0..1e15).contains(&px) {
+                super::html::thousands(px as u64)
+            } else {
+                sci(px)
+            };
+            match x {
+                "s" => format!("{name}: {what} = {} at {at} s", sci(py)),
+                _ => format!("{name}: {what} = {} at {x} {at}", sci(py)),
+            }
+        }
+        None => name.clone(),
+    }
+}
+
 /// Series and legend of curves: identical curves share one striped series
 /// and say so in the legend.
 fn series_and_legend(
     curves: &[Curve<'_>],
     missing: &str,
+    what: &str,
+    x: &str,
 ) -> (Vec<Series>, Vec<LegendEntry>, Vec<String>) {
     let refs: Vec<&[(f64, f64)]> = curves.iter().map(|c| c.points.as_slice()).collect();
     let dups = duplicates(&refs);
@@ -127,6 +178,7 @@ fn series_and_legend(
                     curves[j].experiment.summary.name
                 );
                 series[s].styles.push(style);
+                series[s].hover = format!("{label}; {}", series[s].hover);
                 drawn[k] = Some(s);
             }
             None => {
@@ -134,6 +186,7 @@ fn series_and_legend(
                 series.push(Series {
                     points: pts.clone(),
                     styles: vec![style],
+                    hover: last_point(c, what, x),
                 });
             }
         }
@@ -167,21 +220,37 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             .filter(|&(a, b)| shown(a, b))
             .collect()
     });
-    let (mut series, mut legend, notes) =
-        series_and_legend(&cs, "no positive, finite R_k to draw on a log axis");
+    let (mut series, mut legend, notes) = series_and_legend(
+        &cs,
+        "no positive, finite R_k to draw on a log axis",
+        "last R_k",
+        x.short(),
+    );
     // the raw residual first, so the running minimum is drawn over it
-    let pale: Vec<Series> = raw
+    let pale = series_of(
+        &raw,
+        |i| LineStyle::nth(i).lighter(),
+        |c| last_point(c, "raw r_k, last", x.short()),
+    );
+    // a run over seeds: the spread of R_k behind its median
+    let bands: Vec<Series> = run
+        .experiments
         .iter()
-        .filter(|c| !c.points.is_empty())
-        .map(|c| Series {
-            points: c.points.clone(),
-            styles: vec![LineStyle::nth(c.index).lighter()],
+        .enumerate()
+        .filter_map(|(i, e)| {
+            let outline = super::seeds::band(e, |r| x.of(r), |r| r.min_residual, shown)?;
+            Some(Series {
+                points: outline,
+                styles: vec![LineStyle::nth(i).band()],
+                hover: format!("{}: R_k, min to max over the seeds", e.summary.name),
+            })
         })
         .collect();
     let target = run.summary.target_residual;
     let all_y = series
         .iter()
         .chain(&pale)
+        .chain(&bands)
         .flat_map(|s| s.points.iter().map(|p| p.1));
     let Some(y) = Axis::log(R_DESC, all_y.chain([target])) else {
         let mut lines = vec!["Nothing to draw.".to_string()];
@@ -191,6 +260,7 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
     let all_x = series
         .iter()
         .chain(&pale)
+        .chain(&bands)
         .flat_map(|s| s.points.iter().map(|p| p.0));
     let xa = if log_x {
         Axis::log(&format!("{} (log scale)", x.desc()), all_x)
@@ -217,6 +287,15 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
                     shape: Shape::Circle,
                 },
                 tag: String::new(),
+                hover: format!(
+                    "{}: R_k = {} < {} first at round {} ({} {})",
+                    e.summary.name,
+                    sci(hit.min_residual),
+                    run.summary.target_text(),
+                    hit.round,
+                    sci(x.of(hit)),
+                    x.short()
+                ),
             });
         }
     }
@@ -229,6 +308,16 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
         legend.push(LegendEntry {
             label: target_label(run),
             style: LineStyle::reference(),
+            mark: None,
+        });
+    }
+    if let Some(n) = run.experiments.iter().find_map(|e| e.spread.as_ref()) {
+        legend.push(LegendEntry {
+            label: format!(
+                "lines: medians over {} seeds; band: their smallest to largest R_k",
+                n.seeds
+            ),
+            style: LineStyle::nth(7).band(),
             mark: None,
         });
     }
@@ -249,7 +338,8 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             }),
         });
     }
-    let mut all = pale;
+    let mut all = bands;
+    all.extend(pale);
     all.append(&mut series);
     chart::render(&Figure {
         title: x.title().to_string(),
@@ -284,14 +374,7 @@ pub fn convergence(run: &Run) -> Result<String> {
                 .filter(|&(a, b)| a.is_finite() && b.is_finite() && b > 0.0)
                 .collect()
         });
-        let series: Vec<Series> = cs
-            .iter()
-            .filter(|c| !c.points.is_empty())
-            .map(|c| Series {
-                points: c.points.clone(),
-                styles: vec![LineStyle::nth(c.index)],
-            })
-            .collect();
+        let series = series_of(&cs, LineStyle::nth, |c| last_point(c, ptitle, "round"));
         let y = Axis::log(
             desc,
             series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
@@ -327,7 +410,7 @@ pub fn convergence(run: &Run) -> Result<String> {
     let cs = curves(run, |e| {
         e.trace.iter().map(|r| (r.round as f64, 1.0)).collect()
     });
-    let (_, legend, notes) = series_and_legend(&cs, "no trace rows");
+    let (_, legend, notes) = series_and_legend(&cs, "no trace rows", "", "round");
     if panels.is_empty() {
         let mut lines = vec![
             "Nothing to draw: no positive, finite consensus error or gradient norm.".to_string(),
@@ -370,6 +453,8 @@ pub fn bytes_per_round(run: &Run) -> Result<String> {
     let (series, legend, notes) = series_and_legend(
         &cs,
         "a single trace row: no round to take a difference over",
+        "wire bytes per agent in the last round",
+        "round",
     );
     let title = "Wire bytes per agent per round (headers included)";
     if series.is_empty() {
@@ -467,14 +552,13 @@ pub fn latency(run: &Run) -> Result<String> {
         .flat_map(|c| c.points.iter().map(|p| p.1))
         .collect();
     let panel = |title: &str, cs: &[Curve<'_>]| {
-        let series: Vec<Series> = cs
-            .iter()
-            .filter(|c| !c.points.is_empty())
-            .map(|c| Series {
-                points: c.points.clone(),
-                styles: vec![LineStyle::nth(c.index)],
-            })
-            .collect();
+        let series = series_of(cs, LineStyle::nth, |c| {
+            format!(
+                "{}: {title}, largest {} µs",
+                c.experiment.summary.name,
+                sci(c.points.last().map_or(f64::NAN, |p| p.1))
+            )
+        });
         if series.is_empty() {
             return None;
         }
