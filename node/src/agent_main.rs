@@ -20,7 +20,7 @@ use crate::transport::zenoh_peer::ZenohTransport;
 use crate::transport::zenoh_session;
 use crate::transport::{Transport, TransportKind};
 use clap::Parser;
-use shared::config::{Config, Plan, WaitKind};
+use shared::config::{AgentInputs, Config, Plan, WaitKind};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -103,20 +103,20 @@ where
     };
     signals::install();
     crate::control::watch_stdin();
-    let text = match &args.config {
+    let resolved = match &args.config {
+        // a config file names every agent's files: read them as given
         Some(path) => std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display())),
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))
+            .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
+            .and_then(|mut c| {
+                c.seed = args.seed.unwrap_or(c.seed);
+                Plan::resolve(c).map_err(|e| e.to_string())
+            }),
+        // the orchestrator sends the config and this agent's own data only
         None => crate::control::wait_for_plan(PLAN_TIMEOUT)
-            .and_then(|b| String::from_utf8(b).map_err(|_| "the plan is not UTF-8".to_string())),
+            .and_then(|got| own_plan(&got, id, args.seed)),
     };
-    let plan = match text
-        .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
-        .and_then(|mut c| {
-            if let Some(s) = args.seed {
-                c.seed = s;
-            }
-            Plan::resolve(c).map_err(|e| e.to_string())
-        }) {
+    let plan = match resolved {
         Ok(p) => p,
         Err(e) => {
             eprintln!("agent {id}: bad config: {e}");
@@ -134,6 +134,25 @@ where
             ExitCode::from(1)
         }
     }
+}
+
+/// The plan of agent `id` from what the orchestrator sent: the config,
+/// and the agent's own samples and initial point when it reads files;
+/// `seed` replaces the config's.
+fn own_plan(got: &crate::control::Received, id: usize, seed: Option<u64>) -> Result<Plan, String> {
+    fn utf8<'a>(b: &'a Option<Vec<u8>>, what: &str) -> Result<Option<&'a str>, String> {
+        b.as_deref()
+            .map(|b| std::str::from_utf8(b).map_err(|_| format!("the {what} is not UTF-8")))
+            .transpose()
+    }
+    let text = utf8(&got.plan, "plan")?.unwrap_or("");
+    let inputs = AgentInputs {
+        data: utf8(&got.data, "data")?,
+        x0: utf8(&got.x0, "initial point")?,
+    };
+    let mut config = Config::parse(text).map_err(|e| e.to_string())?;
+    config.seed = seed.unwrap_or(config.seed);
+    Plan::resolve_agent(config, id, inputs).map_err(|e| e.to_string())
 }
 
 /// How long an agent waits for its plan on stdin.

@@ -1,10 +1,14 @@
 //! The orchestrator's hold on an agent it started, through the agent's
 //! stdin (which launch prefixes such as `ip netns exec` and `ssh` pass
 //! on). The orchestrator writes frames, each a tag byte, a little-endian
-//! u32 length and that many bytes:
+//! u64 length and that many bytes:
 //!
-//! - [`PLAN`]: what the agent runs (the run's config), sent first, so an
-//!   agent on another host needs no copy of the run folder;
+//! - [`DATA`], [`X0`]: the agent's own samples (LIBSVM text) and initial
+//!   point (one CSV row), when the config reads files;
+//! - [`PLAN`]: what the agent runs (the run's config, as
+//!   `Plan::agent_share` writes it), after its data: an agent on another
+//!   host needs no copy of the run folder, and no agent reads another
+//!   agent's files;
 //! - [`GO`] (empty): start round 0. The orchestrator sends it once every
 //!   agent has connected, so no agent's first wait for a neighbour
 //!   includes that neighbour's (or its neighbours') start-up.
@@ -13,6 +17,7 @@
 //! may exit. A frame that cannot be read is treated as end of file.
 
 use crate::signals;
+use std::io::Read as _;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -20,45 +25,83 @@ use std::time::{Duration, Instant};
 static GATED: AtomicBool = AtomicBool::new(false);
 static GO_SEEN: AtomicBool = AtomicBool::new(false);
 static CLOSED: AtomicBool = AtomicBool::new(false);
-static PLAN_FRAME: Mutex<Option<Vec<u8>>> = Mutex::new(None);
+static RECEIVED: Mutex<Received> = Mutex::new(Received {
+    plan: None,
+    data: None,
+    x0: None,
+});
 static PLAN_READY: Condvar = Condvar::new();
 
 /// Tag of the frame that releases an agent.
 pub const GO: u8 = b'g';
 /// Tag of the frame that carries the agent's plan.
 pub const PLAN: u8 = b'p';
-/// The largest frame an agent accepts (an agent's data, at most).
-pub const MAX_FRAME: usize = 1 << 31;
+/// Tag of the frame that carries the agent's own samples.
+pub const DATA: u8 = b'd';
+/// Tag of the frame that carries the agent's own initial point.
+pub const X0: u8 = b'x';
+/// Bytes before a frame's payload: the tag and the length.
+const HEAD_LEN: usize = 9;
+
+/// What the orchestrator sent before the start signal.
+#[derive(Debug, Default)]
+pub struct Received {
+    /// The config text.
+    pub plan: Option<Vec<u8>>,
+    /// The agent's samples.
+    pub data: Option<Vec<u8>>,
+    /// The agent's initial point.
+    pub x0: Option<Vec<u8>>,
+}
 
 /// One frame as the orchestrator writes it.
 pub fn frame(tag: u8, payload: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(5 + payload.len());
+    let mut out = Vec::with_capacity(HEAD_LEN + payload.len());
     out.push(tag);
-    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     out.extend_from_slice(payload);
     out
 }
 
 fn read_frames(mut input: impl std::io::Read) -> Result<(), String> {
     loop {
-        let mut head = [0u8; 5];
-        match input.read_exact(&mut head) {
-            Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(()),
-            Err(e) => return Err(e.to_string()),
+        let mut head = [0u8; HEAD_LEN];
+        // end of file between frames is the orchestrator's stop; inside
+        // one, a frame cut short
+        loop {
+            match input.read(&mut head[..1]) {
+                Ok(0) => return Ok(()),
+                Ok(_) => break,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e.to_string()),
+            }
         }
-        let len = u32::from_le_bytes(head[1..5].try_into().expect("4 bytes")) as usize;
-        if len > MAX_FRAME {
-            return Err(format!("a control frame of {len} bytes"));
+        input
+            .read_exact(&mut head[1..])
+            .map_err(|e| format!("a control frame cut short: {e}"))?;
+        let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
+        // read what arrives, not what the length promises: a damaged
+        // length cannot make the agent allocate more than was sent
+        let mut payload = Vec::new();
+        (&mut input)
+            .take(len)
+            .read_to_end(&mut payload)
+            .map_err(|e| e.to_string())?;
+        if payload.len() as u64 != len {
+            return Err(format!(
+                "a control frame cut short: {} of {len} bytes",
+                payload.len()
+            ));
         }
-        let mut payload = vec![0u8; len];
-        input.read_exact(&mut payload).map_err(|e| e.to_string())?;
+        let mut got = RECEIVED.lock().unwrap_or_else(|p| p.into_inner());
         match head[0] {
             GO => GO_SEEN.store(true, Ordering::SeqCst),
             PLAN => {
-                *PLAN_FRAME.lock().unwrap_or_else(|p| p.into_inner()) = Some(payload);
+                got.plan = Some(payload);
                 PLAN_READY.notify_all();
             }
+            DATA => got.data = Some(payload),
+            X0 => got.x0 = Some(payload),
             t => return Err(format!("unknown control frame {t:#04x}")),
         }
     }
@@ -83,13 +126,14 @@ pub fn closed() -> bool {
     CLOSED.load(Ordering::SeqCst)
 }
 
-/// Waits for the plan frame; gives up when stdin closes or after `timeout`.
-pub fn wait_for_plan(timeout: Duration) -> Result<Vec<u8>, String> {
+/// Waits for the plan frame (the agent's data came before it); gives up
+/// when stdin closes or after `timeout`.
+pub fn wait_for_plan(timeout: Duration) -> Result<Received, String> {
     let start = Instant::now();
-    let mut g = PLAN_FRAME.lock().unwrap_or_else(|p| p.into_inner());
+    let mut g = RECEIVED.lock().unwrap_or_else(|p| p.into_inner());
     loop {
-        if let Some(p) = g.take() {
-            return Ok(p);
+        if g.plan.is_some() {
+            return Ok(std::mem::take(&mut *g));
         }
         if closed() {
             return Err("stdin closed before the orchestrator sent the plan".into());
@@ -132,9 +176,13 @@ mod tests {
 
     #[test]
     fn bad_frames_are_errors_not_panics() {
-        assert!(read_frames(&b"x\0\0\0\0"[..]).is_err(), "unknown tag");
-        assert!(read_frames(&b"p\x05\0\0\0ab"[..]).is_err(), "cut short");
-        assert!(read_frames(&b"p\xff\xff\xff\xff"[..]).is_err(), "too long");
+        assert!(read_frames(&frame(b'?', b"")[..]).is_err(), "unknown tag");
+        let mut cut = frame(PLAN, b"abcde");
+        cut.truncate(cut.len() - 3);
+        assert!(read_frames(&cut[..]).is_err(), "cut short");
+        // a length of 2^64 - 1 with nothing behind it allocates nothing
+        assert!(read_frames(&b"d\xff\xff\xff\xff\xff\xff\xff\xff"[..]).is_err());
+        assert!(read_frames(&b"p\x01"[..]).is_err(), "a head cut short");
         assert_eq!(read_frames(&b""[..]), Ok(()));
     }
 }

@@ -318,3 +318,95 @@ fn bad_hosts_files_are_refused_with_one_line() {
         let _ = std::fs::remove_dir_all(&out);
     }
 }
+
+/// Whether this process may give a child a mount namespace of its own
+/// (root, or a kernel that lets it).
+fn can_unshare_mounts() -> bool {
+    std::process::Command::new("unshare")
+        .args(["--mount", "true"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+#[test]
+fn agents_read_no_data_file_only_what_the_orchestrator_sends() {
+    if !can_unshare_mounts() {
+        eprintln!("skipped: cannot create a mount namespace here");
+        return;
+    }
+    // LIBSVM files and x0 rows with values whose shortest decimal form is
+    // long; every agent starts with an empty tmpfs over their folder, so
+    // an agent that opened any data file (its own or another's) fails
+    let s = Scratch::new("own-data");
+    let (n, d, m) = (4, 5, 12);
+    std::fs::create_dir(s.path().join("data")).unwrap();
+    let mut files = Vec::new();
+    let mut x0 = String::new();
+    for a in 0..n {
+        let mut text = String::new();
+        for k in 0..m {
+            let label = if (a + k) % 3 == 0 { "-1" } else { "+1" };
+            text += label;
+            for j in 0..d {
+                if (a + 2 * k + j) % 4 != 0 {
+                    let v = ((a * 7 + k * 3 + j) as f64 / 3.0).sin() * 1.7e-1;
+                    text += &format!(" {}:{v}", j + 1);
+                }
+            }
+            text += "\n";
+        }
+        files.push(format!("\"data/a{a}.svm\""));
+        s.write(&format!("data/a{a}.svm"), &text);
+        let row: Vec<String> = (0..d)
+            .map(|j| format!("{}", ((a + j) as f64 / 7.0).cos()))
+            .collect();
+        x0 += &(row.join(",") + "\n");
+    }
+    s.write("data/x0.csv", &x0);
+    let cfg = s.write(
+        "own.toml",
+        &format!(
+            "rounds = 40\nseed = 3\n[problem]\nkind = \"logistic-nonconvex\"\n\
+             data_files = [{}]\nx0_file = \"data/x0.csv\"\n[graph]\nkind = \"ring\"\nagents = {n}\n\
+             [[experiment]]\nname = \"cp\"\nalgorithm = \"cp-sgd\"\ncompressor = {{ kind = \"top-k\", k = 2 }}\n\
+             gamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n",
+            files.join(", ")
+        ),
+    );
+    let reference = s.path().join("in-process");
+    let o = run_cpsgd(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--engine",
+        "in-process",
+        "--out",
+        reference.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let data = s.path().join("data");
+    let hide = "mount -t tmpfs cpsgd-hidden \"$0\" && exec \"$@\"";
+    let hosts = s.write(
+        "hosts.toml",
+        &format!(
+            "[[host]]\nname = \"hidden\"\nlaunch = [\"unshare\", \"--mount\", \"sh\", \"-c\", {hide:?}, {:?}]\n\
+             address = \"127.0.0.1\"\nagents = [0, 1, 2, 3]\n",
+            data.to_str().unwrap()
+        ),
+    );
+    let out = s.path().join("processes");
+    let mut c = std::process::Command::new(cpsgd_bin());
+    c.args(["run"])
+        .arg(&cfg)
+        .arg("--hosts")
+        .arg(&hosts)
+        .args(["--transport", "zenoh", "-q", "--out"])
+        .arg(&out)
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::null());
+    let o = run_with_watchdog(c, crate::support::WATCHDOG);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_convergence(&out, &reference);
+    assert_clean(&out);
+}

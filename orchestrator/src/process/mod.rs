@@ -219,10 +219,11 @@ fn supervise(
         timeouts: vec![None; n],
         error: None,
     };
-    // agents read their plan from stdin, not from this folder: one on
-    // another host needs no copy of it
-    let plan_text = inst.plan.config.to_toml().into_bytes();
-    let mut agents = Agents::spawn(node_bin, &plan_text, prefix, opts, launches, &layout.logs())?;
+    // agents read their plan and their own data from stdin, not from
+    // this folder or the data files: one on another host needs no copy of
+    // them, and no agent parses another agent's data
+    let share = |i: usize| agent_frames(&inst.plan, i);
+    let mut agents = Agents::spawn(node_bin, &share, prefix, opts, launches, &layout.logs())?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
     // one pass of the supervision loop drains telemetry for at most this
@@ -329,6 +330,22 @@ fn supervise(
         failure,
         leftovers: Vec::new(),
     })
+}
+
+/// The control frames of agent `i`: its own data and initial point (when
+/// the config reads files), then the config it runs.
+fn agent_frames(plan: &shared::config::Plan, i: usize) -> Vec<u8> {
+    use node::control::{DATA, PLAN, X0, frame};
+    let share = plan.agent_share(i);
+    let mut out = Vec::new();
+    if let Some(d) = &share.data {
+        out.extend_from_slice(&frame(DATA, d.as_bytes()));
+    }
+    if let Some(x) = &share.x0 {
+        out.extend_from_slice(&frame(X0, x.as_bytes()));
+    }
+    out.extend_from_slice(&frame(PLAN, share.config.to_toml().as_bytes()));
+    out
 }
 
 /// Explains the first agent failure. When agents time out waiting, the

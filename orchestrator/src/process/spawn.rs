@@ -87,12 +87,12 @@ pub struct Agents {
 impl Agents {
     /// Starts one agent per launch. Each gets its own process group (a
     /// Ctrl-C in the terminal reaches only the orchestrator, which then
-    /// stops them in order), a stdin pipe it watches (first `plan`, the
-    /// run's config; EOF: the orchestrator is done with it, or gone), and
-    /// its stderr in `logs/agent-<i>.log`.
+    /// stops them in order), a stdin pipe it watches (first `share(i)`,
+    /// the framed config and own data of agent `i`; EOF: the orchestrator
+    /// is done with it, or gone), and its stderr in `logs/agent-<i>.log`.
     pub fn spawn(
         bin: &Path,
-        plan: &[u8],
+        share: &dyn Fn(usize) -> Vec<u8>,
         prefix: &str,
         opts: &Options,
         launches: &[AgentLaunch],
@@ -170,11 +170,12 @@ impl Agents {
         }
         // every agent reads its plan from stdin as soon as it runs, so the
         // writes finish while the later agents start
-        let framed = node::control::frame(node::control::PLAN, plan);
-        for s in agents.stdins.iter_mut().flatten() {
+        for (i, s) in agents.stdins.iter_mut().enumerate() {
             use std::io::Write as _;
-            // an agent that is gone is noticed by `poll`
-            let _ = s.write_all(&framed).and_then(|()| s.flush());
+            if let Some(s) = s {
+                // an agent that is gone is noticed by `poll`
+                let _ = s.write_all(&share(i)).and_then(|()| s.flush());
+            }
         }
         for (i, c) in agents.children.iter().enumerate() {
             who.push_str(&format!("agent {i} {}\n", c.id()));

@@ -16,7 +16,9 @@ mod syntax;
 
 pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, MAX_STARTS, OptimumConfig, OptimumSpec};
 
-pub use resolve::{DataSource, InitialPoints, MAX_SEEDS, Plan, ProblemSpec};
+pub use resolve::{
+    AgentInputs, AgentShare, DataSource, InitialPoints, MAX_SEEDS, Plan, ProblemSpec,
+};
 pub use schema::{
     ComputeName, Config, DelayConfig, DynamicsConfig, ExperimentConfig, GraphConfig, GraphKind,
     LinkConfig, LinkDownConfig, NetworkConfig, OracleName, PAPER_CONFIG, Param, ProblemConfig,

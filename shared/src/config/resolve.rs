@@ -8,6 +8,7 @@ use crate::compress::CompressorSpec;
 use crate::graph::Graph;
 use crate::problem::{
     DataError, LocalProblem, Loss, OracleKind, Problem, parse_libsvm, parse_x0_csv, synthetic,
+    write_csv_row, write_libsvm,
 };
 use crate::rng::{self, Purpose};
 use crate::schedule::Schedule;
@@ -23,6 +24,14 @@ pub enum DataSource {
     },
     /// Parsed from files (one per agent), kept in memory.
     Files(Vec<Arc<LocalProblem>>),
+    /// One agent's own file, given with its plan: the plan of an agent
+    /// process holds no other agent's data.
+    Own {
+        /// The agent.
+        agent: usize,
+        /// Its objective.
+        local: Arc<LocalProblem>,
+    },
 }
 
 /// Where the initial points come from.
@@ -32,6 +41,54 @@ pub enum InitialPoints {
     UnitCube,
     /// Parsed from a CSV file.
     File(Vec<Vec<f64>>),
+    /// One agent's row of that file, given with its plan.
+    Own {
+        /// The agent.
+        agent: usize,
+        /// Its initial point.
+        x0: Vec<f64>,
+    },
+}
+
+/// What an agent process is given in place of the input files a config
+/// names: its own share only, so no agent reads (or needs) another
+/// agent's files, and start-up is O(n) over the run.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AgentInputs<'a> {
+    /// Its samples as LIBSVM text (with `problem.data_files`).
+    pub data: Option<&'a str>,
+    /// Its initial point as one CSV row (with `problem.x0_file`).
+    pub x0: Option<&'a str>,
+}
+
+/// An agent's share of a plan, as [`Plan::agent_share`] builds it.
+#[derive(Debug, Clone)]
+pub struct AgentShare {
+    /// The config the agent runs.
+    pub config: Config,
+    /// Its samples as LIBSVM text, when the config reads data files.
+    pub data: Option<String>,
+    /// Its initial point as a CSV row, when the config reads an x0 file.
+    pub x0: Option<String>,
+}
+
+impl AgentShare {
+    /// The inputs for [`Plan::resolve_agent`].
+    pub fn inputs(&self) -> AgentInputs<'_> {
+        AgentInputs {
+            data: self.data.as_deref(),
+            x0: self.x0.as_deref(),
+        }
+    }
+}
+
+/// Whose inputs a resolve reads.
+#[derive(Debug, Clone, Copy)]
+enum Scope<'a> {
+    /// Every file the config names (the orchestrator, the in-process engine).
+    All,
+    /// One agent's share, given.
+    Agent(usize, AgentInputs<'a>),
 }
 
 /// The resolved problem.
@@ -360,6 +417,23 @@ impl Plan {
     /// Validates `config` (paths already absolute) and reads every input
     /// file it names.
     pub fn resolve(config: Config) -> Result<Self, ConfigError> {
+        Self::resolve_scoped(config, Scope::All)
+    }
+
+    /// The plan of agent `agent`'s process: `config` as the orchestrator
+    /// resolved it (with `problem.dim` set when it reads data files), and
+    /// the agent's own data and initial point in place of the files. No
+    /// file is read; the plan answers [`Plan::local_problem`] and
+    /// [`Plan::initial_point`] for this agent only.
+    pub fn resolve_agent(
+        config: Config,
+        agent: usize,
+        inputs: AgentInputs<'_>,
+    ) -> Result<Self, ConfigError> {
+        Self::resolve_scoped(config, Scope::Agent(agent, inputs))
+    }
+
+    fn resolve_scoped(config: Config, scope: Scope<'_>) -> Result<Self, ConfigError> {
         let c = &config;
         if c.rounds == 0 {
             return Err(invalid("rounds", "must be at least 1"));
@@ -404,6 +478,14 @@ impl Plan {
             .transpose()?;
         let dynamics = super::dynamics::resolve(c, &graph)?;
         let n = graph.len();
+        if let Scope::Agent(a, _) = scope
+            && a >= n
+        {
+            return Err(invalid(
+                "graph",
+                format!("agent {a}: the graph has only {n} agents"),
+            ));
+        }
         let p = &c.problem;
         let loss = p.kind.loss();
         let lambda = non_negative(
@@ -465,47 +547,71 @@ impl Plan {
                     ));
                 }
                 let dim = p.dim.map(|d| d as usize);
-                let mut parsed = Vec::with_capacity(n);
-                for f in files {
-                    parsed.push((f, parse_libsvm(&read(f)?, f, dim, loss)?));
-                }
-                let d = match dim {
-                    Some(d) => d,
-                    None => {
-                        let (f0, first) = &parsed[0];
-                        for (f, data) in &parsed[1..] {
-                            if data.max_index != first.max_index {
-                                return Err(ConfigError::Data(DataError::Shape {
-                                    file: f.to_string(),
-                                    reason: format!(
-                                        "{} features, but {f0} has {}; set problem.dim if the files are sparse",
-                                        data.max_index, first.max_index
-                                    ),
-                                }));
-                            }
-                        }
-                        first.max_index
+                if let Scope::Agent(agent, inputs) = scope {
+                    let d = dim.ok_or_else(|| {
+                        invalid("problem.dim", "an agent's plan must give the dimension")
+                    })?;
+                    let f = &files[agent];
+                    let text = inputs.data.ok_or_else(|| {
+                        invalid(
+                            "problem.data_files",
+                            format!("agent {agent}: its data did not come with its plan"),
+                        )
+                    })?;
+                    let x = parse_libsvm(text, f, Some(d), loss)?;
+                    let m = x.targets.len();
+                    let local = Arc::new(LocalProblem {
+                        loss,
+                        lambda,
+                        alpha,
+                        dim: d,
+                        features: x.features,
+                        targets: x.targets,
+                    });
+                    (DataSource::Own { agent, local }, d, m)
+                } else {
+                    let mut parsed = Vec::with_capacity(n);
+                    for f in files {
+                        parsed.push((f, parse_libsvm(&read(f)?, f, dim, loss)?));
                     }
-                };
-                let min_m = parsed
-                    .iter()
-                    .map(|(_, x)| x.targets.len())
-                    .min()
-                    .unwrap_or(0);
-                let locals = parsed
-                    .into_iter()
-                    .map(|(_, x)| {
-                        Arc::new(LocalProblem {
-                            loss,
-                            lambda,
-                            alpha,
-                            dim: d,
-                            features: x.features,
-                            targets: x.targets,
+                    let d = match dim {
+                        Some(d) => d,
+                        None => {
+                            let (f0, first) = &parsed[0];
+                            for (f, data) in &parsed[1..] {
+                                if data.max_index != first.max_index {
+                                    return Err(ConfigError::Data(DataError::Shape {
+                                        file: f.to_string(),
+                                        reason: format!(
+                                            "{} features, but {f0} has {}; set problem.dim if the files are sparse",
+                                            data.max_index, first.max_index
+                                        ),
+                                    }));
+                                }
+                            }
+                            first.max_index
+                        }
+                    };
+                    let min_m = parsed
+                        .iter()
+                        .map(|(_, x)| x.targets.len())
+                        .min()
+                        .unwrap_or(0);
+                    let locals = parsed
+                        .into_iter()
+                        .map(|(_, x)| {
+                            Arc::new(LocalProblem {
+                                loss,
+                                lambda,
+                                alpha,
+                                dim: d,
+                                features: x.features,
+                                targets: x.targets,
+                            })
                         })
-                    })
-                    .collect();
-                (DataSource::Files(locals), d, min_m)
+                        .collect();
+                    (DataSource::Files(locals), d, min_m)
+                }
             }
             None => {
                 let m = p.samples_per_agent.unwrap_or(200);
@@ -558,11 +664,29 @@ impl Plan {
                 }
             }
         };
-        let x0 = match &p.x0_file {
-            Some(f) => InitialPoints::File(parse_x0_csv(&read(f)?, f, n, dim)?),
-            None => InitialPoints::UnitCube,
+        let x0 = match (&p.x0_file, scope) {
+            (Some(f), Scope::All) => InitialPoints::File(parse_x0_csv(&read(f)?, f, n, dim)?),
+            (Some(f), Scope::Agent(agent, inputs)) => {
+                let text = inputs.x0.ok_or_else(|| {
+                    invalid(
+                        "problem.x0_file",
+                        format!("agent {agent}: its initial point did not come with its plan"),
+                    )
+                })?;
+                let mut rows = parse_x0_csv(text, f, 1, dim)?;
+                InitialPoints::Own {
+                    agent,
+                    x0: rows.remove(0),
+                }
+            }
+            (None, _) => InitialPoints::UnitCube,
         };
-        let optimum = super::optimum::resolve(p.optimum.as_ref(), p.x_star_file.as_deref(), dim)?;
+        // x* is the orchestrator's: an agent never reads its file
+        let x_star_file = match scope {
+            Scope::All => p.x_star_file.as_deref(),
+            Scope::Agent(..) => None,
+        };
+        let optimum = super::optimum::resolve(p.optimum.as_ref(), x_star_file, dim)?;
         if c.experiments.is_empty() {
             return Err(invalid("experiment", "the config has no [[experiment]]"));
         }
@@ -627,6 +751,10 @@ impl Plan {
         let p = &self.problem;
         match &p.data {
             DataSource::Files(locals) => locals[agent].clone(),
+            DataSource::Own { agent: own, local } => {
+                assert_eq!(*own, agent, "an agent's plan holds only its own data");
+                local.clone()
+            }
             DataSource::Synthetic { samples } => Arc::new(synthetic(
                 p.loss,
                 p.lambda,
@@ -639,11 +767,13 @@ impl Plan {
         }
     }
 
-    /// Samples of every agent together.
+    /// Samples of every agent together (in an agent's plan: its own).
     pub fn total_samples(&self) -> usize {
         match &self.problem.data {
             DataSource::Synthetic { samples } => samples * self.agents(),
             DataSource::Files(locals) => locals.iter().map(|l| l.samples()).sum(),
+            // an agent's plan knows its own samples only
+            DataSource::Own { local, .. } => local.samples(),
         }
     }
 
@@ -664,6 +794,29 @@ impl Plan {
         })
     }
 
+    /// What agent `agent`'s process is given: the config it runs (the
+    /// dimension made explicit, since no other agent's file is there to
+    /// infer it from) and its own data and initial point, for
+    /// [`Plan::resolve_agent`].
+    pub fn agent_share(&self, agent: usize) -> AgentShare {
+        let mut config = self.config.clone();
+        config.problem.dim = Some(self.problem.dim as u64);
+        let data = matches!(
+            self.problem.data,
+            DataSource::Files(_) | DataSource::Own { .. }
+        )
+        .then(|| {
+            let local = self.local_problem(agent);
+            write_libsvm(&local.features, &local.targets, local.dim)
+        });
+        let x0 = matches!(
+            self.problem.x0,
+            InitialPoints::File(_) | InitialPoints::Own { .. }
+        )
+        .then(|| write_csv_row(&self.initial_point(agent)));
+        AgentShare { config, data, x0 }
+    }
+
     /// The global objective.
     pub fn global_problem(&self) -> Problem {
         Problem {
@@ -675,6 +828,10 @@ impl Plan {
     pub fn initial_point(&self, agent: usize) -> Vec<f64> {
         match &self.problem.x0 {
             InitialPoints::File(rows) => rows[agent].clone(),
+            InitialPoints::Own { agent: own, x0 } => {
+                assert_eq!(*own, agent, "an agent's plan holds only its own x0");
+                x0.clone()
+            }
             InitialPoints::UnitCube => {
                 let mut r = rng::stream(self.config.seed, agent as u64, Purpose::InitialPoint);
                 (0..self.problem.dim)

@@ -162,6 +162,32 @@ fn data_files_are_loaded_and_checked() {
     let plan = Plan::resolve(Config::parse(&with_files(&files)).unwrap()).unwrap();
     assert_eq!(plan.problem.dim, 3);
     assert_eq!(plan.local_problem(1).targets, vec![1.0, -1.0, -1.0]);
+    // an agent's plan holds its own share only, and reads no file
+    let x0 = dir.join("x0.csv");
+    std::fs::write(&x0, "0.5,1,2\n3,4,5\n-0.25,0,1e-3\n6,7,8\n").unwrap();
+    let text = with_files(&files).replace(
+        "[graph]",
+        &format!("x0_file = {:?}\n\n[graph]", x0.to_string_lossy()),
+    );
+    let full = Plan::resolve(Config::parse(&text).unwrap()).unwrap();
+    let shares: Vec<_> = (0..4).map(|i| full.agent_share(i)).collect();
+    std::fs::remove_file(&x0).unwrap();
+    for f in &files {
+        std::fs::rename(f, format!("{f}.gone")).unwrap();
+    }
+    for (i, share) in shares.iter().enumerate() {
+        let own = Plan::resolve_agent(share.config.clone(), i, share.inputs()).unwrap();
+        assert_eq!(own.local_problem(i), full.local_problem(i));
+        assert_eq!(own.initial_point(i), full.initial_point(i));
+        assert!(matches!(own.problem.data, DataSource::Own { agent, .. } if agent == i));
+    }
+    let e = Plan::resolve_agent(shares[1].config.clone(), 1, Default::default()).unwrap_err();
+    assert!(e.to_string().contains("problem.data_files"), "{e}");
+    let e = Plan::resolve_agent(shares[1].config.clone(), 9, shares[1].inputs()).unwrap_err();
+    assert!(e.to_string().contains("only 4 agents"), "{e}");
+    for f in &files {
+        std::fs::rename(format!("{f}.gone"), f).unwrap();
+    }
     // one file too few
     assert!(err_of(&with_files(&files[..3])).contains("problem.data_files"));
     // a file with another dimension

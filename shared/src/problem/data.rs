@@ -284,9 +284,49 @@ pub fn parse_x_star_csv(text: &str, file: &str, dim: usize) -> Result<Vec<f64>, 
     }
 }
 
+/// LIBSVM text of parsed samples, read back by [`parse_libsvm`] to the
+/// same bits: every stored value (a zero too, when its sign bit is set) in
+/// Rust's shortest round-trip form. How an agent's own data travel to it.
+pub fn write_libsvm(features: &[f64], targets: &[f64], dim: usize) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::with_capacity(targets.len() * (8 + dim.min(64) * 12));
+    for (i, t) in targets.iter().enumerate() {
+        let _ = write!(out, "{t}");
+        for (j, v) in features[i * dim..(i + 1) * dim].iter().enumerate() {
+            if v.to_bits() != 0 {
+                let _ = write!(out, " {}:{v}", j + 1);
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// One CSV row of `x`, read back by [`parse_x0_csv`] to the same bits.
+pub fn write_csv_row(x: &[f64]) -> String {
+    let cells: Vec<String> = x.iter().map(|v| v.to_string()).collect();
+    let mut row = cells.join(",");
+    row.push('\n');
+    row
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn written_samples_and_rows_read_back_to_the_same_bits() {
+        let features = [0.1, -0.0, 0.0, 1e-300, 3.0, f64::MAX, -2.5e17, 0.0, 7.0];
+        let targets = [1.0, -1.0, -1.0];
+        let text = write_libsvm(&features, &targets, 3);
+        let back = parse_libsvm(&text, "f", Some(3), Loss::Logistic).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back.features), bits(&features));
+        assert_eq!(back.targets, targets);
+        let x = [0.1 + 0.2, -1e-310, 12345.678, -0.0];
+        let rows = parse_x0_csv(&write_csv_row(&x), "x", 1, 4).unwrap();
+        assert_eq!(bits(&rows[0]), bits(&x));
+    }
 
     #[test]
     fn libsvm_parses_sparse_lines_and_maps_labels() {

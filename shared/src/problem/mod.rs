@@ -12,7 +12,9 @@ mod oracle;
 mod synthetic;
 
 pub use curvature::{Curvature, PointKind, hessian_extremes};
-pub use data::{DataError, parse_libsvm, parse_x_star_csv, parse_x0_csv};
+pub use data::{
+    DataError, parse_libsvm, parse_x_star_csv, parse_x0_csv, write_csv_row, write_libsvm,
+};
 pub use hessian::HessianAt;
 pub use newton_cg::{Descent, MAX_ITERATIONS, Stop, newton_cg};
 pub use optimum::{
