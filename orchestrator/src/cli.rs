@@ -35,7 +35,7 @@ pub enum Command {
         /// The run folder (holding summary.json).
         dir: PathBuf,
     },
-    /// Compare transports end to end: iceoryx2 against Unix sockets.
+    /// Compare transports end to end: iceoryx2, Unix sockets and zenoh.
     Bench(BenchArgs),
     /// Remove shared memory left by cpsgd runs that died.
     Clean,
@@ -80,6 +80,10 @@ pub struct RunArgs {
     /// How agents exchange messages (process engine).
     #[arg(long, value_enum, default_value_t = TransportKind::Iceoryx2)]
     pub transport: TransportKind,
+    /// Run the agents on the hosts of this file (see the README's Several
+    /// hosts).
+    #[arg(long)]
+    pub hosts: Option<PathBuf>,
     /// Override `rounds` (0 is left to the config's validation).
     #[arg(long, value_parser = whole_number, allow_hyphen_values = true)]
     pub rounds: Option<u64>,
@@ -143,6 +147,11 @@ pub struct BenchArgs {
     /// processes land on cores is luck on a small machine).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub repeat: u32,
+    /// Place the agents on the hosts of this file and measure zenoh and
+    /// auto across them (repeatable: each topology takes the first file
+    /// that fits its number of agents; a topology no file fits is skipped).
+    #[arg(long)]
+    pub hosts: Vec<PathBuf>,
     /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
     #[arg(long)]
     pub node_bin: Option<PathBuf>,

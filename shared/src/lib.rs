@@ -12,6 +12,7 @@ pub mod config;
 pub mod dynamics;
 pub mod engine;
 pub mod graph;
+pub mod hosts;
 pub mod links;
 pub mod metrics;
 pub mod problem;

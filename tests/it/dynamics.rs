@@ -5,7 +5,7 @@ use crate::support::{Scratch, assert_clean, run_cpsgd, stderr, summary};
 use std::path::Path;
 
 /// CP-SGD, PD-SGD, DSGD and Choco-SGD on `graph`, with `extra` keys.
-fn config(graph: &str, extra: &str, rounds: u64) -> String {
+pub fn config(graph: &str, extra: &str, rounds: u64) -> String {
     format!(
         "rounds = {rounds}\nseed = 5\n[problem]\nkind = \"logistic-nonconvex\"\ndim = 8\n\
          samples_per_agent = 30\nnoise_variance = 0.5\n[graph]\n{graph}\n{extra}\n\
@@ -47,7 +47,7 @@ fn a_changing_graph_gives_the_same_trajectory_in_both_engines() {
     let s = Scratch::new("dynamics-equiv");
     let outage = "[[dynamics.link_down]]\nbetween = [1, 2]\nrounds = [5, 15]\n\n\
                   [[dynamics.link_down]]\nbetween = [0, 4]\nrounds = [3, 30]\nevery = 4\n";
-    // Unix sockets once: their path differs (recipients only); the runs
+    // Unix sockets and zenoh once: their path differs (recipients only); the runs
     // stay few, beside the other process tests on a 2-core host
     for (tag, graph, extra, transports) in [
         (
@@ -66,7 +66,8 @@ fn a_changing_graph_gives_the_same_trajectory_in_both_engines() {
             "edges",
             "kind = \"ring\"\nagents = 5\ntime_varying = { edge_probability = 0.6 }",
             outage,
-            &["iceoryx2"][..],
+            // zenoh addresses a split edge's own message to its neighbour
+            &["iceoryx2", "zenoh"][..],
         ),
         // outages alone, on modelled links: links gate rounds, never the math
         (

@@ -1,5 +1,7 @@
 //! `cpsgd bench`: the end-to-end transport comparison. iceoryx2 (adaptive
-//! spin-then-block, and plain blocking) against Unix-domain sockets, on a
+//! spin-then-block, and plain blocking) against Unix-domain sockets and
+//! zenoh over loopback TCP (or, with `--hosts`, zenoh and auto across
+//! hosts), on a
 //! 2-agent ping-pong and the paper's 6-agent graph, at 64 B, 4 KiB and
 //! 1 MiB payloads, exchange only (no gradient, no codec), all in one run on
 //! the same machine. Writes JSON; `--compare` checks it against a baseline.
@@ -34,16 +36,22 @@ pub struct Case {
     pub round_time_p99_us: f64,
     /// Median message latency, µs.
     pub message_p50_us: f64,
+    /// The hosts file the agents were placed by (none: this host).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hosts: Option<String>,
 }
 
 impl Case {
     fn key(&self) -> String {
         format!(
-            "{}/{}B/{}/{}",
+            "{}/{}B/{}/{}{}",
             self.topology,
             self.payload_bytes,
             self.transport.name(),
-            self.wait.name()
+            self.wait.name(),
+            self.hosts
+                .as_deref()
+                .map_or(String::new(), |h| format!("@{h}"))
         )
     }
 }
@@ -58,6 +66,9 @@ pub struct Ratio {
     /// Median round time of UDS over that of iceoryx2 (spin-then-block):
     /// above 1, iceoryx2 is faster.
     pub uds_over_iceoryx2_p50: f64,
+    /// The same for zenoh over loopback TCP (absent in older reports).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zenoh_over_iceoryx2_p50: Option<f64>,
 }
 
 /// The file `cpsgd bench` writes.
@@ -85,6 +96,20 @@ fn config(topology: &str, rounds: u64, wait: WaitKind) -> String {
     )
 }
 
+/// Where a case's agents run: the hosts of a file.
+#[derive(Debug, Clone)]
+struct Placement {
+    /// The file's name, for the report.
+    name: String,
+    hosts: shared::hosts::Hosts,
+}
+
+/// The agents of each topology.
+fn agents_of(topology: &str) -> usize {
+    if topology == "paper" { 6 } else { 2 }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn measure(
     dir: &Path,
     bin: &Path,
@@ -93,6 +118,7 @@ fn measure(
     transport: TransportKind,
     wait: WaitKind,
     rounds: u64,
+    placement: Option<&Placement>,
 ) -> anyhow::Result<Case> {
     let text = config(topology, rounds, wait);
     let plan = Plan::resolve(Config::parse(&text)?)?;
@@ -103,6 +129,7 @@ fn measure(
         transport,
         bench_payload: Some(payload),
         announce: false,
+        hosts: placement.map(|p| p.hosts.clone()),
         seed: None,
     };
     let o = process::run(
@@ -133,6 +160,7 @@ fn measure(
         round_time_p50_us: l.round_time.p50_us,
         round_time_p99_us: l.round_time.p99_us,
         message_p50_us: l.message.p50_us,
+        hosts: placement.map(|p| p.name.clone()),
     })
 }
 
@@ -164,29 +192,82 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     let _cleanup = RemoveOnDrop(root.clone());
     node::signals::install();
     let scale = if args.quick { 10 } else { 1 };
+    let mut files = Vec::new();
+    for p in &args.hosts {
+        let text = std::fs::read_to_string(p).usage_ctx(format!("cannot read {}", p.display()))?;
+        let file = shared::hosts::Hosts::parse(&text)
+            .map_err(|e| Failure::Usage(anyhow::anyhow!("hosts {}: {e}", p.display())))?;
+        files.push((p.display().to_string(), file));
+    }
     let mut cases = Vec::new();
     for topology in ["pingpong", "paper"] {
-        for (payload, rounds) in [(64usize, 20_000u64), (4096, 10_000), (1 << 20, 600)] {
-            for (transport, wait) in [
+        let placement = if files.is_empty() {
+            None
+        } else {
+            let fit = files.iter().find_map(|(name, f)| {
+                shared::hosts::Hosts::resolve(f, agents_of(topology))
+                    .ok()
+                    .map(|hosts| Placement {
+                        name: name.clone(),
+                        hosts,
+                    })
+            });
+            match fit {
+                Some(p) => Some(p),
+                None => {
+                    eprintln!(
+                        "{topology}: no hosts file fits its {} agents; skipped",
+                        agents_of(topology)
+                    );
+                    continue;
+                }
+            }
+        };
+        let transports: &[(TransportKind, WaitKind)] = if placement.is_some() {
+            &[
+                (TransportKind::Zenoh, WaitKind::Block),
+                (TransportKind::Auto, WaitKind::SpinThenBlock),
+            ]
+        } else {
+            &[
                 (TransportKind::Iceoryx2, WaitKind::SpinThenBlock),
                 (TransportKind::Iceoryx2, WaitKind::Block),
                 (TransportKind::Uds, WaitKind::Block),
-            ] {
+                (TransportKind::Zenoh, WaitKind::Block),
+            ]
+        };
+        for (payload, rounds) in [(64usize, 20_000u64), (4096, 10_000), (1 << 20, 600)] {
+            for &(transport, wait) in transports {
                 let dir = root.join(format!(
                     "{topology}-{payload}-{}-{}",
                     transport.name(),
                     wait.name()
                 ));
-                let c = measure(
-                    &dir,
-                    &bin,
-                    topology,
-                    payload,
-                    transport,
-                    wait,
-                    rounds / scale,
-                )
-                .run_ctx("benchmark case failed")?;
+                let mut best: Option<Case> = None;
+                for _ in 0..args.repeat {
+                    let _ = std::fs::remove_dir_all(&dir);
+                    let c = measure(
+                        &dir,
+                        &bin,
+                        topology,
+                        payload,
+                        transport,
+                        wait,
+                        rounds / scale,
+                        placement.as_ref(),
+                    )
+                    .run_ctx("benchmark case failed")?;
+                    if best
+                        .as_ref()
+                        .is_none_or(|b| c.round_time_p50_us < b.round_time_p50_us)
+                    {
+                        best = Some(c);
+                    }
+                    if node::signals::requested() {
+                        return Err(Failure::Run(anyhow::anyhow!("interrupted")));
+                    }
+                }
+                let c = best.expect("at least one repeat");
                 eprintln!(
                     "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs",
                     c.topology,
@@ -198,9 +279,6 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                     c.round_time_p99_us
                 );
                 cases.push(c);
-                if node::signals::requested() {
-                    return Err(Failure::Run(anyhow::anyhow!("interrupted")));
-                }
             }
         }
     }
@@ -218,10 +296,12 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     output::write_atomic(&out, json.as_bytes()).map_err(Failure::Run)?;
     for r in &report.ratios {
         say!(
-            "{:<9} {:>8} B  UDS / iceoryx2 median round time = {:.2}",
+            "{:<9} {:>8} B  median round time over iceoryx2's: UDS {:.2}, zenoh {}",
             r.topology,
             r.payload_bytes,
-            r.uds_over_iceoryx2_p50
+            r.uds_over_iceoryx2_p50,
+            r.zenoh_over_iceoryx2_p50
+                .map_or("-".to_string(), |z| format!("{z:.2}"))
         );
     }
     say!("wrote {}", out.display());
@@ -260,10 +340,17 @@ fn ratios(cases: &[Case]) -> Vec<Ratio> {
                 && i.topology == c.topology
                 && i.payload_bytes == c.payload_bytes
         }) {
+            let zenoh = cases.iter().find(|z| {
+                z.transport == TransportKind::Zenoh
+                    && z.hosts.is_none()
+                    && z.topology == c.topology
+                    && z.payload_bytes == c.payload_bytes
+            });
             out.push(Ratio {
                 topology: c.topology.clone(),
                 payload_bytes: c.payload_bytes,
                 uds_over_iceoryx2_p50: c.round_time_p50_us / i.round_time_p50_us,
+                zenoh_over_iceoryx2_p50: zenoh.map(|z| z.round_time_p50_us / i.round_time_p50_us),
             });
         }
     }
@@ -322,6 +409,7 @@ mod tests {
             round_time_p50_us: p50,
             round_time_p99_us: p50,
             message_p50_us: p50,
+            hosts: None,
         }
     }
 

@@ -4,6 +4,7 @@
 
 mod assemble;
 pub mod latency;
+pub mod layout;
 pub mod spawn;
 
 use crate::summary::{self, ExperimentSummary, Latency, Percentiles, experiment_summary};
@@ -11,10 +12,13 @@ use anyhow::{Context as _, Result, anyhow};
 use assemble::Assembly;
 use hdrhistogram::Histogram;
 use latency::write_hlog;
+use node::telemetry::{Collector, Collectors};
 use node::transport::cleanup;
 use node::transport::iox;
 use node::transport::names;
 use node::transport::telemetry_iox::IoxCollector;
+use node::transport::telemetry_zenoh::ZenohCollector;
+use node::transport::zenoh_session;
 use shared::engine::Instance;
 use shared::telemetry::{AgentStats, Decoder, Event, Head, PHASES, RunShape, Status, histogram};
 use spawn::{Agents, describe};
@@ -54,12 +58,47 @@ pub fn run(
             watch.display()
         );
     }
+    let lay = layout::layout(&inst.plan.graph, opts.transport, opts.hosts.as_ref())?;
+    if let Some(h) = &opts.hosts {
+        let limit = Duration::from_millis(inst.plan.config.runtime.startup_timeout_ms);
+        layout::probe(h, node_bin, limit)?;
+    }
     let result = {
         let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
         cleanup::restrict_permissions(&prefix);
-        let collector = IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?;
-        supervise(inst, layout, node_bin, &prefix, opts, collector, bars)
+        let mut collectors = Collectors(vec![Box::new(
+            IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?,
+        )]);
+        // agents on other hosts send their telemetry over zenoh
+        let session = match &lay.orchestrator {
+            Some(endpoint) => {
+                let s = zenoh_session::open(std::slice::from_ref(endpoint), &[])
+                    .map_err(|e| anyhow!("{e}"))?;
+                collectors.0.push(Box::new(
+                    ZenohCollector::create(&s, &prefix).map_err(|e| anyhow!("{e}"))?,
+                ));
+                Some(s)
+            }
+            None => None,
+        };
+        let r = supervise(
+            inst,
+            layout,
+            node_bin,
+            &prefix,
+            opts,
+            &lay.launches,
+            collectors,
+            bars,
+        );
+        if let Some(s) = session {
+            zenoh_session::close(s);
+        }
+        r
     };
+    if let Some(h) = &opts.hosts {
+        layout::clean_remote(h, node_bin, &prefix);
+    }
     let leftovers = cleanup::remove_run(&prefix)
         .into_iter()
         .filter(|f| !cleanup::left_by_design(f, &prefix))
@@ -148,13 +187,15 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn supervise(
     inst: &Instance,
     layout: &crate::output::Layout,
     node_bin: &Path,
     prefix: &str,
     opts: &spawn::Options,
-    mut collector: IoxCollector,
+    launches: &[spawn::AgentLaunch],
+    mut collector: Collectors,
     bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
@@ -178,21 +219,18 @@ fn supervise(
         timeouts: vec![None; n],
         error: None,
     };
-    let mut agents = Agents::spawn(
-        node_bin,
-        &layout.root.join("config.toml"),
-        prefix,
-        opts,
-        n,
-        &layout.logs(),
-    )?;
+    // agents read their plan and their own data from stdin, not from
+    // this folder or the data files: one on another host needs no copy of
+    // them, and no agent parses another agent's data
+    let share = |i: usize| agent_frames(&inst.plan, i);
+    let mut agents = Agents::spawn(node_bin, &share, prefix, opts, launches, &layout.logs())?;
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
     // one pass of the supervision loop drains telemetry for at most this
     // long, so a stop request or an agent's exit is seen within it (plus
     // one message's work) however fast the agents publish
     const DRAIN_SLICE: Duration = Duration::from_millis(20);
-    let drain = |collector: &mut IoxCollector, st: &mut State<'_>, slice: Duration| -> usize {
+    let drain = |collector: &mut Collectors, st: &mut State<'_>, slice: Duration| -> usize {
         let mut err = None;
         let r = collector.drain(Instant::now() + slice, &mut |h, p| {
             if err.is_none()
@@ -294,6 +332,22 @@ fn supervise(
     })
 }
 
+/// The control frames of agent `i`: its own data and initial point (when
+/// the config reads files), then the config it runs.
+fn agent_frames(plan: &shared::config::Plan, i: usize) -> Vec<u8> {
+    use node::control::{DATA, PLAN, X0, frame};
+    let share = plan.agent_share(i);
+    let mut out = Vec::new();
+    if let Some(d) = &share.data {
+        out.extend_from_slice(&frame(DATA, d.as_bytes()));
+    }
+    if let Some(x) = &share.x0 {
+        out.extend_from_slice(&frame(X0, x.as_bytes()));
+    }
+    out.extend_from_slice(&frame(PLAN, share.config.to_toml().as_bytes()));
+    out
+}
+
 /// Explains the first agent failure. When agents time out waiting, the
 /// one they wait for is the culprit (stopped, hung or overloaded), not the
 /// first waiter to give up: failures are collected for a moment so the
@@ -307,22 +361,6 @@ fn diagnose(
 ) -> anyhow::Error {
     let mut exits = vec![(first, status)];
     let start = Instant::now();
-    drain(st);
-    if st.timeouts.iter().any(Option::is_some) {
-        // others are likely about to time out too
-        while start.elapsed() < Duration::from_millis(600) {
-            drain(st);
-            exits.extend(agents.poll());
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-    let (suspects, waiters, round) = culprits(&st.timeouts);
-    let reason = |i: usize| {
-        st.failed[i]
-            .as_ref()
-            .map(|m| format!(": {m}"))
-            .unwrap_or_default()
-    };
     let tail = |agents: &Agents, i: usize| {
         let t = agents.stderr_tail(i, 12);
         if t.is_empty() {
@@ -330,6 +368,39 @@ fn diagnose(
         } else {
             format!("\n--- last lines of agent {i}'s stderr ---\n{t}")
         }
+    };
+    drain(st);
+    if st.timeouts.iter().any(Option::is_some) || st.failed[first].is_some() {
+        // others are likely about to time out too, or the first to fail
+        // only reported a neighbour that died (across hosts, a peer's
+        // death can be noticed before its own exit is)
+        while start.elapsed() < Duration::from_millis(600) {
+            drain(st);
+            exits.extend(agents.poll());
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    // an agent that died without a word is the cause, not those that
+    // reported losing it
+    let no_timeouts = st.timeouts.iter().all(Option::is_none);
+    if let Some(&(silent, status)) = exits
+        .iter()
+        .find(|(i, s)| !s.success() && st.failed[*i].is_none() && no_timeouts)
+        && silent != first
+    {
+        return anyhow!(
+            "agent {silent} (pid {}) {} before finishing{}",
+            agents.pid(silent),
+            describe(status),
+            tail(agents, silent)
+        );
+    }
+    let (suspects, waiters, round) = culprits(&st.timeouts);
+    let reason = |i: usize| {
+        st.failed[i]
+            .as_ref()
+            .map(|m| format!(": {m}"))
+            .unwrap_or_default()
     };
     if !suspects.is_empty() {
         let names: Vec<String> = suspects.iter().map(|a| a.to_string()).collect();
