@@ -263,7 +263,8 @@ fn check_v2_header(b: &[u8]) -> Result<(), TelemetryError> {
             b.len().saturating_sub(V2_HEADER_LEN)
         )));
     }
-    check_v2_counts(&b[V2_HEADER_LEN..])
+    // a record shorter than the header is the deserializer's to reject
+    check_v2_counts(b.get(V2_HEADER_LEN..).unwrap_or_default())
 }
 
 /// Checks a V2 payload's counts before the deserializer reads them. They
@@ -422,6 +423,21 @@ mod tests {
             check_v2_counts(&[0x80, 0x80]).is_ok(),
             "cut short: not ours"
         );
+    }
+
+    #[test]
+    fn a_histogram_shorter_than_its_header_is_an_error_not_a_panic() {
+        let mut buf = Vec::new();
+        sample().encode(&mut buf);
+        let at = buf
+            .windows(3)
+            .position(|w| w == [0x1c, 0x84, 0x93])
+            .expect("a V2 cookie");
+        // the first histogram cut to 32 bytes of its header, declaring no payload
+        let mut short = buf[..at + 32].to_vec();
+        short[at + 4..at + 8].copy_from_slice(&0u32.to_be_bytes());
+        short[at - 8..at].copy_from_slice(&32u64.to_le_bytes());
+        assert!(AgentStats::decode(&short, &[2, 5]).is_err());
     }
 
     #[test]
