@@ -399,14 +399,14 @@ pub fn telemetry_shape() -> RunShape {
 }
 
 /// One telemetry message in the telemetry target's input: kind, agent,
-/// experiment, status (1 byte each), round, bits (u32 each, little endian),
+/// experiment, status (also an iterate's degree) (1 byte each), round, bits (u32 each, little endian),
 /// payload length (u16), payload.
 pub fn telemetry_message(head: &Head, payload: &[u8]) -> Vec<u8> {
     let mut m = vec![
         head.kind as u8,
         head.agent as u8,
         head.experiment as u8,
-        head.status as u8,
+        head.status.max(head.degree as u32) as u8,
     ];
     m.extend_from_slice(&(head.round as u32).to_le_bytes());
     m.extend_from_slice(&(head.bits as u32).to_le_bytes());
@@ -434,8 +434,10 @@ pub fn telemetry(data: &[u8]) {
             status: rest[3] as u32,
             round: u32_at(4) as u64,
             bits: u32_at(8) as u64,
-            wire_bytes: 0,
-            time_ns: 0,
+            // the status byte doubles as an iterate's degree (the decoder
+            // reads status for DONE only, degree for ITERATE only)
+            degree: rest[3] as u64,
+            ..Head::default()
         };
         let len = (u16_at(rest, 12) as usize).min(rest.len() - 14);
         let payload = &rest[14..14 + len];
@@ -455,7 +457,10 @@ pub fn telemetry(data: &[u8]) {
                     shape.neighbors[head.agent as usize].len()
                 );
             }
-            Ok(Some(Event::Iterate { x, .. })) => assert_eq!(x.len(), shape.dim * 8),
+            Ok(Some(Event::Iterate { x, counts })) => {
+                assert_eq!(x.len(), shape.dim * 8);
+                assert!(counts.degree <= shape.neighbors[head.agent as usize].len() as u64);
+            }
             Ok(Some(Event::Timeout { missing, .. })) => assert!(
                 missing
                     .iter()

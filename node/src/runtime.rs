@@ -135,28 +135,29 @@ pub fn run<T: Transport>(
             recipient,
             skips,
         };
-        let (mut bits, mut wire_bytes) = (0u64, 0u64);
+        let (mut bits, mut wire_bytes, mut skipped) = (0u64, 0u64, 0u64);
         let mut incoming = plan
             .network
             .as_ref()
             .map(|net| Incoming::new(net, id, &nb, |j| plan.graph.neighbors(j), e));
         let exp_start = now_ns();
-        let iterate =
-            |sink: &mut dyn TelemetrySink, agent: &Agent, round, bits, wire_bytes, time_ns| {
-                let x = agent.x();
-                sink.send(
-                    Head {
-                        round,
-                        bits,
-                        wire_bytes,
-                        time_ns,
-                        ..head(kind::ITERATE, e)
-                    },
-                    x.len() * 8,
-                    &mut |out| telemetry::write_iterate(x, out),
-                )
-            };
-        iterate(sink, &agent, 0, 0, 0, exp_start)?;
+        // the iterate after a round: the round's counts in the head
+        let iterate = |sink: &mut dyn TelemetrySink, agent: &Agent, counts: Head| {
+            let x = agent.x();
+            sink.send(
+                Head {
+                    kind: kind::ITERATE,
+                    ..counts
+                },
+                x.len() * 8,
+                &mut |out| telemetry::write_iterate(x, out),
+            )
+        };
+        let start = Head {
+            time_ns: exp_start,
+            ..head(kind::ITERATE, e)
+        };
+        iterate(sink, &agent, start)?;
         let mut status = Status::Ok;
         let mut divergence: Option<StepError> = None;
         for t in 0..rounds {
@@ -193,6 +194,7 @@ pub fn run<T: Transport>(
             let t2 = now_ns();
             bits += nominal * ledger.full;
             wire_bytes += ledger.bytes(msg_bytes);
+            skipped += ledger.skipped;
             stats.messages_published += ledger.full + ledger.skipped;
             stats.bytes_published += ledger.bytes(msg_bytes);
             let round = Round {
@@ -246,7 +248,20 @@ pub fn run<T: Transport>(
             stats.rounds = t + 1;
             slowest = slowest.max(Duration::from_nanos(t4 - t0));
             if logs(t + 1) {
-                iterate(sink, &agent, t + 1, bits, wire_bytes, t4)?;
+                let degree = match changing {
+                    Some(_) => round_graph.degree(id),
+                    None => nb.len(),
+                };
+                let counts = Head {
+                    round: t + 1,
+                    bits,
+                    wire_bytes,
+                    time_ns: t4,
+                    skipped,
+                    degree: degree as u64,
+                    ..start
+                };
+                iterate(sink, &agent, counts)?;
             }
         }
         if status != Status::Ok {
@@ -270,6 +285,7 @@ pub fn run<T: Transport>(
             round: stats.rounds,
             bits,
             wire_bytes,
+            skipped,
             ..head(kind::DONE, e)
         };
         telemetry::send_done(sink, done, &stats, &mut scratch)?;

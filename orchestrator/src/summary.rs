@@ -258,6 +258,9 @@ pub struct Summary {
     /// summaries of older versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimum: Option<OptimumSummary>,
+    /// What `[dynamics]` and `graph.time_varying` change, when they do.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<DynamicsSummary>,
     /// The resolved `[network]`, when the run modelled one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub network: Option<shared::config::NetworkConfig>,
@@ -299,11 +302,40 @@ impl Summary {
 
     /// Bytes delivered by `e`: measured by the process engine, else every
     /// broadcast counted once per receiving neighbour (2 × edges × message
-    /// × rounds).
-    pub fn bytes_delivered(&self, e: &ExperimentSummary) -> u64 {
-        e.bytes_delivered.unwrap_or_else(|| {
-            2 * self.graph.edges as u64 * e.message_bytes as u64 * e.rounds_completed
+    /// × rounds); `None` when that count does not hold, on a graph that
+    /// changes or with an event trigger, and nothing was measured.
+    pub fn bytes_delivered(&self, e: &ExperimentSummary) -> Option<u64> {
+        let changes = self
+            .dynamics
+            .as_ref()
+            .is_some_and(|d| d.graph_changes.is_some());
+        e.bytes_delivered.or_else(|| {
+            (!changes && e.trigger.is_none())
+                .then(|| 2 * self.graph.edges as u64 * e.message_bytes as u64 * e.rounds_completed)
         })
+    }
+}
+
+/// Networks that change.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DynamicsSummary {
+    /// How the graph changes from round to round, in words; `None` when
+    /// it does not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub graph_changes: Option<String>,
+    /// The agents that straggle.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stragglers: Vec<usize>,
+}
+
+impl DynamicsSummary {
+    /// The summary of `d`; `None` when nothing changes.
+    pub fn of(d: &shared::dynamics::Dynamics) -> Option<Self> {
+        let s = Self {
+            graph_changes: d.graph_changes(),
+            stragglers: d.straggler_agents(),
+        };
+        (s.graph_changes.is_some() || !s.stragglers.is_empty()).then_some(s)
     }
 }
 
@@ -358,6 +390,13 @@ pub struct ExperimentSummary {
     pub message_bytes: usize,
     /// Nominal bits of one message.
     pub message_bits: u64,
+    /// The event trigger's threshold `c_k`, when the experiment has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trigger: Option<String>,
+    /// Messages the event trigger suppressed, each sent as its header
+    /// alone (absent in summaries of older versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub messages_skipped: Option<u64>,
     /// First round with `R_k < target_residual`.
     pub rounds_to_target: Option<u64>,
     /// Bits sent by then.
@@ -762,6 +801,8 @@ pub fn experiment_summary(
         payload_bytes: codec.payload_len(),
         message_bytes: codec.payload_len() + HEADER_LEN,
         message_bits: codec.nominal_bits(),
+        trigger: spec.params.trigger.map(|c| format!("c_k = {c}")),
+        messages_skipped: last.and_then(|r| r.messages_skipped),
         rounds_to_target: progress.hit.map(|h| h.round),
         bits_to_target: progress.hit.map(|h| h.bits),
         wire_bytes_to_target: progress.hit.map(|h| h.wire_bytes),

@@ -101,6 +101,33 @@ impl Dynamics {
         self.topology != Topology::Static || !self.outages.is_empty()
     }
 
+    /// How the graph changes, in words (`None` on a fixed graph): the
+    /// time-varying topology, then the outages.
+    pub fn graph_changes(&self) -> Option<String> {
+        let mut parts = Vec::new();
+        match self.topology {
+            Topology::Static => {}
+            Topology::OnePeerHypercube => parts.push("one-peer hypercube".to_string()),
+            Topology::RandomMatching => parts.push("a random matching each round".to_string()),
+            Topology::RandomEdges { probability } => {
+                parts.push(format!("each edge up with probability {probability}"))
+            }
+        }
+        match self.outages.len() {
+            0 => {}
+            1 => parts.push("1 link outage".to_string()),
+            k => parts.push(format!("{k} link outages")),
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
+
+    /// The stragglers, in agent order.
+    pub fn straggler_agents(&self) -> Vec<usize> {
+        (0..self.stragglers.len())
+            .filter(|&i| self.stragglers[i].is_some())
+            .collect()
+    }
+
     /// Extra time of `agent`'s round `round` whose computation took
     /// `compute_ns`: `(slowdown − 1) · compute_ns` plus its delay, ns.
     pub fn straggler_extra_ns(&self, agent: usize, round: u64, compute_ns: u64) -> u64 {

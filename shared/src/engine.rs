@@ -342,7 +342,7 @@ pub fn run_experiment(
         if let Some(d) = changing {
             round_graph.derive(graph, d, t);
         }
-        let (mut bits, mut wire) = (0, 0);
+        let (mut bits, mut wire, mut suppressed) = (0, 0, 0);
         for (i, a) in agents.iter_mut().enumerate() {
             let t0 = clock.now();
             a.enter_round(&round_graph);
@@ -358,6 +358,7 @@ pub fn run_experiment(
             let mut ledger = |skip: bool| {
                 if skip {
                     wire += HEADER_LEN as u64;
+                    suppressed += 1;
                     HEADER_LEN as u64
                 } else {
                     bits += nominal;
@@ -454,6 +455,11 @@ pub fn run_experiment(
             clock.stepped(i, t0);
         }
         trace.count(bits, wire);
+        trace.messages_skipped += suppressed;
+        trace.active_edges = match changing {
+            Some(_) => round_graph.edge_count(),
+            None => graph.edge_count(),
+        } as u64;
         trace.time_s = clock.round_end_s();
         if inst.logs_round(t + 1) {
             let (row, flow) = emit(t + 1, &agents, &mut trace);

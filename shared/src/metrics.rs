@@ -71,8 +71,11 @@ impl<'a> Evaluator<'a> {
 }
 
 /// Header of `trace.csv`.
-pub const TRACE_HEADER: &str =
-    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s";
+pub const TRACE_HEADER: &str = "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s,active_edges,messages_skipped";
+
+/// The `time_s` column's index, the one column that differs between
+/// engines and runs.
+const TIME_COLUMN: usize = 8;
 
 /// One row of `trace.csv`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,6 +102,14 @@ pub struct TraceRow {
     /// column that differs between engines and runs. NaN in a trace
     /// written before the column existed.
     pub time_s: f64,
+    /// Edges up in the round that led to this row (the base graph's on a
+    /// fixed graph; 0 in row 0, which no round led to). `None` in a trace
+    /// written before the column existed.
+    pub active_edges: Option<u64>,
+    /// Cumulative messages an event trigger suppressed (each sent as its
+    /// header alone) before round `k`. `None` in a trace written before
+    /// the column existed.
+    pub messages_skipped: Option<u64>,
 }
 
 impl TraceRow {
@@ -106,7 +117,7 @@ impl TraceRow {
     /// form, so equal values give equal bytes.
     pub fn csv(&self) -> String {
         format!(
-            "{},{:e},{:e},{:e},{:e},{:e},{},{},{:e}",
+            "{},{:e},{:e},{:e},{:e},{:e},{},{},{:e},{},{}",
             self.round,
             self.residual,
             self.min_residual,
@@ -115,12 +126,14 @@ impl TraceRow {
             self.suboptimality,
             self.bits,
             self.wire_bytes,
-            self.time_s
+            self.time_s,
+            self.active_edges.unwrap_or(0),
+            self.messages_skipped.unwrap_or(0)
         )
     }
 
-    /// Parses [`TraceRow::csv`] (or a row of the 8 columns before
-    /// `time_s`).
+    /// Parses [`TraceRow::csv`] (or a row of an older version: the 8
+    /// columns before `time_s`, or the 9 before `active_edges`).
     pub fn parse(line: &str) -> Result<Self, String> {
         let f: Vec<&str> = line.trim_end().split(',').collect();
         if f.len() < 8 {
@@ -143,7 +156,13 @@ impl TraceRow {
             suboptimality: fl(5)?,
             bits: int(6)?,
             wire_bytes: int(7)?,
-            time_s: if f.len() > 8 { fl(8)? } else { f64::NAN },
+            time_s: if f.len() > TIME_COLUMN {
+                fl(TIME_COLUMN)?
+            } else {
+                f64::NAN
+            },
+            active_edges: if f.len() > 9 { Some(int(9)?) } else { None },
+            messages_skipped: if f.len() > 10 { Some(int(10)?) } else { None },
         })
     }
 }
@@ -158,6 +177,10 @@ pub struct TraceBuilder {
     pub wire_bytes: u64,
     /// The time of the next row, s.
     pub time_s: f64,
+    /// Edges up in the round of the next row.
+    pub active_edges: u64,
+    /// Cumulative messages suppressed by an event trigger.
+    pub messages_skipped: u64,
 }
 
 impl TraceBuilder {
@@ -184,6 +207,8 @@ impl TraceBuilder {
             bits: self.bits,
             wire_bytes: self.wire_bytes,
             time_s: self.time_s,
+            active_edges: Some(self.active_edges),
+            messages_skipped: Some(self.messages_skipped),
         }
     }
 }
@@ -193,12 +218,17 @@ impl TraceBuilder {
 pub fn convergence_columns(trace: &str) -> String {
     let mut out = String::with_capacity(trace.len());
     for line in trace.lines() {
-        let cut = if line.split(',').count() > 8 {
-            line.rfind(',').unwrap_or(line.len())
-        } else {
-            line.len()
-        };
-        out.push_str(&line[..cut]);
+        let mut first = true;
+        for (i, field) in line.split(',').enumerate() {
+            if i == TIME_COLUMN {
+                continue;
+            }
+            if !first {
+                out.push(',');
+            }
+            out.push_str(field);
+            first = false;
+        }
         out.push('\n');
     }
     out
@@ -359,6 +389,8 @@ mod tests {
                 bits: 0,
                 wire_bytes: 0,
                 time_s: 0.0,
+                active_edges: None,
+                messages_skipped: None,
             });
         }
         p.growth.verdict()
@@ -394,6 +426,8 @@ mod tests {
                 bits: 0,
                 wire_bytes: 0,
                 time_s: 0.0,
+                active_edges: None,
+                messages_skipped: None,
             });
         }
         assert_eq!(p.growth.verdict(), None);
@@ -411,16 +445,36 @@ mod tests {
             bits: 1234,
             wire_bytes: 99,
             time_s: 0.125,
+            active_edges: Some(7),
+            messages_skipped: Some(31),
         };
-        assert_eq!(TraceRow::parse(&r.csv()).unwrap(), r);
-        assert_eq!(TRACE_HEADER.split(',').count(), 9);
-        // a trace of the columns before time_s still reads
-        let old = r.csv().rsplit_once(',').unwrap().0.to_string();
-        assert!(TraceRow::parse(&old).unwrap().time_s.is_nan());
-        let trace = format!("{TRACE_HEADER}\n{}\n", r.csv());
+        let line = r.csv();
+        assert_eq!(TraceRow::parse(&line).unwrap(), r);
+        assert_eq!(TRACE_HEADER.split(',').count(), 11);
+        assert!(line.ends_with(",0.125e0,7,31") || line.ends_with(",1.25e-1,7,31"));
+        // traces of older versions still read: before active_edges, and
+        // before time_s
+        let cols: Vec<&str> = line.split(',').collect();
+        let nine = TraceRow::parse(&cols[..9].join(",")).unwrap();
+        assert_eq!(
+            (nine.time_s, nine.active_edges, nine.messages_skipped),
+            (0.125, None, None)
+        );
+        assert!(
+            TraceRow::parse(&cols[..8].join(","))
+                .unwrap()
+                .time_s
+                .is_nan()
+        );
+        // convergence columns: all but time_s, in order
+        let trace = format!("{TRACE_HEADER}\n{line}\n");
+        let mut want: Vec<&str> = cols.clone();
+        want.remove(8);
+        let mut head: Vec<&str> = TRACE_HEADER.split(',').collect();
+        head.remove(8);
         assert_eq!(
             convergence_columns(&trace),
-            format!("{}\n{old}\n", TRACE_HEADER.rsplit_once(',').unwrap().0)
+            format!("{}\n{}\n", head.join(","), want.join(","))
         );
     }
 

@@ -121,6 +121,17 @@ fn a_down_edge_carries_no_message_in_its_rounds() {
             "{name}"
         );
         assert_eq!(e["wire_bytes"].as_u64(), Some(published * msg), "{name}");
+        // the trace says which edges were up: all 4 but in rounds 3 and 4
+        // (rows 4 and 5, each after its round); row 0 follows no round
+        let edges = column(&out, name, "active_edges");
+        let want: Vec<f64> = (0..=8u64)
+            .map(|k| match k {
+                0 => 0.0,
+                4 | 5 => 3.0,
+                _ => 4.0,
+            })
+            .collect();
+        assert_eq!(edges, want, "{name}");
     }
 }
 
@@ -193,6 +204,16 @@ fn a_trigger_gives_the_same_trajectory_and_ledger_in_both_engines() {
         let wire = full * full_bytes + skipped * 40;
         assert_eq!(exp["wire_bytes"].as_u64(), Some(wire), "{e}");
         assert_eq!(exp["bytes_published"].as_u64(), Some(wire), "{e}");
+        // the trace and the summary count the suppressed messages too
+        for out in [&i, &p] {
+            let counted = column(out, e, "messages_skipped");
+            assert_eq!(counted.last(), Some(&(skipped as f64)), "{e}");
+            assert!(
+                counted.windows(2).all(|w| w[0] <= w[1]),
+                "{e}: not cumulative"
+            );
+        }
+        assert_eq!(exp["messages_skipped"].as_u64(), Some(skipped), "{e}");
     }
 }
 
@@ -237,5 +258,62 @@ fn a_straggler_slows_the_rounds_not_the_math() {
                 assert!(*t >= k * 5e-3, "{e} {}: round {k} at {t} s", out.display());
             }
         }
+    }
+}
+
+#[test]
+fn every_dynamic_together_gives_the_same_run_in_both_engines() {
+    // a ring whose edges are each up with probability 0.6, two outages, a
+    // straggler, and triggers on CP-SGD and Choco-SGD, all at once
+    let s = Scratch::new("dynamics-all");
+    let extra = "[[dynamics.link_down]]\nbetween = [1, 2]\nrounds = [5, 15]\n\n\
+                 [[dynamics.link_down]]\nbetween = [0, 4]\nrounds = [3, 30]\nevery = 4\n\n\
+                 [[dynamics.straggler]]\nagent = 3\nslowdown = 2.0\n\
+                 delay_us = { distribution = \"uniform\", min = 200, max = 400 }\n";
+    let trigger = "trigger = { scale = 0.05, power = 0.0 }\n";
+    let mut cfg = config(
+        "kind = \"ring\"\nagents = 5\ntime_varying = { edge_probability = 0.6 }",
+        extra,
+        30,
+    );
+    // the trigger on the two algorithms that take one
+    cfg = cfg
+        .replace("alpha_x = 0.2\n", &format!("alpha_x = 0.2\n{trigger}"))
+        .replace(
+            "gamma = 0.2\neta = 0.05\n",
+            &format!("gamma = 0.2\neta = 0.05\n{trigger}"),
+        );
+    assert_eq!(cfg.matches("trigger").count(), 2);
+    let cfg = s.write("all.toml", &cfg);
+    let (i, p) = (s.path().join("i"), s.path().join("p"));
+    run(&cfg, &i, &["--engine", "in-process"]);
+    run(&cfg, &p, &["--engine", "processes"]);
+    assert_clean(&p);
+    // every convergence column, active_edges and messages_skipped included
+    assert_same_convergence(&p, &i);
+    for e in ["cp", "pd", "dsgd", "choco"] {
+        let edges = column(&p, e, "active_edges");
+        assert!(edges[1..].iter().all(|&k| k <= 5.0), "{e}: {edges:?}");
+        assert!(
+            edges[1..].windows(2).any(|w| w[0] != w[1]),
+            "{e}: the graph never changed"
+        );
+        let skipped = *column(&p, e, "messages_skipped").last().unwrap();
+        match e {
+            "cp" | "choco" => assert!(skipped > 0.0, "{e}: the trigger never fired"),
+            _ => assert_eq!(skipped, 0.0, "{e}"),
+        }
+    }
+    // the page shows the changing graph and what the triggers saved
+    let page = std::fs::read_to_string(p.join("index.html")).unwrap();
+    for want in [
+        "edges_per_round.svg",
+        "bits_saved.svg",
+        "the graph changes",
+        "each edge up with probability 0.6; 2 link outages",
+        "messages the trigger suppressed",
+        "assumes a fixed connected graph",
+    ] {
+        assert!(page.contains(want), "the page lacks {want:?}");
     }
 }

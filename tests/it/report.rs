@@ -51,8 +51,7 @@ const PLOTS: [&str; 8] = [
     "phases.svg",
 ];
 
-const TRACE_HEADER: &str =
-    "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s";
+const TRACE_HEADER: &str = "round,residual,min_residual,consensus_error,grad_norm_sq,suboptimality,bits,wire_bytes,time_s,active_edges,messages_skipped";
 
 /// Every file the report writes.
 fn report_files() -> Vec<&'static str> {

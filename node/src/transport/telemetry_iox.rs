@@ -22,6 +22,8 @@ pub struct IoxHead {
     bits: u64,
     wire_bytes: u64,
     time_ns: u64,
+    skipped: u64,
+    degree: u64,
 }
 
 impl From<Head> for IoxHead {
@@ -35,6 +37,8 @@ impl From<Head> for IoxHead {
             bits: h.bits,
             wire_bytes: h.wire_bytes,
             time_ns: h.time_ns,
+            skipped: h.skipped,
+            degree: h.degree,
         }
     }
 }
@@ -50,6 +54,8 @@ impl From<IoxHead> for Head {
             bits: h.bits,
             wire_bytes: h.wire_bytes,
             time_ns: h.time_ns,
+            skipped: h.skipped,
+            degree: h.degree,
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Telemetry over zenoh, for agents on other hosts: each agent puts on
 //! `cpsgd/<prefix>/t/a<i>` (reliable, `CongestionControl::Block`: nothing
 //! is dropped, a slow orchestrator slows the agent), the orchestrator
-//! subscribes to `cpsgd/<prefix>/t/*`. A message is the [`Head`] (40
+//! subscribes to `cpsgd/<prefix>/t/*`. A message is the [`Head`] (64
 //! bytes, little endian) then the payload.
 
 use super::TransportError;
@@ -16,7 +16,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// Bytes of an encoded [`Head`].
-pub const HEAD_LEN: usize = 48;
+pub const HEAD_LEN: usize = 64;
 
 /// The key agent `i` sends its telemetry on.
 pub fn telemetry_key(prefix: &str, i: usize) -> String {
@@ -34,10 +34,15 @@ pub fn encode_head(h: &Head, out: &mut [u8]) {
     for (i, w) in words32.iter().enumerate() {
         out[i * 4..i * 4 + 4].copy_from_slice(&w.to_le_bytes());
     }
-    for (i, w) in [h.round, h.bits, h.wire_bytes, h.time_ns]
-        .iter()
-        .enumerate()
-    {
+    let words64 = [
+        h.round,
+        h.bits,
+        h.wire_bytes,
+        h.time_ns,
+        h.skipped,
+        h.degree,
+    ];
+    for (i, w) in words64.iter().enumerate() {
         out[16 + i * 8..24 + i * 8].copy_from_slice(&w.to_le_bytes());
     }
 }
@@ -58,6 +63,8 @@ pub fn decode_head(b: &[u8]) -> Option<Head> {
         bits: u64_at(24),
         wire_bytes: u64_at(32),
         time_ns: u64_at(40),
+        skipped: u64_at(48),
+        degree: u64_at(56),
     })
 }
 
@@ -251,6 +258,8 @@ mod tests {
             bits: 12345,
             wire_bytes: 1 << 40,
             time_ns: u64::MAX - 7,
+            skipped: 99,
+            degree: 5,
         };
         let mut b = [0u8; HEAD_LEN];
         encode_head(&h, &mut b);

@@ -8,8 +8,8 @@ use crate::outdir::{self, OutRequest};
 use crate::output::{self, Layout, TraceWriter};
 use crate::progress::Bars;
 use crate::summary::{
-    Claim, ExperimentSummary, GraphSummary, OptimumSummary, Remark, SeedRun, Status, Summary,
-    Verdict, experiment_summary,
+    Claim, DynamicsSummary, ExperimentSummary, GraphSummary, OptimumSummary, Remark, SeedRun,
+    Status, Summary, Verdict, experiment_summary,
 };
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
@@ -618,6 +618,7 @@ fn build_summary(
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
         optimum: Some(optimum),
+        dynamics: plan.dynamics.as_ref().and_then(DynamicsSummary::of),
         network: plan.config.network.clone(),
         target_residual: inst.target_residual(),
         target_relative: plan.config.report.target_residual.relative(),

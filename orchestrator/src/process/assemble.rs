@@ -7,7 +7,7 @@ use anyhow::Result;
 use node::transport::names::TELEMETRY_BUFFER;
 use shared::engine::Instance;
 use shared::metrics::{Evaluator, Progress, TraceBuilder};
-use shared::telemetry::{self, AgentStats, Status};
+use shared::telemetry::{self, AgentStats, Counts, Status};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -17,6 +17,9 @@ struct Pending {
     xs: Vec<f64>,
     bits: u64,
     wire: u64,
+    skipped: u64,
+    /// Sum of the agents' degrees in the round: twice its edges.
+    degrees: u64,
     /// The latest end of the round among the agents, ns.
     time_ns: u64,
 }
@@ -85,21 +88,15 @@ impl<'a> Assembly<'a> {
         self.n + TELEMETRY_BUFFER + 1
     }
 
-    /// Adds agent `agent`'s iterate of `round` (`payload` of `d` f64,
-    /// checked by the decoder); writes every row that is now complete, in
-    /// round order. Each agent reports its logged rounds in order, and no
-    /// more rows are held open than an honest run can make, so memory is
-    /// bounded whatever an agent sends.
-    pub fn iterate(
-        &mut self,
-        agent: usize,
-        round: u64,
-        bits: u64,
-        wire: u64,
-        time_ns: u64,
-        payload: &[u8],
-    ) -> Result<()> {
+    /// Adds agent `agent`'s iterate of round `c.round` (`payload` of `d`
+    /// f64, checked by the decoder); writes every row that is now
+    /// complete, in round order. Each agent reports its logged rounds in
+    /// order, and no more rows are held open than an honest run can make,
+    /// so memory is bounded whatever an agent sends; sums saturate, so no
+    /// count an agent sends can overflow them.
+    pub fn iterate(&mut self, agent: usize, c: Counts, payload: &[u8]) -> Result<()> {
         let (n, d) = (self.n, self.d);
+        let round = c.round;
         anyhow::ensure!(agent < n, "telemetry from unknown agent {agent}");
         let want = self.next_round[agent];
         anyhow::ensure!(
@@ -127,12 +124,16 @@ impl<'a> Assembly<'a> {
                 xs: vec![0.0; n * d],
                 bits: 0,
                 wire: 0,
+                skipped: 0,
+                degrees: 0,
                 time_ns: 0,
             });
             p.count = 0;
             p.seen.fill(false);
             p.bits = 0;
             p.wire = 0;
+            p.skipped = 0;
+            p.degrees = 0;
             p.time_ns = 0;
             p
         });
@@ -140,11 +141,15 @@ impl<'a> Assembly<'a> {
         telemetry::read_iterate(payload, &mut p.xs[agent * d..(agent + 1) * d]);
         p.seen[agent] = true;
         p.count += 1;
-        p.bits += bits;
-        p.wire += wire;
-        p.time_ns = p.time_ns.max(time_ns);
+        p.bits = p.bits.saturating_add(c.bits);
+        p.wire = p.wire.saturating_add(c.wire_bytes);
+        p.skipped = p.skipped.saturating_add(c.skipped);
+        // each at most the agent's degree in the graph (the decoder checks)
+        p.degrees += c.degree;
+        p.time_ns = p.time_ns.max(c.time_ns);
         if round == 0 {
-            self.start_ns = Some(self.start_ns.map_or(time_ns, |s| s.min(time_ns)));
+            let t = c.time_ns;
+            self.start_ns = Some(self.start_ns.map_or(t, |s| s.min(t)));
         }
         while let Some(first) = self.pending.first_entry() {
             if first.get().count < n {
@@ -152,8 +157,17 @@ impl<'a> Assembly<'a> {
             }
             let (round, p) = first.remove_entry();
             let snap = self.eval.evaluate(p.xs.chunks_exact(d));
+            // every edge counted at both ends: an odd sum means agents
+            // saw different round graphs
+            anyhow::ensure!(
+                p.degrees % 2 == 0,
+                "the agents' degrees in round {round} add up to {}, odd: they disagree on the round's graph",
+                p.degrees
+            );
             self.builder.bits = p.bits;
             self.builder.wire_bytes = p.wire;
+            self.builder.messages_skipped = p.skipped;
+            self.builder.active_edges = p.degrees / 2;
             // rows come in round order, so round 0 (the start) came first
             let start = self.start_ns.unwrap_or(p.time_ns);
             self.builder.time_s = p.time_ns.saturating_sub(start) as f64 / 1e9;

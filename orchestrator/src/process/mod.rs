@@ -153,15 +153,7 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
                 tracing::info!(agents = st.ready, "every agent is connected and ready");
             }
         }
-        Event::Iterate {
-            round,
-            bits,
-            wire_bytes,
-            time_ns,
-            x,
-        } => st.asm[e]
-            .iterate(agent, round, bits, wire_bytes, time_ns, x)
-            .map_err(bad)?,
+        Event::Iterate { counts, x } => st.asm[e].iterate(agent, counts, x).map_err(bad)?,
         Event::Diverged(text) => {
             st.asm[e].divergence.get_or_insert(text);
         }

@@ -184,6 +184,8 @@ mod tests {
             bits,
             wire_bytes: bits / 8 + 40 * round,
             time_s: 0.0,
+            active_edges: None,
+            messages_skipped: None,
         }
     }
 

@@ -226,6 +226,16 @@ fn header(out: &mut String, run: &Run) {
             s.graph.max_degree
         ),
     );
+    if let Some(d) = &s.dynamics {
+        if let Some(g) = &d.graph_changes {
+            fact(out, "the graph changes", g);
+        }
+        if !d.stragglers.is_empty() {
+            let list: Vec<String> = d.stragglers.iter().map(|a| a.to_string()).collect();
+            let agents = if list.len() == 1 { "agent" } else { "agents" };
+            fact(out, "stragglers", &format!("{agents} {}", list.join(", ")));
+        }
+    }
     fact(
         out,
         "λ₂ of the Laplacian",
@@ -307,7 +317,35 @@ fn header(out: &mut String, run: &Run) {
             escape(&growing.join(", "))
         );
     }
+    time_varying_note(out, s);
     out.push_str("</header>");
+}
+
+/// The paper analyses CP-SGD (and PD-SGD) on a fixed graph: a run on a
+/// graph that changes says so, rather than let its rows read as the
+/// paper's setting.
+fn time_varying_note(out: &mut String, s: &crate::summary::Summary) {
+    let Some(changes) = s.dynamics.as_ref().and_then(|d| d.graph_changes.as_ref()) else {
+        return;
+    };
+    let fixed_graph: Vec<&str> = s
+        .experiments
+        .iter()
+        .filter(|e| e.algorithm == "cp-sgd" || e.algorithm == "pd-sgd")
+        .map(|e| e.name.as_str())
+        .collect();
+    if fixed_graph.is_empty() {
+        return;
+    }
+    let _ = write!(
+        out,
+        "<p class=\"banner note\"><strong>A graph that changes ({}):</strong> the paper's analysis of \
+         CP-SGD and PD-SGD assumes a fixed connected graph, so no rate or parameter condition of the paper \
+         covers {}. Each round uses that round's Laplacian (DSGD and Choco-SGD: that round's Metropolis \
+         weights); a round's graph need not be connected.</p>",
+        escape(changes),
+        escape(&fixed_graph.join(", "))
+    );
 }
 
 fn verdict_class(v: Verdict) -> &'static str {
@@ -413,6 +451,13 @@ fn results(out: &mut String, run: &Run) {
          <th class=\"num\" title=\"every broadcast counted once\">wire bytes sent (per broadcast)</th>\
          <th class=\"num\" title=\"every broadcast counted once per receiving neighbour\">wire bytes delivered (per directed edge)</th>",
     );
+    let triggered = s.experiments.iter().any(|e| e.trigger.is_some());
+    if triggered {
+        out.push_str(
+            "<th class=\"num\" title=\"each sent as its 40-byte header alone\">messages the trigger suppressed</th>\
+             <th class=\"num\" title=\"suppressed messages times the nominal bits per message\">nominal bits saved</th>",
+        );
+    }
     if timed {
         out.push_str(
             "<th class=\"num\">round time p50, µs</th><th class=\"num\">round time p99, µs</th>\
@@ -431,8 +476,19 @@ fn results(out: &mut String, run: &Run) {
             thousands(e.payload_bytes as u64),
             thousands(e.message_bytes as u64),
             thousands(e.wire_bytes),
-            thousands(s.bytes_delivered(e)),
+            s.bytes_delivered(e)
+                .map_or_else(|| "—".to_string(), thousands),
         );
+        if triggered {
+            let (skipped, saved) = match (e.trigger.as_ref(), e.messages_skipped) {
+                (Some(_), Some(k)) => (thousands(k), thousands(k.saturating_mul(e.message_bits))),
+                _ => ("—".to_string(), "—".to_string()),
+            };
+            let _ = write!(
+                out,
+                "<td class=\"num\">{skipped}</td><td class=\"num\">{saved}</td>"
+            );
+        }
         if timed {
             let (p50, p99) = e.latency.as_ref().map_or_else(
                 || ("—".to_string(), "—".to_string()),

@@ -121,10 +121,20 @@ fn load_experiment(dir: &Path, e: &ExperimentSummary, processes: bool) -> Experi
 
 /// The rows of a `trace.csv`; a wrong header or a row that does not parse
 /// (a half-written last line of an interrupted run) is noted and skipped.
+/// A trace of an older version, whose header is the current one's first 8
+/// or 9 columns, reads too.
 pub fn parse_trace(text: &str, notes: &mut Vec<String>) -> Vec<TraceRow> {
     let mut lines = text.lines();
+    let known = |h: &str| {
+        let h = h.trim_end();
+        let columns = h.split(',').count();
+        h == TRACE_HEADER
+            || ((8..=9).contains(&columns)
+                && TRACE_HEADER.starts_with(h)
+                && TRACE_HEADER.as_bytes()[h.len()] == b',')
+    };
     match lines.next() {
-        Some(h) if h.trim_end() == TRACE_HEADER => {}
+        Some(h) if known(h) => {}
         _ => {
             notes.push("trace.csv does not start with the trace header".to_string());
             return Vec::new();

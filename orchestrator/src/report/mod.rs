@@ -38,7 +38,7 @@ pub fn render(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Writes every plot of `run` and the page into `dir`; `index.html` last.
 pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
-    let figures: [(&str, &str, String); 8] = [
+    let mut figures: Vec<(&str, &str, String)> = vec![
         (
             "residual_vs_round.svg",
             "The residual R_k = min over t ≤ k of r_t (log scale, solid) against the round, one colour per experiment: the paper's Fig. 1. The pale line of the same colour is the raw residual r_k, which R_k hides when it grows; a dot marks where R_k first falls below the target.",
@@ -80,6 +80,26 @@ pub fn write(dir: &Path, run: &Run) -> Result<Vec<PathBuf>> {
             phases::phases(run),
         ),
     ];
+    // networks that change: drawn only for a run that has them
+    if run
+        .summary
+        .dynamics
+        .as_ref()
+        .is_some_and(|d| d.graph_changes.is_some())
+    {
+        figures.push((
+            "edges_per_round.svg",
+            "Edges up in each logged round (trace.csv's active_edges), one line per experiment: every experiment meets the same network, so the lines coincide. The graph changes from round to round (the time-varying topology and the link outages of the config).",
+            plots::edges_per_round(run)?,
+        ));
+    }
+    if run.summary.experiments.iter().any(|e| e.trigger.is_some()) {
+        figures.push((
+            "bits_saved.svg",
+            "Nominal bits the event trigger saved, cumulative: the messages it suppressed (trace.csv's messages_skipped) times the nominal bits of one message. A suppressed message still costs its 40-byte header on the wire.",
+            plots::bits_saved(run)?,
+        ));
+    }
     let mut written = Vec::new();
     for (file, _, svg) in &figures {
         let path = dir.join(file);

@@ -450,13 +450,69 @@ pub fn per_round_bytes(rows: &[TraceRow], agents: usize) -> Vec<(f64, f64)> {
 pub fn bytes_per_round(run: &Run) -> Result<String> {
     let agents = run.summary.agents;
     let cs = curves(run, |e| per_round_bytes(&e.trace, agents));
-    let (series, legend, notes) = series_and_legend(
+    line_figure(
         &cs,
+        "Wire bytes per agent per round (headers included)",
+        "wire bytes per agent per round",
         "a single trace row: no round to take a difference over",
         "wire bytes per agent in the last round",
-        "round",
-    );
-    let title = "Wire bytes per agent per round (headers included)";
+    )
+}
+
+/// Edges up in each logged round (`active_edges`), against the round.
+pub fn edges_per_round(run: &Run) -> Result<String> {
+    let cs = curves(run, |e| {
+        e.trace
+            .iter()
+            .filter(|r| r.round > 0)
+            .filter_map(|r| Some((r.round as f64, r.active_edges? as f64)))
+            .collect()
+    });
+    line_figure(
+        &cs,
+        &format!(
+            "Edges up per round (the base graph has {})",
+            run.summary.graph.edges
+        ),
+        "edges up in round k",
+        "a trace without the active_edges column (an older version)",
+        "edges up in the last round",
+    )
+}
+
+/// Nominal bits the event trigger saved, cumulative, against the round:
+/// each suppressed message would have cost the experiment's nominal bits
+/// per message. Experiments without a trigger are left out.
+pub fn bits_saved(run: &Run) -> Result<String> {
+    let cs: Vec<Curve<'_>> = curves(run, |e| {
+        let per = e.summary.message_bits as f64;
+        e.trace
+            .iter()
+            .filter_map(|r| Some((r.round as f64, r.messages_skipped? as f64 * per)))
+            .collect()
+    })
+    .into_iter()
+    .filter(|c| c.experiment.summary.trigger.is_some())
+    .collect();
+    line_figure(
+        &cs,
+        "Nominal bits the event trigger saved (cumulative)",
+        "nominal bits not sent",
+        "a trace without the messages_skipped column (an older version)",
+        "bits saved by the last round",
+    )
+}
+
+/// One panel of lines against the round, a legend, and notes for the
+/// curves with nothing to draw.
+fn line_figure(
+    cs: &[Curve<'_>],
+    title: &str,
+    y_desc: &str,
+    missing: &str,
+    what: &str,
+) -> Result<String> {
+    let (series, legend, notes) = series_and_legend(cs, missing, what, "round");
     if series.is_empty() {
         let mut lines = vec!["Nothing to draw.".to_string()];
         lines.extend(notes);
@@ -467,7 +523,7 @@ pub fn bytes_per_round(run: &Run) -> Result<String> {
         series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
     );
     let y = Axis::linear_with_headroom(
-        "wire bytes per agent per round",
+        y_desc,
         series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
     );
     chart::render(&Figure {
@@ -609,6 +665,8 @@ mod tests {
             bits: 0,
             wire_bytes,
             time_s: round as f64 * 1e-3,
+            active_edges: None,
+            messages_skipped: None,
         }
     }
 

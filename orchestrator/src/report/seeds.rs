@@ -93,17 +93,7 @@ pub fn across(traces: &[Vec<TraceRow>]) -> (Vec<TraceRow>, Vec<TraceRow>, Vec<Tr
                 n => [(v[n / 2 - 1] + v[n / 2]) / 2.0, v[0], v[n - 1]],
             }
         };
-        let u = |g: fn(&TraceRow) -> u64| {
-            let mut v: Vec<u64> = rows.iter().map(|r| g(r)).collect();
-            v.sort_unstable();
-            let n = v.len();
-            let m = if n % 2 == 1 {
-                v[n / 2]
-            } else {
-                v[n / 2 - 1] + (v[n / 2] - v[n / 2 - 1]) / 2
-            };
-            [m, v[0], v[n - 1]]
-        };
+        let u = |g: fn(&TraceRow) -> u64| median_u64(rows.iter().map(|r| g(r)).collect());
         let round = u(|r| r.round);
         let residual = f(|r| r.residual);
         let min_residual = f(|r| r.min_residual);
@@ -113,6 +103,16 @@ pub fn across(traces: &[Vec<TraceRow>]) -> (Vec<TraceRow>, Vec<TraceRow>, Vec<Tr
         let bits = u(|r| r.bits);
         let wire = u(|r| r.wire_bytes);
         let time = f(|r| r.time_s);
+        // an older trace lacks the dynamics columns: none in the median
+        let opt = |g: fn(&TraceRow) -> Option<u64>| {
+            let v: Option<Vec<u64>> = rows.iter().map(|r| g(r)).collect();
+            match v {
+                Some(v) => median_u64(v).map(Some),
+                None => [None; 3],
+            }
+        };
+        let edges = opt(|r| r.active_edges);
+        let skipped = opt(|r| r.messages_skipped);
         for (k, out) in [&mut med, &mut lo, &mut hi].into_iter().enumerate() {
             out.push(TraceRow {
                 round: round[k],
@@ -124,10 +124,25 @@ pub fn across(traces: &[Vec<TraceRow>]) -> (Vec<TraceRow>, Vec<TraceRow>, Vec<Tr
                 bits: bits[k],
                 wire_bytes: wire[k],
                 time_s: time[k],
+                active_edges: edges[k],
+                messages_skipped: skipped[k],
             });
         }
     }
     (med, lo, hi)
+}
+
+/// Median (the lower middle's midpoint with its upper neighbour, in
+/// integers), smallest and largest of `v`, not empty.
+fn median_u64(mut v: Vec<u64>) -> [u64; 3] {
+    v.sort_unstable();
+    let n = v.len();
+    let m = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        v[n / 2 - 1] + (v[n / 2] - v[n / 2 - 1]) / 2
+    };
+    [m, v[0], v[n - 1]]
 }
 
 /// The outline of the band of column `y` of `e` (smallest to largest
@@ -281,6 +296,8 @@ mod tests {
             bits,
             wire_bytes: bits,
             time_s: r,
+            active_edges: None,
+            messages_skipped: None,
         }
     }
 

@@ -49,6 +49,8 @@ fn experiment(name: &str, status: &str) -> ExperimentSummary {
         payload_bytes: 10,
         message_bytes: 50,
         message_bits: 80,
+        trigger: None,
+        messages_skipped: None,
         rounds_to_target: Some(7),
         bits_to_target: Some(500),
         wire_bytes_to_target: Some(2000),
@@ -92,6 +94,7 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         f_star: 0.6,
         optimum_grad_norm: 1e-12,
         optimum: None,
+        dynamics: None,
         network: None,
         target_residual: 1.0,
         target_relative: None,
@@ -128,6 +131,8 @@ fn rows(n: u64, residual: impl Fn(u64) -> f64) -> Vec<TraceRow> {
                 bits: k * 320,
                 wire_bytes: k * 4 * 50,
                 time_s: k as f64 * 1e-3,
+                active_edges: None,
+                messages_skipped: None,
             }
         })
         .collect()

@@ -95,6 +95,11 @@ pub struct Head {
     /// ITERATE: the agent's `CLOCK_MONOTONIC`, ns, when the round ended
     /// (round 0: when the experiment started).
     pub time_ns: u64,
+    /// ITERATE and DONE: cumulative messages an event trigger suppressed.
+    pub skipped: u64,
+    /// ITERATE: the agent's degree in the round that led to the iterate
+    /// (0 for round 0).
+    pub degree: u64,
 }
 
 /// Writes `x` as little-endian f64 into `out`.
@@ -172,6 +177,24 @@ pub struct RunShape {
     pub neighbors: Vec<Vec<usize>>,
 }
 
+/// What an agent reports with its iterate of a logged round.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// The round of the iterate.
+    pub round: u64,
+    /// Cumulative nominal bits sent.
+    pub bits: u64,
+    /// Cumulative wire bytes sent.
+    pub wire_bytes: u64,
+    /// When the round ended, the agent's `CLOCK_MONOTONIC` ns.
+    pub time_ns: u64,
+    /// Cumulative messages suppressed by an event trigger.
+    pub skipped: u64,
+    /// The agent's degree in the round that led to the iterate, at most
+    /// its degree in the base graph.
+    pub degree: u64,
+}
+
 /// One validated telemetry message.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event<'a> {
@@ -179,14 +202,8 @@ pub enum Event<'a> {
     Ready,
     /// `x_i` at a logged round: `d` little-endian f64.
     Iterate {
-        /// The round of the iterate.
-        round: u64,
-        /// Cumulative nominal bits sent.
-        bits: u64,
-        /// Cumulative wire bytes sent.
-        wire_bytes: u64,
-        /// When the round ended, the agent's `CLOCK_MONOTONIC` ns.
-        time_ns: u64,
+        /// What the agent counted up to that round.
+        counts: Counts,
         /// The iterate's bytes.
         x: &'a [u8],
     },
@@ -281,11 +298,22 @@ impl Decoder {
                         self.shape.dim * 8
                     ));
                 }
+                let base = self.shape.neighbors[agent].len();
+                if head.degree > base as u64 {
+                    return msg(format!(
+                        "an iterate after a round of degree {}, its degree in the graph is {base}",
+                        head.degree
+                    ));
+                }
                 Event::Iterate {
-                    round: head.round,
-                    bits: head.bits,
-                    wire_bytes: head.wire_bytes,
-                    time_ns: head.time_ns,
+                    counts: Counts {
+                        round: head.round,
+                        bits: head.bits,
+                        wire_bytes: head.wire_bytes,
+                        time_ns: head.time_ns,
+                        skipped: head.skipped,
+                        degree: head.degree,
+                    },
                     x: payload,
                 }
             }

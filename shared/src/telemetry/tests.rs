@@ -90,10 +90,10 @@ fn what_an_agent_sends_decodes_to_what_it_meant() {
                     Event::Timeout { round, missing } => {
                         assert_eq!((round, missing), (7, vec![shape().neighbors[agent][0]]));
                     }
-                    Event::Iterate { round, x, .. } => {
+                    Event::Iterate { counts, x } => {
                         let mut v = [0.0; 3];
                         read_iterate(x, &mut v);
-                        assert_eq!((round, v), (3, [1.0, -2.0, 0.5]));
+                        assert_eq!((counts.round, v), (3, [1.0, -2.0, 0.5]));
                     }
                     _ => {}
                 }
@@ -188,6 +188,8 @@ fn arb_head() -> impl Strategy<Value = Head> {
             },
             wire_bytes: 0,
             time_ns: bits ^ round,
+            skipped: round / 3,
+            degree: u64::from(status),
         })
 }
 

@@ -55,6 +55,7 @@ pub fn summary(experiments: Vec<ExperimentSummary>) -> Summary {
         f_star: 0.5,
         optimum_grad_norm: 1e-12,
         optimum: None,
+        dynamics: None,
         network: None,
         target_residual: 1.0,
         target_relative: None,
