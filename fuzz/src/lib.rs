@@ -457,7 +457,7 @@ pub fn telemetry(data: &[u8]) {
                     shape.neighbors[head.agent as usize].len()
                 );
             }
-            Ok(Some(Event::Iterate { x, counts })) => {
+            Ok(Some(Event::Iterate { x, head: counts })) => {
                 assert_eq!(x.len(), shape.dim * 8);
                 assert!(counts.degree <= shape.neighbors[head.agent as usize].len() as u64);
             }

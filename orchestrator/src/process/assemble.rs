@@ -7,7 +7,7 @@ use anyhow::Result;
 use node::transport::names::TELEMETRY_BUFFER;
 use shared::engine::Instance;
 use shared::metrics::{Evaluator, Progress, TraceBuilder};
-use shared::telemetry::{self, AgentStats, Counts, Status};
+use shared::telemetry::{self, AgentStats, Head, Status};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -94,7 +94,7 @@ impl<'a> Assembly<'a> {
     /// order, and no more rows are held open than an honest run can make,
     /// so memory is bounded whatever an agent sends; sums saturate, so no
     /// count an agent sends can overflow them.
-    pub fn iterate(&mut self, agent: usize, c: Counts, payload: &[u8]) -> Result<()> {
+    pub fn iterate(&mut self, agent: usize, c: &Head, payload: &[u8]) -> Result<()> {
         let (n, d) = (self.n, self.d);
         let round = c.round;
         anyhow::ensure!(agent < n, "telemetry from unknown agent {agent}");

@@ -153,7 +153,7 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
                 tracing::info!(agents = st.ready, "every agent is connected and ready");
             }
         }
-        Event::Iterate { counts, x } => st.asm[e].iterate(agent, counts, x).map_err(bad)?,
+        Event::Iterate { head, x } => st.asm[e].iterate(agent, &head, x).map_err(bad)?,
         Event::Diverged(text) => {
             st.asm[e].divergence.get_or_insert(text);
         }

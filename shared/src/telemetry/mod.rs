@@ -177,24 +177,6 @@ pub struct RunShape {
     pub neighbors: Vec<Vec<usize>>,
 }
 
-/// What an agent reports with its iterate of a logged round.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Counts {
-    /// The round of the iterate.
-    pub round: u64,
-    /// Cumulative nominal bits sent.
-    pub bits: u64,
-    /// Cumulative wire bytes sent.
-    pub wire_bytes: u64,
-    /// When the round ended, the agent's `CLOCK_MONOTONIC` ns.
-    pub time_ns: u64,
-    /// Cumulative messages suppressed by an event trigger.
-    pub skipped: u64,
-    /// The agent's degree in the round that led to the iterate, at most
-    /// its degree in the base graph.
-    pub degree: u64,
-}
-
 /// One validated telemetry message.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event<'a> {
@@ -202,8 +184,10 @@ pub enum Event<'a> {
     Ready,
     /// `x_i` at a logged round: `d` little-endian f64.
     Iterate {
-        /// What the agent counted up to that round.
-        counts: Counts,
+        /// Its head: the round and what the agent counted up to it
+        /// (`round`, `bits`, `wire_bytes`, `time_ns`, `skipped`, `degree`,
+        /// the degree checked).
+        head: Head,
         /// The iterate's bytes.
         x: &'a [u8],
     },
@@ -305,17 +289,7 @@ impl Decoder {
                         head.degree
                     ));
                 }
-                Event::Iterate {
-                    counts: Counts {
-                        round: head.round,
-                        bits: head.bits,
-                        wire_bytes: head.wire_bytes,
-                        time_ns: head.time_ns,
-                        skipped: head.skipped,
-                        degree: head.degree,
-                    },
-                    x: payload,
-                }
+                Event::Iterate { head, x: payload }
             }
             kind::STATS_PART => {
                 let deg = self.shape.neighbors[agent].len();

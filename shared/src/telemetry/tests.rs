@@ -90,7 +90,7 @@ fn what_an_agent_sends_decodes_to_what_it_meant() {
                     Event::Timeout { round, missing } => {
                         assert_eq!((round, missing), (7, vec![shape().neighbors[agent][0]]));
                     }
-                    Event::Iterate { counts, x } => {
+                    Event::Iterate { head: counts, x } => {
                         let mut v = [0.0; 3];
                         read_iterate(x, &mut v);
                         assert_eq!((counts.round, v), (3, [1.0, -2.0, 0.5]));
