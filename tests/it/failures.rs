@@ -171,7 +171,11 @@ fn sigterm_stops_every_agent_and_keeps_the_rounds_done() {
         // at least the rows on disk when the signal was sent
         assert!(rows.len() >= 2, "{engine}: {trace}");
         for (k, r) in rows.iter().enumerate() {
-            assert_eq!(r.split(',').count(), 9, "{engine}: row {k}: {r}");
+            assert_eq!(
+                r.split(',').count(),
+                shared::metrics::TRACE_HEADER.split(',').count(),
+                "{engine}: row {k}: {r}"
+            );
             assert!(
                 r.starts_with(&format!("{},", k as u64 * 100)),
                 "{engine}: row {k}: {r}"

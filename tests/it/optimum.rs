@@ -219,7 +219,22 @@ fn the_paper_config_gives_the_traces_it_always_gave() {
     assert!(o.status.success(), "{}", stderr(&o));
     for (name, hash) in want {
         let trace = crate::support::convergence(&out, name);
-        assert_eq!(fnv1a(trace.as_bytes()), hash, "{name}/trace.csv changed");
+        // the hashes cover the 8 columns traces had when they were
+        // recorded; the later columns of a fixed graph without a trigger
+        // are its 8 edges (none before round 1) and no suppressed message
+        let mut first8 = String::new();
+        for (k, line) in trace.lines().enumerate() {
+            let f: Vec<&str> = line.split(',').collect();
+            first8.push_str(&f[..8].join(","));
+            first8.push('\n');
+            let tail = match k {
+                0 => "active_edges,messages_skipped",
+                1 => "0,0",
+                _ => "8,0",
+            };
+            assert_eq!(f[8..].join(","), tail, "{name}: line {k}");
+        }
+        assert_eq!(fnv1a(first8.as_bytes()), hash, "{name}/trace.csv changed");
     }
     let opt = &summary(&out)["optimum"];
     assert_eq!(opt["starts"], 12);
