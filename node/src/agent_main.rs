@@ -33,11 +33,18 @@ struct Args {
     /// sends on stdin).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// This agent's index.
-    #[arg(long, required_unless_present = "remove_run")]
+    /// This agent's index (with `--join`, default: `SLURM_PROCID`, else
+    /// `OMPI_COMM_WORLD_RANK`).
+    #[arg(long)]
     agent: Option<usize>,
+    /// Join the orchestrator waiting at this endpoint (`cpsgd run
+    /// --external --listen …`) as an agent started by someone else (srun,
+    /// mpirun): the plan, the agent's own data and its neighbours come
+    /// from the orchestrator; zenoh carries everything.
+    #[arg(long, value_name = "tcp/HOST:PORT", conflicts_with_all = ["config", "remove_run", "orchestrator", "zenoh_peers", "bench_payload", "seed"])]
+    join: Option<String>,
     /// The run's iceoryx2 prefix.
-    #[arg(long, required_unless_present = "remove_run", default_value = "")]
+    #[arg(long, required_unless_present_any = ["remove_run", "join"], default_value = "")]
     prefix: String,
     /// Remove every file of the run with this prefix on this host (what
     /// killed agents left behind), then exit.
@@ -87,7 +94,10 @@ where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
-    let args = Args::parse_from(argv);
+    let mut args = Args::parse_from(argv);
+    if let Some(endpoint) = args.join.clone() {
+        return joined(&mut args, &endpoint);
+    }
     if let Some(prefix) = &args.remove_run {
         if crate::transport::names::prefix_pid(prefix).is_none() {
             eprintln!("--remove-run {prefix:?}: not a cpsgd run prefix");
@@ -128,6 +138,118 @@ where
         return ExitCode::from(2);
     }
     match run(&plan, id, &args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("agent {id}: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The environment variables that give a process its rank under a
+/// cluster's launcher, in the order they are consulted.
+const RANK_VARIABLES: [&str; 2] = ["SLURM_PROCID", "OMPI_COMM_WORLD_RANK"];
+
+/// The index of an agent that joins: `--agent`, else the first rank
+/// variable set (`env` reads one).
+fn agent_index(
+    given: Option<usize>,
+    env: &dyn Fn(&str) -> Option<String>,
+) -> Result<usize, String> {
+    if let Some(i) = given {
+        return Ok(i);
+    }
+    for var in RANK_VARIABLES {
+        if let Some(v) = env(var) {
+            return v
+                .trim()
+                .parse()
+                .map_err(|_| format!("{var}={v:?} is not an agent index"));
+        }
+    }
+    Err(format!(
+        "no agent index: give --agent N, or start it under srun or mpirun ({} is read)",
+        RANK_VARIABLES.join(" or ")
+    ))
+}
+
+/// How long an agent that joins waits for the orchestrator to admit it
+/// (it waits for every agent of the run to join).
+const JOIN_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// `cpsgd-node --join ENDPOINT`: asks the orchestrator there for this
+/// agent's plan, data and neighbours, then runs as an agent the
+/// orchestrator started, over zenoh.
+fn joined(args: &mut Args, endpoint: &str) -> ExitCode {
+    use crate::control;
+    let id = match agent_index(args.agent, &|v| std::env::var(v).ok()) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("cpsgd-node --join: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    signals::install();
+    let listen = match &args.zenoh_listen {
+        Some(l) => l.clone(),
+        None => match zenoh_session::endpoint_towards(endpoint) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!(
+                    "agent {id}: --join {endpoint}: {e}; give --zenoh-listen tcp/ADDRESS:PORT"
+                );
+                return ExitCode::from(2);
+            }
+        },
+    };
+    let frames = match crate::transport::join::join(endpoint, id, &listen, JOIN_TIMEOUT) {
+        Ok(f) => f,
+        Err(crate::transport::join::JoinError::Refused(why)) => {
+            eprintln!("agent {id}: the orchestrator at {endpoint} refused it: {why}");
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            eprintln!("agent {id}: error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let mut got = control::Received::default();
+    let (mut prefix, mut peers) = (None, Vec::new());
+    for (tag, payload) in frames {
+        let text = String::from_utf8(payload.clone()).ok();
+        match tag {
+            control::PREFIX => prefix = text,
+            control::PEER => match text.as_deref().map(parse_peer) {
+                Some(Ok(p)) => peers.push(p),
+                _ => {
+                    eprintln!("agent {id}: the orchestrator sent a bad neighbour endpoint");
+                    return ExitCode::from(1);
+                }
+            },
+            control::DATA => got.data = Some(payload),
+            control::X0 => got.x0 = Some(payload),
+            control::PLAN => got.plan = Some(payload),
+            _ => {}
+        }
+    }
+    let (Some(prefix), true) = (prefix, got.plan.is_some()) else {
+        eprintln!("agent {id}: the orchestrator's answer has no prefix or no plan");
+        return ExitCode::from(1);
+    };
+    let plan = match own_plan(&got, id, None) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agent {id}: bad config: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    args.agent = Some(id);
+    args.prefix = prefix;
+    args.transport = TransportKind::Zenoh;
+    args.zenoh_peers = peers;
+    args.zenoh_listen = Some(listen);
+    args.orchestrator = Some(endpoint.to_string());
+    match run(&plan, id, args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("agent {id}: error: {e}");
@@ -271,6 +393,13 @@ fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
     } else {
         None
     };
+    // an agent that joined hears from the orchestrator over zenoh; the
+    // watch is declared before anything is sent, so it is known to the
+    // orchestrator by the time this agent reports ready
+    let _control = match (&session, &args.join) {
+        (Some(s), Some(_)) => Some(crate::transport::join::ControlWatch::open(s, prefix, id)?),
+        _ => None,
+    };
     // iceoryx2 when a neighbour or the orchestrator is reached over it
     let needs_iox = kind == TransportKind::Iceoryx2
         || (kind == TransportKind::Auto && !local.is_empty())
@@ -360,4 +489,35 @@ fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
         zenoh_session::close(s);
     }
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_joining_agent_takes_its_index_from_the_flag_then_the_launcher() {
+        let env = |pairs: &'static [(&'static str, &'static str)]| {
+            move |k: &str| {
+                pairs
+                    .iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.to_string())
+            }
+        };
+        let both = env(&[("SLURM_PROCID", "3"), ("OMPI_COMM_WORLD_RANK", "5")]);
+        assert_eq!(agent_index(Some(1), &both), Ok(1));
+        assert_eq!(agent_index(None, &both), Ok(3));
+        assert_eq!(
+            agent_index(None, &env(&[("OMPI_COMM_WORLD_RANK", "5")])),
+            Ok(5)
+        );
+        let none = agent_index(None, &env(&[])).unwrap_err();
+        assert!(
+            none.contains("--agent") && none.contains("SLURM_PROCID"),
+            "{none}"
+        );
+        let bad = agent_index(None, &env(&[("SLURM_PROCID", "x")])).unwrap_err();
+        assert!(bad.contains("SLURM_PROCID=\"x\""), "{bad}");
+    }
 }

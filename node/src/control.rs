@@ -13,6 +13,10 @@
 //!   agent has connected, so no agent's first wait for a neighbour
 //!   includes that neighbour's (or its neighbours') start-up.
 //!
+//! An agent that joined a run on its own (`cpsgd-node --join`) has no
+//! such stdin: it gets the same frames over zenoh, and [`END`] stands for
+//! end of file.
+//!
 //! End of file means stop, or, after the last experiment, that the agent
 //! may exit. A frame that cannot be read is treated as end of file.
 
@@ -40,6 +44,17 @@ pub const PLAN: u8 = b'p';
 pub const DATA: u8 = b'd';
 /// Tag of the frame that carries the agent's own initial point.
 pub const X0: u8 = b'x';
+/// Tag of the frame that ends the orchestrator's hold (over zenoh, for
+/// an agent that joined: what end of file is on stdin).
+pub const END: u8 = b'e';
+/// Tags of the answer to an agent that joined a run (besides [`DATA`],
+/// [`X0`] and [`PLAN`]): the run's prefix, one neighbour's endpoint as
+/// `AGENT=tcp/ADDRESS:PORT` (one frame each), and a refusal (why).
+pub const PREFIX: u8 = b'n';
+/// See [`PREFIX`].
+pub const PEER: u8 = b'q';
+/// See [`PREFIX`].
+pub const REFUSED: u8 = b'!';
 /// Bytes before a frame's payload: the tag and the length.
 const HEAD_LEN: usize = 9;
 
@@ -63,61 +78,99 @@ pub fn frame(tag: u8, payload: &[u8]) -> Vec<u8> {
     out
 }
 
-fn read_frames(mut input: impl std::io::Read) -> Result<(), String> {
+/// Reads the next frame of `input`: `None` at end of file between frames.
+fn next_frame(mut input: impl std::io::Read) -> Result<Option<(u8, Vec<u8>)>, String> {
+    let mut head = [0u8; HEAD_LEN];
+    // end of file between frames is the orchestrator's stop; inside one,
+    // a frame cut short
     loop {
-        let mut head = [0u8; HEAD_LEN];
-        // end of file between frames is the orchestrator's stop; inside
-        // one, a frame cut short
-        loop {
-            match input.read(&mut head[..1]) {
-                Ok(0) => return Ok(()),
-                Ok(_) => break,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(e.to_string()),
-            }
-        }
-        input
-            .read_exact(&mut head[1..])
-            .map_err(|e| format!("a control frame cut short: {e}"))?;
-        let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
-        // read what arrives, not what the length promises: a damaged
-        // length cannot make the agent allocate more than was sent
-        let mut payload = Vec::new();
-        (&mut input)
-            .take(len)
-            .read_to_end(&mut payload)
-            .map_err(|e| e.to_string())?;
-        if payload.len() as u64 != len {
-            return Err(format!(
-                "a control frame cut short: {} of {len} bytes",
-                payload.len()
-            ));
-        }
-        let mut got = RECEIVED.lock().unwrap_or_else(|p| p.into_inner());
-        match head[0] {
-            GO => GO_SEEN.store(true, Ordering::SeqCst),
-            PLAN => {
-                got.plan = Some(payload);
-                PLAN_READY.notify_all();
-            }
-            DATA => got.data = Some(payload),
-            X0 => got.x0 = Some(payload),
-            t => return Err(format!("unknown control frame {t:#04x}")),
+        match input.read(&mut head[..1]) {
+            Ok(0) => return Ok(None),
+            Ok(_) => break,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e.to_string()),
         }
     }
+    input
+        .read_exact(&mut head[1..])
+        .map_err(|e| format!("a control frame cut short: {e}"))?;
+    let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
+    // read what arrives, not what the length promises: a damaged length
+    // cannot make the agent allocate more than was sent
+    let mut payload = Vec::new();
+    (&mut input)
+        .take(len)
+        .read_to_end(&mut payload)
+        .map_err(|e| e.to_string())?;
+    if payload.len() as u64 != len {
+        return Err(format!(
+            "a control frame cut short: {} of {len} bytes",
+            payload.len()
+        ));
+    }
+    Ok(Some((head[0], payload)))
+}
+
+/// Every frame of `bytes` (a message that holds several, such as the
+/// answer to an agent that joined).
+pub fn parse_frames(mut bytes: &[u8]) -> Result<Vec<(u8, Vec<u8>)>, String> {
+    let mut out = Vec::new();
+    while let Some(f) = next_frame(&mut bytes)? {
+        out.push(f);
+    }
+    Ok(out)
+}
+
+/// Takes one frame from the orchestrator. [`END`] (over zenoh, where
+/// there is no end of file) closes the channel.
+pub fn apply(tag: u8, payload: Vec<u8>) -> Result<(), String> {
+    let mut got = RECEIVED.lock().unwrap_or_else(|p| p.into_inner());
+    match tag {
+        GO => GO_SEEN.store(true, Ordering::SeqCst),
+        PLAN => {
+            got.plan = Some(payload);
+            PLAN_READY.notify_all();
+        }
+        DATA => got.data = Some(payload),
+        X0 => got.x0 = Some(payload),
+        END => {
+            drop(got);
+            close();
+        }
+        t => return Err(format!("unknown control frame {t:#04x}")),
+    }
+    Ok(())
+}
+
+fn read_frames(mut input: impl std::io::Read) -> Result<(), String> {
+    while let Some((tag, payload)) = next_frame(&mut input)? {
+        apply(tag, payload)?;
+    }
+    Ok(())
+}
+
+/// The orchestrator is done with this agent, or gone: as end of file.
+pub fn close() {
+    CLOSED.store(true, Ordering::SeqCst);
+    PLAN_READY.notify_all();
+    signals::request();
+}
+
+/// From now on the start of round 0 waits for [`GO`] (agents started
+/// by the orchestrator, or that joined it).
+pub fn gate() {
+    GATED.store(true, Ordering::SeqCst);
 }
 
 /// Watches stdin from now on (agents started by the orchestrator).
 pub fn watch_stdin() {
-    GATED.store(true, Ordering::SeqCst);
+    gate();
     std::thread::spawn(|| {
         let stdin = std::io::stdin().lock();
         if let Err(e) = read_frames(std::io::BufReader::new(stdin)) {
             eprintln!("control: {e}; stopping");
         }
-        CLOSED.store(true, Ordering::SeqCst);
-        PLAN_READY.notify_all();
-        signals::request();
+        close();
     });
 }
 

@@ -82,8 +82,16 @@ pub struct RunArgs {
     pub transport: TransportKind,
     /// Run the agents on the hosts of this file (see the README's Several
     /// hosts).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "external")]
     pub hosts: Option<PathBuf>,
+    /// Start no agent: wait for the run's agents, started by someone else
+    /// (`srun`, `mpirun`: `cpsgd-node --join`), to join at `--listen`.
+    #[arg(long, requires = "listen")]
+    pub external: bool,
+    /// With `--external`: the zenoh endpoint the agents join at
+    /// (`tcp/0.0.0.0:7447`).
+    #[arg(long, value_name = "tcp/ADDRESS:PORT", requires = "external")]
+    pub listen: Option<String>,
     /// Override `rounds` (0 is left to the config's validation).
     #[arg(long, value_parser = whole_number, allow_hyphen_values = true)]
     pub rounds: Option<u64>,

@@ -3,6 +3,7 @@
 mod bad_input;
 mod cli;
 mod dynamics;
+mod external;
 mod failures;
 mod first_use;
 mod hosts;

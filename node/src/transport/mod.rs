@@ -3,6 +3,7 @@
 
 pub mod cleanup;
 pub mod iox;
+pub mod join;
 pub mod mixed;
 pub mod names;
 pub mod telemetry_iox;

@@ -97,3 +97,39 @@ pub fn free_ports(ip: std::net::IpAddr, n: usize) -> Result<Vec<u16>, TransportE
 pub fn tcp_endpoint(ip: std::net::IpAddr, port: u16) -> String {
     format!("tcp/{}", std::net::SocketAddr::new(ip, port))
 }
+
+/// The address of this host on the route to `to` (no packet is sent: a
+/// UDP socket is only connected).
+pub fn route_source(to: std::net::IpAddr) -> Result<std::net::IpAddr, TransportError> {
+    use std::net::{IpAddr, Ipv4Addr, Ipv6Addr};
+    let any: IpAddr = match to {
+        IpAddr::V4(_) => Ipv4Addr::UNSPECIFIED.into(),
+        IpAddr::V6(_) => Ipv6Addr::UNSPECIFIED.into(),
+    };
+    let s = std::net::UdpSocket::bind((any, 0))
+        .map_err(|e| TransportError(format!("cannot open a UDP socket: {e}")))?;
+    s.connect((to, 9))
+        .map_err(|e| TransportError(format!("no route to {to}: {e}")))?;
+    s.local_addr()
+        .map(|a| a.ip())
+        .map_err(|e| TransportError(format!("cannot read a socket's address: {e}")))
+}
+
+/// An endpoint of this host that the host of `towards` (a
+/// `tcp/HOST:PORT` endpoint) can reach: this host's address on the route
+/// there, and a free port.
+pub fn endpoint_towards(towards: &str) -> Result<String, TransportError> {
+    use std::net::ToSocketAddrs as _;
+    let addr = towards
+        .strip_prefix("tcp/")
+        .ok_or_else(|| TransportError(format!("{towards:?}: expected tcp/HOST:PORT")))?;
+    let ip = addr
+        .to_socket_addrs()
+        .map_err(|e| TransportError(format!("{towards:?}: {e}")))?
+        .next()
+        .ok_or_else(|| TransportError(format!("{towards:?}: no address")))?
+        .ip();
+    let here = route_source(ip)?;
+    let port = free_ports(here, 1)?[0];
+    Ok(tcp_endpoint(here, port))
+}

@@ -130,6 +130,7 @@ fn measure(
         bench_payload: Some(payload),
         announce: false,
         hosts: placement.map(|p| p.hosts.clone()),
+        external: None,
         seed: None,
     };
     let o = process::run(

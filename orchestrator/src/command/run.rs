@@ -27,6 +27,10 @@ pub fn run(args: RunArgs) -> CmdResult {
         Some(path) => Some(load_hosts(path, plan.agents(), args.transport)?),
         None => None,
     };
+    let external = match (&args.listen, args.external) {
+        (Some(listen), true) => Some(check_external(listen, &args, &plan)?),
+        _ => None,
+    };
     let node_bin = match args.engine {
         Engine::Processes => Some(
             crate::process::spawn::node_binary(args.node_bin.as_deref()).map_err(Failure::Usage)?,
@@ -48,6 +52,7 @@ pub fn run(args: RunArgs) -> CmdResult {
         node_bin,
         transport: args.transport,
         hosts,
+        external,
         quiet: args.quiet,
         bars: !args.quiet,
         clean_dead_runs: true,
@@ -76,6 +81,8 @@ pub struct Job {
     pub transport: TransportKind,
     /// The hosts agents run on (none: all on this host).
     pub hosts: Option<shared::hosts::Hosts>,
+    /// Start no agent: wait for agents to join at this zenoh endpoint.
+    pub external: Option<String>,
     /// Print no results table, notes or report path.
     pub quiet: bool,
     /// Draw the progress bars (when stderr is a terminal).
@@ -141,6 +148,7 @@ struct Runner<'a> {
     bars: bool,
     clean_dead_runs: bool,
     hosts: Option<&'a shared::hosts::Hosts>,
+    external: Option<&'a str>,
 }
 
 /// Runs every experiment of `inst` once, its files where `layout` says.
@@ -181,6 +189,7 @@ fn run_seed(
                 announce: !job.quiet && first,
                 hosts: job.hosts.cloned(),
                 seed: layout.seed,
+                external: job.external.map(str::to_string),
             };
             let o = crate::process::run(inst, layout, bin, &opts, &bars).map_err(Failure::Run)?;
             if !o.leftovers.is_empty() && !job.quiet {
@@ -246,6 +255,7 @@ pub fn execute(job: Job) -> CmdResult {
         bars: job.bars,
         clean_dead_runs: job.clean_dead_runs,
         hosts: job.hosts.as_ref(),
+        external: job.external.as_deref(),
     };
     announce_search(&job.plan, job.quiet);
     let inst = match Instance::new_unless(job.plan, &node::signals::requested) {
@@ -434,6 +444,37 @@ pub fn execute(job: Job) -> CmdResult {
             failed.join("; ")
         )))
     }
+}
+
+/// Checks what `--external --listen ENDPOINT` needs: the process engine
+/// over zenoh, one seed (each seed runs its own agents, and the agents
+/// that join are started once), an endpoint zenoh can listen on.
+fn check_external(listen: &str, args: &RunArgs, plan: &Plan) -> CmdResult<String> {
+    let usage = |m: String| Failure::Usage(anyhow::anyhow!("--external: {m}"));
+    if args.engine != Engine::Processes {
+        return Err(usage("runs on the process engine only".into()));
+    }
+    if args.transport != TransportKind::Zenoh {
+        return Err(usage(format!(
+            "agents that join talk over zenoh: add --transport zenoh (not {})",
+            args.transport.name()
+        )));
+    }
+    if plan.seeds().count() > 1 {
+        return Err(usage(
+            "runs one seed (report.seeds or --seeds asks for several): agents that join run one"
+                .into(),
+        ));
+    }
+    let addr = listen
+        .strip_prefix("tcp/")
+        .and_then(|a| a.parse::<std::net::SocketAddr>().ok());
+    if addr.is_none() {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "--listen {listen:?}: expected tcp/ADDRESS:PORT (an IP address, such as tcp/0.0.0.0:7447)"
+        )));
+    }
+    Ok(listen.to_string())
 }
 
 /// Reads and checks a hosts file for a run of `agents` agents; a bad one

@@ -9,7 +9,7 @@ use node::transport::TransportKind;
 use node::transport::zenoh_session::{free_ports, tcp_endpoint};
 use shared::graph::Graph;
 use shared::hosts::{DEFAULT_PORT, Host, Hosts};
-use std::net::{IpAddr, Ipv4Addr};
+use std::net::IpAddr;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -24,17 +24,8 @@ pub struct Layout {
     pub orchestrator: Option<String>,
 }
 
-/// The address of this host on the route to `to` (no packet is sent: a
-/// UDP socket is only connected).
 fn route_source(to: IpAddr) -> Result<IpAddr> {
-    let any: IpAddr = match to {
-        IpAddr::V4(_) => Ipv4Addr::UNSPECIFIED.into(),
-        IpAddr::V6(_) => std::net::Ipv6Addr::UNSPECIFIED.into(),
-    };
-    let s = std::net::UdpSocket::bind((any, 0)).context("cannot open a UDP socket")?;
-    s.connect((to, 9))
-        .with_context(|| format!("no route to {to}"))?;
-    Ok(s.local_addr()?.ip())
+    node::transport::zenoh_session::route_source(to).map_err(|e| anyhow!("{e}"))
 }
 
 /// Lays out a run of `plane` over `graph` on `hosts` (none: every agent

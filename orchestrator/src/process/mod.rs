@@ -3,6 +3,7 @@
 //! the latency histograms.
 
 mod assemble;
+mod external;
 pub mod latency;
 pub mod layout;
 pub mod spawn;
@@ -21,7 +22,7 @@ use node::transport::telemetry_zenoh::ZenohCollector;
 use node::transport::zenoh_session;
 use shared::engine::Instance;
 use shared::telemetry::{AgentStats, Decoder, Event, Head, PHASES, RunShape, Status, histogram};
-use spawn::{Agents, describe};
+use spawn::{Agents, Exit, Fleet};
 use std::io::IsTerminal as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -58,7 +59,14 @@ pub fn run(
             watch.display()
         );
     }
-    let lay = layout::layout(&inst.plan.graph, opts.transport, opts.hosts.as_ref())?;
+    // agents that join need no layout: they say where they listen
+    let lay = match &opts.external {
+        Some(_) => layout::Layout {
+            launches: Vec::new(),
+            orchestrator: None,
+        },
+        None => layout::layout(&inst.plan.graph, opts.transport, opts.hosts.as_ref())?,
+    };
     if let Some(h) = &opts.hosts {
         let limit = Duration::from_millis(inst.plan.config.runtime.startup_timeout_ms);
         layout::probe(h, node_bin, limit)?;
@@ -69,8 +77,10 @@ pub fn run(
         let mut collectors = Collectors(vec![Box::new(
             IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?,
         )]);
-        // agents on other hosts send their telemetry over zenoh
-        let session = match &lay.orchestrator {
+        // agents on other hosts, or that join, send their telemetry over
+        // zenoh
+        let listen = opts.external.as_ref().or(lay.orchestrator.as_ref());
+        let session = match listen {
             Some(endpoint) => {
                 let s = zenoh_session::open(std::slice::from_ref(endpoint), &[])
                     .map_err(|e| anyhow!("{e}"))?;
@@ -88,7 +98,7 @@ pub fn run(
             &prefix,
             opts,
             &lay.launches,
-            collectors,
+            (collectors, session.as_ref()),
             bars,
         );
         if let Some(s) = session {
@@ -124,6 +134,8 @@ struct State<'a> {
     asm: Vec<Assembly<'a>>,
     decoder: Decoder,
     ready: usize,
+    /// Per agent: it reported ready.
+    is_ready: Vec<bool>,
     finished: Vec<bool>,
     started: Option<Instant>,
     /// Per agent: the error it stopped with (the first it sent).
@@ -148,6 +160,7 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
     match event {
         Event::Ready => {
             st.ready += 1;
+            st.is_ready[agent] = true;
             st.started.get_or_insert_with(Instant::now);
             if st.ready == st.finished.len() {
                 tracing::info!(agents = st.ready, "every agent is connected and ready");
@@ -195,7 +208,7 @@ fn supervise(
     prefix: &str,
     opts: &spawn::Options,
     launches: &[spawn::AgentLaunch],
-    mut collector: Collectors,
+    (mut collector, session): (Collectors, Option<&zenoh_session::Session>),
     bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
@@ -213,6 +226,7 @@ fn supervise(
             neighbors: (0..n).map(|i| plan.graph.neighbors(i).to_vec()).collect(),
         }),
         ready: 0,
+        is_ready: vec![false; n],
         finished: vec![false; n],
         started: None,
         failed: vec![None; n],
@@ -223,7 +237,28 @@ fn supervise(
     // this folder or the data files: one on another host needs no copy of
     // them, and no agent parses another agent's data
     let share = |i: usize| agent_frames(&inst.plan, i);
-    let mut agents = Agents::spawn(node_bin, &share, prefix, opts, launches, &layout.logs())?;
+    let mut agents: Box<dyn Fleet + '_> = match (&opts.external, session) {
+        (Some(listen), Some(s)) => {
+            let limit = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
+            let how = external::Waiting {
+                listen,
+                prefix,
+                limit,
+                logs: &layout.logs(),
+                announce: opts.announce,
+            };
+            Box::new(external::Joined::admit(s, plan, &share, &how)?)
+        }
+        _ => Box::new(Agents::spawn(
+            node_bin,
+            &share,
+            prefix,
+            opts,
+            launches,
+            &layout.logs(),
+        )?),
+    };
+    let admitted = Instant::now();
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
     // one pass of the supervision loop drains telemetry for at most this
@@ -255,14 +290,27 @@ fn supervise(
             agents.go();
             started = true;
         }
+        // an agent the orchestrator started times out by itself or exits;
+        // one that joined may die before it can be watched
+        let limit = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
+        if !started
+            && opts.external.is_some()
+            && admitted.elapsed() > limit + Duration::from_secs(5)
+        {
+            let late: Vec<usize> = (0..n).filter(|&i| !st.is_ready[i]).collect();
+            failure = Some(anyhow!(
+                "agent(s) {late:?} joined but never reported ready within {limit:?}"
+            ));
+            break;
+        }
         if let Some(e) = st.error.take() {
             failure = Some(e.context("bad telemetry"));
             break;
         }
         for (i, status) in agents.poll() {
-            if !(status.success() && st.finished[i]) {
+            if !(status.normal() && st.finished[i]) {
                 failure = Some(diagnose(
-                    &mut agents,
+                    agents.as_mut(),
                     i,
                     status,
                     &mut |st2: &mut State<'_>| drain(&mut collector, st2, DRAIN_SLICE),
@@ -353,15 +401,15 @@ fn agent_frames(plan: &shared::config::Plan, i: usize) -> Vec<u8> {
 /// first waiter to give up: failures are collected for a moment so the
 /// waits-for picture is complete.
 fn diagnose(
-    agents: &mut Agents,
+    agents: &mut dyn Fleet,
     first: usize,
-    status: std::process::ExitStatus,
+    status: Exit,
     drain: &mut dyn FnMut(&mut State<'_>) -> usize,
     st: &mut State<'_>,
 ) -> anyhow::Error {
     let mut exits = vec![(first, status)];
     let start = Instant::now();
-    let tail = |agents: &Agents, i: usize| {
+    let tail = |agents: &dyn Fleet, i: usize| {
         let t = agents.stderr_tail(i, 12);
         if t.is_empty() {
             String::new()
@@ -389,9 +437,9 @@ fn diagnose(
         && silent != first
     {
         return anyhow!(
-            "agent {silent} (pid {}) {} before finishing{}",
-            agents.pid(silent),
-            describe(status),
+            "agent {silent} ({}) {} before finishing{}",
+            agents.who(silent),
+            status.describe(),
             tail(agents, silent)
         );
     }
@@ -412,9 +460,9 @@ fn diagnose(
         );
     }
     anyhow!(
-        "agent {first} (pid {}) {} before finishing{}{}",
-        agents.pid(first),
-        describe(status),
+        "agent {first} ({}) {} before finishing{}{}",
+        agents.who(first),
+        status.describe(),
         reason(first),
         tail(agents, first)
     )

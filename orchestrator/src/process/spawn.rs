@@ -63,6 +63,97 @@ pub struct Options {
     /// The seed the agents run, when it is not the config's (one of
     /// several seeds of a run).
     pub seed: Option<u64>,
+    /// Start no agent: wait on this zenoh endpoint for agents started by
+    /// someone else to join (`--external --listen`).
+    pub external: Option<String>,
+}
+
+/// How an agent ended, as the orchestrator learns it.
+#[derive(Debug, Clone, Copy)]
+pub enum Exit {
+    /// A process the orchestrator started exited.
+    Process(ExitStatus),
+    /// An agent that joined left: its zenoh session closed (its exit
+    /// status is its launcher's to know).
+    Left,
+}
+
+impl Exit {
+    /// Whether the agent is known to have exited with status 0.
+    pub fn success(&self) -> bool {
+        matches!(self, Exit::Process(s) if s.success())
+    }
+
+    /// Whether this ending is normal for an agent that finished: status
+    /// 0, or an agent that joined leaving.
+    pub fn normal(&self) -> bool {
+        match self {
+            Exit::Process(s) => s.success(),
+            Exit::Left => true,
+        }
+    }
+
+    /// "exited with status 1", "was killed by SIGKILL", "disappeared".
+    pub fn describe(&self) -> String {
+        match self {
+            Exit::Process(s) => describe(*s),
+            Exit::Left => "disappeared (its zenoh session closed)".into(),
+        }
+    }
+}
+
+/// The agents of a run, however they were started: the orchestrator's
+/// own processes ([`Agents`]) or agents that joined it.
+pub trait Fleet {
+    /// The agents that ended since the last call.
+    fn poll(&mut self) -> Vec<(usize, Exit)>;
+    /// The agents not known to have ended.
+    fn running(&self) -> Vec<usize>;
+    /// Starts every agent's round 0.
+    fn go(&mut self);
+    /// Ends the orchestrator's hold: agents that finished may exit, the
+    /// others stop.
+    fn release(&mut self);
+    /// Waits up to `limit` for every agent to end; whether they all did.
+    fn wait_all(&mut self, limit: Duration) -> bool;
+    /// Stops every agent still running (releases them, then, for its own
+    /// processes, signals them); returns once all ended or could not be
+    /// made to.
+    fn stop(&mut self, grace: Duration);
+    /// Who agent `i` is, for a message: "pid 123", "joined from …".
+    fn who(&self, i: usize) -> String;
+    /// The last `lines` lines of agent `i`'s stderr, when it is known.
+    fn stderr_tail(&self, i: usize, lines: usize) -> String;
+}
+
+impl Fleet for Agents {
+    fn poll(&mut self) -> Vec<(usize, Exit)> {
+        Agents::poll(self)
+            .into_iter()
+            .map(|(i, s)| (i, Exit::Process(s)))
+            .collect()
+    }
+    fn running(&self) -> Vec<usize> {
+        Agents::running(self)
+    }
+    fn go(&mut self) {
+        Agents::go(self)
+    }
+    fn release(&mut self) {
+        Agents::release(self)
+    }
+    fn wait_all(&mut self, limit: Duration) -> bool {
+        Agents::wait_all(self, limit)
+    }
+    fn stop(&mut self, grace: Duration) {
+        Agents::stop(self, grace)
+    }
+    fn who(&self, i: usize) -> String {
+        format!("pid {}", self.pid(i))
+    }
+    fn stderr_tail(&self, i: usize, lines: usize) -> String {
+        Agents::stderr_tail(self, i, lines)
+    }
 }
 
 /// What differs between agents' command lines.

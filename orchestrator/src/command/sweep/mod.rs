@@ -80,6 +80,7 @@ fn run_point(
         node_bin: node_bin.map(Path::to_path_buf),
         transport: TransportKind::Iceoryx2,
         hosts: None,
+        external: None,
         quiet: true,
         bars,
         clean_dead_runs: false,
