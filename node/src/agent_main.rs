@@ -400,6 +400,14 @@ fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
         (Some(s), Some(_)) => Some(crate::transport::join::ControlWatch::open(s, prefix, id)?),
         _ => None,
     };
+    // on another host than the orchestrator: answer its clock queries
+    // (declared before ready is reported, like the watch)
+    let _clock = match (&session, &args.orchestrator) {
+        (Some(s), Some(_)) => Some(crate::transport::clock_zenoh::ClockServer::open(
+            s, prefix, id,
+        )?),
+        _ => None,
+    };
     // iceoryx2 when a neighbour or the orchestrator is reached over it
     let needs_iox = kind == TransportKind::Iceoryx2
         || (kind == TransportKind::Auto && !local.is_empty())

@@ -35,8 +35,14 @@ static RECEIVED: Mutex<Received> = Mutex::new(Received {
     x0: None,
 });
 static PLAN_READY: Condvar = Condvar::new();
+/// From the start signal: per neighbour on another host, its clock minus
+/// this agent's, ns.
+static CLOCK_DELTAS: Mutex<Vec<(usize, i64)>> = Mutex::new(Vec::new());
 
-/// Tag of the frame that releases an agent.
+/// Tag of the frame that releases an agent. Its payload (possibly empty)
+/// is, per neighbour whose clock is not this agent's, the neighbour (u32)
+/// and its clock minus this agent's in ns (i64), both little endian: the
+/// receiver moves that neighbour's send times onto its own clock.
 pub const GO: u8 = b'g';
 /// Tag of the frame that carries the agent's plan.
 pub const PLAN: u8 = b'p';
@@ -126,7 +132,11 @@ pub fn parse_frames(mut bytes: &[u8]) -> Result<Vec<(u8, Vec<u8>)>, String> {
 pub fn apply(tag: u8, payload: Vec<u8>) -> Result<(), String> {
     let mut got = RECEIVED.lock().unwrap_or_else(|p| p.into_inner());
     match tag {
-        GO => GO_SEEN.store(true, Ordering::SeqCst),
+        GO => {
+            let deltas = parse_deltas(&payload)?;
+            *CLOCK_DELTAS.lock().unwrap_or_else(|p| p.into_inner()) = deltas;
+            GO_SEEN.store(true, Ordering::SeqCst);
+        }
         PLAN => {
             got.plan = Some(payload);
             PLAN_READY.notify_all();
@@ -140,6 +150,46 @@ pub fn apply(tag: u8, payload: Vec<u8>) -> Result<(), String> {
         t => return Err(format!("unknown control frame {t:#04x}")),
     }
     Ok(())
+}
+
+/// Bytes of one neighbour's clock delta in the start signal.
+const DELTA_LEN: usize = 12;
+
+/// The start signal's payload for `deltas` (neighbour, its clock minus
+/// the receiver's).
+pub fn go_payload(deltas: &[(usize, i64)]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(deltas.len() * DELTA_LEN);
+    for &(j, d) in deltas {
+        out.extend_from_slice(&(j as u32).to_le_bytes());
+        out.extend_from_slice(&d.to_le_bytes());
+    }
+    out
+}
+
+fn parse_deltas(b: &[u8]) -> Result<Vec<(usize, i64)>, String> {
+    if !b.len().is_multiple_of(DELTA_LEN) {
+        return Err(format!(
+            "a start signal of {} bytes, not a multiple of {DELTA_LEN}",
+            b.len()
+        ));
+    }
+    Ok(b.chunks_exact(DELTA_LEN)
+        .map(|c| {
+            let j = u32::from_le_bytes(c[..4].try_into().expect("4 bytes"));
+            let d = i64::from_le_bytes(c[4..].try_into().expect("8 bytes"));
+            (j as usize, d)
+        })
+        .collect())
+}
+
+/// Per slot of `neighbors`: that neighbour's clock minus this agent's, as
+/// the start signal gave it (0: the same clock).
+pub fn clock_deltas(neighbors: &[usize]) -> Vec<i64> {
+    let d = CLOCK_DELTAS.lock().unwrap_or_else(|p| p.into_inner());
+    neighbors
+        .iter()
+        .map(|j| d.iter().find(|(k, _)| k == j).map_or(0, |(_, v)| *v))
+        .collect()
 }
 
 fn read_frames(mut input: impl std::io::Read) -> Result<(), String> {
@@ -237,5 +287,13 @@ mod tests {
         assert!(read_frames(&b"d\xff\xff\xff\xff\xff\xff\xff\xff"[..]).is_err());
         assert!(read_frames(&b"p\x01"[..]).is_err(), "a head cut short");
         assert_eq!(read_frames(&b""[..]), Ok(()));
+        assert!(parse_deltas(&[0u8; 13]).is_err(), "a delta cut short");
+    }
+
+    #[test]
+    fn clock_deltas_round_trip() {
+        let d = [(3usize, -5_000_000_000i64), (0, 17)];
+        assert_eq!(parse_deltas(&go_payload(&d)), Ok(d.to_vec()));
+        assert_eq!(parse_deltas(&[]), Ok(Vec::new()));
     }
 }

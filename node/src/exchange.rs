@@ -47,6 +47,7 @@ pub fn run<T: Transport>(
         }
     })?;
     let nb = plan.graph.neighbors(id).to_vec();
+    let clock = crate::control::clock_deltas(&nb);
     let mut stats = AgentStats::new(&nb);
     let mut got = vec![false; nb.len()];
     let msg_bytes = (HEADER_LEN + payload) as u64;
@@ -87,6 +88,7 @@ pub fn run<T: Transport>(
             aborted: &[],
             timeout: round_timeout(plan, slowest, msg_bytes),
             changing: false,
+            clock: &clock,
         };
         got.fill(false);
         let want = |slot: usize| Expected {

@@ -21,6 +21,7 @@ use crate::runtime::{NodeError, stopped};
 use crate::signals;
 use crate::stats::AgentStats;
 use crate::transport::Transport;
+use shared::clock_offset::to_local;
 use shared::compress::FORMAT_VERSION;
 use shared::config::Plan;
 use shared::links::Incoming;
@@ -77,6 +78,10 @@ pub struct Round<'a> {
     /// are not for this agent (sent while the edge was down, or to another
     /// neighbour alone) are dropped.
     pub changing: bool,
+    /// Per slot: that neighbour's clock minus this agent's, ns (0 on this
+    /// host; measured for one on another host). Its send times are moved
+    /// onto this agent's clock before any latency or arrival is taken.
+    pub clock: &'a [i64],
 }
 
 /// How a round's wait ended.
@@ -224,13 +229,19 @@ pub fn gather<T: Transport>(
                         sent_ns,
                         bytes,
                     }) => {
+                        let delta = r.clock.get(slot).copied().unwrap_or(0);
+                        let sent_here = to_local(sent_ns, delta);
                         if let Some(l) = links.as_deref_mut() {
-                            let a = l.arrival(slot, r.round, sent_ns, bytes);
+                            let a = l.arrival(slot, r.round, sent_here.unwrap_or(0), bytes);
                             arrival_ns = arrival_ns.max(a);
                         }
                         decode_ns += done_ns - recv_ns;
                         last_ns = done_ns;
-                        stats.record_message(slot, sent_ns, recv_ns);
+                        match sent_here {
+                            Some(sent) => stats.record_message(slot, sent, recv_ns),
+                            // sent before this clock began: an anomaly
+                            None => stats.clock_anomalies += 1,
+                        }
                         stats.bytes_received[slot] += bytes;
                         got[slot] = true;
                         have += 1;

@@ -92,6 +92,8 @@ pub fn run<T: Transport>(
     let local = plan.local_problem(id);
     let x0 = plan.initial_point(id);
     let nb = plan.graph.neighbors(id).to_vec();
+    // neighbours' clocks, as the start signal gave them
+    let clock = crate::control::clock_deltas(&nb);
     let mut stats = AgentStats::new(&nb);
     let mut scratch = Vec::new();
     let mut aborted = vec![false; plan.experiments.len()];
@@ -204,6 +206,7 @@ pub fn run<T: Transport>(
                 aborted: &aborted,
                 timeout: round_timeout(plan, slowest, msg_bytes),
                 changing: changing.is_some(),
+                clock: &clock,
             };
             for (s, g) in got.iter_mut().enumerate() {
                 // a down edge: nothing to wait for

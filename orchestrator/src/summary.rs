@@ -286,6 +286,22 @@ pub struct Summary {
     /// folder (`../../index.html`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sweep_page: Option<String>,
+    /// Per agent on another host than the orchestrator (or that joined
+    /// it): its clock's offset, measured at the start (of the first seed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub clock_offsets: Vec<AgentClock>,
+}
+
+/// An agent's clock against the orchestrator's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AgentClock {
+    /// The agent.
+    pub agent: usize,
+    /// Its `CLOCK_MONOTONIC` minus the orchestrator's, ns.
+    pub offset_ns: i64,
+    /// Half the round trip of the exchange the offset comes from: the
+    /// true offset is within this of `offset_ns`, ns.
+    pub uncertainty_ns: u64,
 }
 
 impl Summary {

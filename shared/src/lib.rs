@@ -7,6 +7,7 @@
 //! input files a config names.
 
 pub mod algorithm;
+pub mod clock_offset;
 pub mod compress;
 pub mod config;
 pub mod dynamics;

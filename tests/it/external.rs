@@ -98,6 +98,7 @@ fn agents_started_by_a_launcher_match_the_in_process_engine() {
         );
     }
     assert_eq!(summary(&out)["transport"], "zenoh");
+    crate::hosts::assert_clocks_measured(&out, 6);
     assert_clean(&out);
 }
 

@@ -66,6 +66,25 @@ fn assert_same_convergence(a: &Path, b: &Path) {
     }
 }
 
+/// Every one of `n` agents has a clock offset in the summary, with a
+/// positive uncertainty; the namespaces share the machine's clock, so the
+/// true offset, 0, must lie within it.
+pub fn assert_clocks_measured(out: &Path, n: usize) {
+    let s = summary(out);
+    let clocks = s["clock_offsets"].as_array().expect("clock_offsets");
+    let agents: Vec<u64> = clocks
+        .iter()
+        .map(|c| c["agent"].as_u64().unwrap())
+        .collect();
+    assert_eq!(agents, (0..n as u64).collect::<Vec<_>>(), "{clocks:?}");
+    for c in clocks {
+        let u = c["uncertainty_ns"].as_u64().expect("uncertainty_ns");
+        let o = c["offset_ns"].as_i64().expect("offset_ns");
+        assert!(u > 0, "{c}");
+        assert!(o.unsigned_abs() <= u, "one clock, yet {c}");
+    }
+}
+
 #[test]
 fn the_paper_config_over_three_hosts_matches_the_in_process_engine() {
     let Some(net) = TestNet::new("paper", 3) else {
@@ -106,6 +125,7 @@ fn the_paper_config_over_three_hosts_matches_the_in_process_engine() {
         assert!(o.status.success(), "{transport}: {}", stderr(&o));
         assert_same_convergence(&out, &reference);
         assert_eq!(summary(&out)["transport"], transport);
+        assert_clocks_measured(&out, 6);
         assert_clean(&out);
         assert!(
             net.pids().is_empty(),

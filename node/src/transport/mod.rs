@@ -2,6 +2,7 @@
 //! [`Transport`]; only the modules below name a transport's types.
 
 pub mod cleanup;
+pub mod clock_zenoh;
 pub mod iox;
 pub mod join;
 pub mod mixed;

@@ -138,6 +138,7 @@ struct SeedOutcome {
     transport: Option<TransportKind>,
     partial: Option<String>,
     failure: Option<anyhow::Error>,
+    clocks: Vec<crate::summary::AgentClock>,
 }
 
 /// How a job runs each of its seeds: [`Job`] without its plan.
@@ -175,6 +176,7 @@ fn run_seed(
             transport: None,
             partial: None,
             failure: None,
+            clocks: Vec::new(),
         },
         Some(bin) => {
             if job.clean_dead_runs && first {
@@ -204,6 +206,7 @@ fn run_seed(
                 transport: Some(job.transport),
                 partial: o.partial,
                 failure: o.failure,
+                clocks: o.clocks,
             }
         }
     })
@@ -285,6 +288,7 @@ pub fn execute(job: Job) -> CmdResult {
     }
     let first = run_seed(&inst, &Layout::single(&out), &runner, true)?;
     let (engine, transport) = (first.engine, first.transport);
+    let clocks = first.clocks;
     let mut partial = first.partial;
     let mut failure = first.failure;
     let mut results = vec![crate::seeds::SeedResult {
@@ -365,6 +369,7 @@ pub fn execute(job: Job) -> CmdResult {
         started,
     );
     summary.seeds = seed_runs;
+    summary.clock_offsets = clocks;
     summary.sweep_page = job.sweep_page.clone();
     if partial.is_some() {
         summary.partial = true;
@@ -668,6 +673,7 @@ fn build_summary(
         claims,
         seeds: Vec::new(),
         sweep_page: None,
+        clock_offsets: Vec::new(),
     }
 }
 

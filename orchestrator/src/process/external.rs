@@ -134,14 +134,26 @@ impl Joined {
         })
     }
 
-    fn send_all(&mut self, tag: u8) {
+    fn send_all(&mut self, tag: u8, payload: &dyn Fn(usize) -> Vec<u8>) {
         for i in 0..self.exits.len() {
             if self.exits[i].is_none()
-                && let Err(e) = self.members.send(i, tag, &[])
+                && let Err(e) = self.members.send(i, tag, &payload(i))
             {
                 tracing::warn!(agent = i, "{e}");
             }
         }
+    }
+
+    /// Per agent, the host it is on as far as clocks go: agents that
+    /// listen on the same address share a host.
+    pub fn hosts(&self) -> Vec<String> {
+        self.endpoints
+            .iter()
+            .map(|e| {
+                let addr = e.strip_prefix("tcp/").unwrap_or(e);
+                addr.rsplit_once(':').map_or(addr, |(ip, _)| ip).to_string()
+            })
+            .collect()
     }
 }
 
@@ -163,14 +175,14 @@ impl Fleet for Joined {
             .collect()
     }
 
-    fn go(&mut self) {
-        self.send_all(control::GO);
+    fn go(&mut self, payload: &dyn Fn(usize) -> Vec<u8>) {
+        self.send_all(control::GO, payload);
     }
 
     fn release(&mut self) {
         if !self.released {
             self.released = true;
-            self.send_all(control::END);
+            self.send_all(control::END, &|_| Vec::new());
         }
     }
 

@@ -39,6 +39,8 @@ pub struct Outcome {
     /// Files the cleanup removed by hand that a run that ends normally
     /// does not leave (normally none: they are what dead agents left).
     pub leftovers: Vec<std::path::PathBuf>,
+    /// The clocks of the agents on other hosts, measured at the start.
+    pub clocks: Vec<summary::AgentClock>,
 }
 
 /// Runs every experiment of `inst` on agent processes.
@@ -134,6 +136,10 @@ struct State<'a> {
     asm: Vec<Assembly<'a>>,
     decoder: Decoder,
     ready: usize,
+    /// Per agent: its clock minus the orchestrator's, ns (0: the same).
+    offsets: Vec<i64>,
+    /// The measured clocks, for the summary.
+    clocks: Vec<summary::AgentClock>,
     /// Per agent: it reported ready.
     is_ready: Vec<bool>,
     finished: Vec<bool>,
@@ -172,9 +178,13 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
             wire_bytes,
             time_ns,
             x,
-        } => st.asm[e]
-            .iterate(agent, round, bits, wire_bytes, time_ns, x)
-            .map_err(bad)?,
+        } => {
+            // onto the orchestrator's clock (an agent on another host)
+            let t = shared::clock_offset::to_local(time_ns, st.offsets[agent]).unwrap_or(0);
+            st.asm[e]
+                .iterate(agent, round, bits, wire_bytes, t, x)
+                .map_err(bad)?
+        }
         Event::Diverged(text) => {
             st.asm[e].divergence.get_or_insert(text);
         }
@@ -226,6 +236,8 @@ fn supervise(
             neighbors: (0..n).map(|i| plan.graph.neighbors(i).to_vec()).collect(),
         }),
         ready: 0,
+        offsets: vec![0; n],
+        clocks: Vec::new(),
         is_ready: vec![false; n],
         finished: vec![false; n],
         started: None,
@@ -237,6 +249,17 @@ fn supervise(
     // this folder or the data files: one on another host needs no copy of
     // them, and no agent parses another agent's data
     let share = |i: usize| agent_frames(&inst.plan, i);
+    // per agent: the host whose clock it reads, when that is not the
+    // orchestrator's (measured at the start)
+    let mut clocked: Vec<Option<String>> = (0..n)
+        .map(|i| {
+            let remote = launches
+                .get(i)
+                .is_some_and(|l| l.args.iter().any(|a| a.starts_with("--orchestrator=")));
+            let host = opts.hosts.as_ref().map(|h| h.host(i).name.clone());
+            host.filter(|_| remote)
+        })
+        .collect();
     let mut agents: Box<dyn Fleet + '_> = match (&opts.external, session) {
         (Some(listen), Some(s)) => {
             let limit = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
@@ -247,7 +270,9 @@ fn supervise(
                 logs: &layout.logs(),
                 announce: opts.announce,
             };
-            Box::new(external::Joined::admit(s, plan, &share, &how)?)
+            let joined = external::Joined::admit(s, plan, &share, &how)?;
+            clocked = joined.hosts().into_iter().map(Some).collect();
+            Box::new(joined)
         }
         _ => Box::new(Agents::spawn(
             node_bin,
@@ -286,8 +311,13 @@ fn supervise(
     loop {
         let got = drain(&mut collector, &mut st, DRAIN_SLICE);
         if !started && st.ready == n {
-            // every agent is connected: round 0 starts everywhere at once
-            agents.go();
+            // every agent is connected: clocks of other hosts are measured,
+            // then round 0 starts everywhere at once
+            let deltas = match session {
+                Some(s) => measure_clocks(s, prefix, plan, &clocked, &mut st),
+                None => vec![Vec::new(); n],
+            };
+            agents.go(&|i| node::control::go_payload(&deltas[i]));
             started = true;
         }
         // an agent the orchestrator started times out by itself or exits;
@@ -377,7 +407,53 @@ fn supervise(
         partial,
         failure,
         leftovers: Vec::new(),
+        clocks: st.clocks,
     })
+}
+
+/// Request/response exchanges per agent whose clock is measured.
+const CLOCK_EXCHANGES: usize = 16;
+
+/// Measures the clock of every agent on another host (`clocked[i]` names
+/// its host) against the orchestrator's; records the offsets in `st`.
+/// Returns, per agent, its neighbours on other hosts with their clock
+/// minus the agent's (neighbours on its own host share its clock: 0, not
+/// sent, so latencies within a host stay exact).
+fn measure_clocks(
+    session: &zenoh_session::Session,
+    prefix: &str,
+    plan: &shared::config::Plan,
+    clocked: &[Option<String>],
+    st: &mut State<'_>,
+) -> Vec<Vec<(usize, i64)>> {
+    use node::transport::clock_zenoh::exchanges;
+    let n = plan.agents();
+    for i in (0..n).filter(|&i| clocked[i].is_some()) {
+        let got = exchanges(session, prefix, i, CLOCK_EXCHANGES, Duration::from_secs(2))
+            .map(|x| shared::clock_offset::estimate(&x));
+        match got {
+            Ok(Some(c)) => {
+                st.offsets[i] = c.offset_ns;
+                st.clocks.push(summary::AgentClock {
+                    agent: i,
+                    offset_ns: c.offset_ns,
+                    uncertainty_ns: c.uncertainty_ns,
+                });
+            }
+            Ok(None) => tracing::warn!(agent = i, "no answer to clock queries"),
+            Err(e) => tracing::warn!(agent = i, "cannot measure the clock: {e}"),
+        }
+    }
+    (0..n)
+        .map(|i| {
+            plan.graph
+                .neighbors(i)
+                .iter()
+                .filter(|&&j| clocked[i] != clocked[j])
+                .map(|&j| (j, st.offsets[j].saturating_sub(st.offsets[i])))
+                .collect()
+        })
+        .collect()
 }
 
 /// The control frames of agent `i`: its own data and initial point (when

@@ -109,8 +109,9 @@ pub trait Fleet {
     fn poll(&mut self) -> Vec<(usize, Exit)>;
     /// The agents not known to have ended.
     fn running(&self) -> Vec<usize>;
-    /// Starts every agent's round 0.
-    fn go(&mut self);
+    /// Starts every agent's round 0; `payload(i)` is agent `i`'s start
+    /// signal's payload (its neighbours' clocks).
+    fn go(&mut self, payload: &dyn Fn(usize) -> Vec<u8>);
     /// Ends the orchestrator's hold: agents that finished may exit, the
     /// others stop.
     fn release(&mut self);
@@ -136,8 +137,8 @@ impl Fleet for Agents {
     fn running(&self) -> Vec<usize> {
         Agents::running(self)
     }
-    fn go(&mut self) {
-        Agents::go(self)
+    fn go(&mut self, payload: &dyn Fn(usize) -> Vec<u8>) {
+        Agents::go(self, payload)
     }
     fn release(&mut self) {
         Agents::release(self)
@@ -310,14 +311,17 @@ impl Agents {
         self.exits.iter().all(Option::is_some)
     }
 
-    /// Starts every agent's round 0 (they wait for this once connected).
-    pub fn go(&mut self) {
+    /// Starts every agent's round 0 (they wait for this once connected),
+    /// `payload(i)` in agent `i`'s start signal.
+    pub fn go(&mut self, payload: &dyn Fn(usize) -> Vec<u8>) {
         use std::io::Write as _;
-        for s in self.stdins.iter_mut().flatten() {
-            // an agent that is gone is noticed by `poll`
-            let _ = s
-                .write_all(&node::control::frame(node::control::GO, &[]))
-                .and_then(|()| s.flush());
+        for (i, s) in self.stdins.iter_mut().enumerate() {
+            if let Some(s) = s {
+                // an agent that is gone is noticed by `poll`
+                let _ = s
+                    .write_all(&node::control::frame(node::control::GO, &payload(i)))
+                    .and_then(|()| s.flush());
+            }
         }
     }
 

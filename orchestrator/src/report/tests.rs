@@ -89,6 +89,7 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         x_star: vec![0.1, f64::NAN],
         x_star_file: None,
         sweep_page: None,
+        clock_offsets: Vec::new(),
         f_star: 0.6,
         optimum_grad_norm: 1e-12,
         optimum: None,

@@ -52,6 +52,7 @@ pub fn summary(experiments: Vec<ExperimentSummary>) -> Summary {
         x_star: vec![0.0; 6],
         x_star_file: None,
         sweep_page: None,
+        clock_offsets: Vec::new(),
         f_star: 0.5,
         optimum_grad_norm: 1e-12,
         optimum: None,
