@@ -2,7 +2,9 @@
 //! [`Transport`]; only the modules below name a transport's types.
 
 pub mod cleanup;
+pub mod clock_zenoh;
 pub mod iox;
+pub mod join;
 pub mod mixed;
 pub mod names;
 pub mod telemetry_iox;

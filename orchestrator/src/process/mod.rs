@@ -3,6 +3,7 @@
 //! the latency histograms.
 
 mod assemble;
+mod external;
 pub mod latency;
 pub mod layout;
 pub mod spawn;
@@ -21,7 +22,7 @@ use node::transport::telemetry_zenoh::ZenohCollector;
 use node::transport::zenoh_session;
 use shared::engine::Instance;
 use shared::telemetry::{AgentStats, Decoder, Event, Head, PHASES, RunShape, Status, histogram};
-use spawn::{Agents, describe};
+use spawn::{Agents, Exit, Fleet};
 use std::io::IsTerminal as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -38,6 +39,8 @@ pub struct Outcome {
     /// Files the cleanup removed by hand that a run that ends normally
     /// does not leave (normally none: they are what dead agents left).
     pub leftovers: Vec<std::path::PathBuf>,
+    /// The clocks of the agents on other hosts, measured at the start.
+    pub clocks: Vec<summary::AgentClock>,
 }
 
 /// Runs every experiment of `inst` on agent processes.
@@ -58,7 +61,14 @@ pub fn run(
             watch.display()
         );
     }
-    let lay = layout::layout(&inst.plan.graph, opts.transport, opts.hosts.as_ref())?;
+    // agents that join need no layout: they say where they listen
+    let lay = match &opts.external {
+        Some(_) => layout::Layout {
+            launches: Vec::new(),
+            orchestrator: None,
+        },
+        None => layout::layout(&inst.plan.graph, opts.transport, opts.hosts.as_ref())?,
+    };
     if let Some(h) = &opts.hosts {
         let limit = Duration::from_millis(inst.plan.config.runtime.startup_timeout_ms);
         layout::probe(h, node_bin, limit)?;
@@ -69,8 +79,10 @@ pub fn run(
         let mut collectors = Collectors(vec![Box::new(
             IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?,
         )]);
-        // agents on other hosts send their telemetry over zenoh
-        let session = match &lay.orchestrator {
+        // agents on other hosts, or that join, send their telemetry over
+        // zenoh
+        let listen = opts.external.as_ref().or(lay.orchestrator.as_ref());
+        let session = match listen {
             Some(endpoint) => {
                 let s = zenoh_session::open(std::slice::from_ref(endpoint), &[])
                     .map_err(|e| anyhow!("{e}"))?;
@@ -88,7 +100,7 @@ pub fn run(
             &prefix,
             opts,
             &lay.launches,
-            collectors,
+            (collectors, session.as_ref()),
             bars,
         );
         if let Some(s) = session {
@@ -124,6 +136,12 @@ struct State<'a> {
     asm: Vec<Assembly<'a>>,
     decoder: Decoder,
     ready: usize,
+    /// Per agent: its clock minus the orchestrator's, ns (0: the same).
+    offsets: Vec<i64>,
+    /// The measured clocks, for the summary.
+    clocks: Vec<summary::AgentClock>,
+    /// Per agent: it reported ready.
+    is_ready: Vec<bool>,
     finished: Vec<bool>,
     started: Option<Instant>,
     /// Per agent: the error it stopped with (the first it sent).
@@ -148,12 +166,18 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
     match event {
         Event::Ready => {
             st.ready += 1;
+            st.is_ready[agent] = true;
             st.started.get_or_insert_with(Instant::now);
             if st.ready == st.finished.len() {
                 tracing::info!(agents = st.ready, "every agent is connected and ready");
             }
         }
-        Event::Iterate { head, x } => st.asm[e].iterate(agent, &head, x).map_err(bad)?,
+        Event::Iterate { mut head, x } => {
+            // onto the orchestrator's clock (an agent on another host)
+            head.time_ns =
+                shared::clock_offset::to_local(head.time_ns, st.offsets[agent]).unwrap_or(0);
+            st.asm[e].iterate(agent, &head, x).map_err(bad)?
+        }
         Event::Diverged(text) => {
             st.asm[e].divergence.get_or_insert(text);
         }
@@ -187,7 +211,7 @@ fn supervise(
     prefix: &str,
     opts: &spawn::Options,
     launches: &[spawn::AgentLaunch],
-    mut collector: Collectors,
+    (mut collector, session): (Collectors, Option<&zenoh_session::Session>),
     bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
     let n = inst.plan.agents();
@@ -205,6 +229,9 @@ fn supervise(
             neighbors: (0..n).map(|i| plan.graph.neighbors(i).to_vec()).collect(),
         }),
         ready: 0,
+        offsets: vec![0; n],
+        clocks: Vec::new(),
+        is_ready: vec![false; n],
         finished: vec![false; n],
         started: None,
         failed: vec![None; n],
@@ -215,7 +242,41 @@ fn supervise(
     // this folder or the data files: one on another host needs no copy of
     // them, and no agent parses another agent's data
     let share = |i: usize| agent_frames(&inst.plan, i);
-    let mut agents = Agents::spawn(node_bin, &share, prefix, opts, launches, &layout.logs())?;
+    // per agent: the host whose clock it reads, when that is not the
+    // orchestrator's (measured at the start)
+    let mut clocked: Vec<Option<String>> = (0..n)
+        .map(|i| {
+            let remote = launches
+                .get(i)
+                .is_some_and(|l| l.args.iter().any(|a| a.starts_with("--orchestrator=")));
+            let host = opts.hosts.as_ref().map(|h| h.host(i).name.clone());
+            host.filter(|_| remote)
+        })
+        .collect();
+    let mut agents: Box<dyn Fleet + '_> = match (&opts.external, session) {
+        (Some(listen), Some(s)) => {
+            let limit = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
+            let how = external::Waiting {
+                listen,
+                prefix,
+                limit,
+                logs: &layout.logs(),
+                announce: opts.announce,
+            };
+            let joined = external::Joined::admit(s, plan, &share, &how)?;
+            clocked = joined.hosts().into_iter().map(Some).collect();
+            Box::new(joined)
+        }
+        _ => Box::new(Agents::spawn(
+            node_bin,
+            &share,
+            prefix,
+            opts,
+            launches,
+            &layout.logs(),
+        )?),
+    };
+    let admitted = Instant::now();
     let mut partial = None;
     let mut failure: Option<anyhow::Error> = None;
     // one pass of the supervision loop drains telemetry for at most this
@@ -243,18 +304,36 @@ fn supervise(
     loop {
         let got = drain(&mut collector, &mut st, DRAIN_SLICE);
         if !started && st.ready == n {
-            // every agent is connected: round 0 starts everywhere at once
-            agents.go();
+            // every agent is connected: clocks of other hosts are measured,
+            // then round 0 starts everywhere at once
+            let deltas = match session {
+                Some(s) => measure_clocks(s, prefix, plan, &clocked, &mut st),
+                None => vec![Vec::new(); n],
+            };
+            agents.go(&|i| node::control::go_payload(&deltas[i]));
             started = true;
+        }
+        // an agent the orchestrator started times out by itself or exits;
+        // one that joined may die before it can be watched
+        let limit = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
+        if !started
+            && opts.external.is_some()
+            && admitted.elapsed() > limit + Duration::from_secs(5)
+        {
+            let late: Vec<usize> = (0..n).filter(|&i| !st.is_ready[i]).collect();
+            failure = Some(anyhow!(
+                "agent(s) {late:?} joined but never reported ready within {limit:?}"
+            ));
+            break;
         }
         if let Some(e) = st.error.take() {
             failure = Some(e.context("bad telemetry"));
             break;
         }
         for (i, status) in agents.poll() {
-            if !(status.success() && st.finished[i]) {
+            if !(status.normal() && st.finished[i]) {
                 failure = Some(diagnose(
-                    &mut agents,
+                    agents.as_mut(),
                     i,
                     status,
                     &mut |st2: &mut State<'_>| drain(&mut collector, st2, DRAIN_SLICE),
@@ -321,7 +400,53 @@ fn supervise(
         partial,
         failure,
         leftovers: Vec::new(),
+        clocks: st.clocks,
     })
+}
+
+/// Request/response exchanges per agent whose clock is measured.
+const CLOCK_EXCHANGES: usize = 16;
+
+/// Measures the clock of every agent on another host (`clocked[i]` names
+/// its host) against the orchestrator's; records the offsets in `st`.
+/// Returns, per agent, its neighbours on other hosts with their clock
+/// minus the agent's (neighbours on its own host share its clock: 0, not
+/// sent, so latencies within a host stay exact).
+fn measure_clocks(
+    session: &zenoh_session::Session,
+    prefix: &str,
+    plan: &shared::config::Plan,
+    clocked: &[Option<String>],
+    st: &mut State<'_>,
+) -> Vec<Vec<(usize, i64)>> {
+    use node::transport::clock_zenoh::exchanges;
+    let n = plan.agents();
+    for i in (0..n).filter(|&i| clocked[i].is_some()) {
+        let got = exchanges(session, prefix, i, CLOCK_EXCHANGES, Duration::from_secs(2))
+            .map(|x| shared::clock_offset::estimate(&x));
+        match got {
+            Ok(Some(c)) => {
+                st.offsets[i] = c.offset_ns;
+                st.clocks.push(summary::AgentClock {
+                    agent: i,
+                    offset_ns: c.offset_ns,
+                    uncertainty_ns: c.uncertainty_ns,
+                });
+            }
+            Ok(None) => tracing::warn!(agent = i, "no answer to clock queries"),
+            Err(e) => tracing::warn!(agent = i, "cannot measure the clock: {e}"),
+        }
+    }
+    (0..n)
+        .map(|i| {
+            plan.graph
+                .neighbors(i)
+                .iter()
+                .filter(|&&j| clocked[i] != clocked[j])
+                .map(|&j| (j, st.offsets[j].saturating_sub(st.offsets[i])))
+                .collect()
+        })
+        .collect()
 }
 
 /// The control frames of agent `i`: its own data and initial point (when
@@ -345,15 +470,15 @@ fn agent_frames(plan: &shared::config::Plan, i: usize) -> Vec<u8> {
 /// first waiter to give up: failures are collected for a moment so the
 /// waits-for picture is complete.
 fn diagnose(
-    agents: &mut Agents,
+    agents: &mut dyn Fleet,
     first: usize,
-    status: std::process::ExitStatus,
+    status: Exit,
     drain: &mut dyn FnMut(&mut State<'_>) -> usize,
     st: &mut State<'_>,
 ) -> anyhow::Error {
     let mut exits = vec![(first, status)];
     let start = Instant::now();
-    let tail = |agents: &Agents, i: usize| {
+    let tail = |agents: &dyn Fleet, i: usize| {
         let t = agents.stderr_tail(i, 12);
         if t.is_empty() {
             String::new()
@@ -381,9 +506,9 @@ fn diagnose(
         && silent != first
     {
         return anyhow!(
-            "agent {silent} (pid {}) {} before finishing{}",
-            agents.pid(silent),
-            describe(status),
+            "agent {silent} ({}) {} before finishing{}",
+            agents.who(silent),
+            status.describe(),
             tail(agents, silent)
         );
     }
@@ -404,9 +529,9 @@ fn diagnose(
         );
     }
     anyhow!(
-        "agent {first} (pid {}) {} before finishing{}{}",
-        agents.pid(first),
-        describe(status),
+        "agent {first} ({}) {} before finishing{}{}",
+        agents.who(first),
+        status.describe(),
         reason(first),
         tail(agents, first)
     )
