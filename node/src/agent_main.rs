@@ -94,6 +94,7 @@ where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
+    crate::quiet_iceoryx2();
     let mut args = Args::parse_from(argv);
     if let Some(endpoint) = args.join.clone() {
         return joined(&mut args, &endpoint);

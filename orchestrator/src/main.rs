@@ -24,6 +24,7 @@ fn main() -> ExitCode {
     if let Some(args) = process::spawn::invoked_as_agent() {
         return node::agent_main::main_from(args);
     }
+    node::quiet_iceoryx2();
     let args = cli::Cli::parse();
     // logging through `tracing`, filtered by RUST_LOG (default: warnings,
     // but zenoh's only from errors: it warns about features cpsgd turns off

@@ -4,8 +4,8 @@
 //! `SLURM_PROCID` and no stdin.
 
 use crate::support::{
-    KillOnDrop, Scratch, assert_clean, bin_dir, convergence, cpsgd, finish, run_cpsgd, stderr,
-    summary,
+    KillOnDrop, Scratch, assert_clean, bin_dir, convergence, cpsgd, finish, in_process_reference,
+    stderr, summary,
 };
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -58,19 +58,7 @@ fn agents_started_by_a_launcher_match_the_in_process_engine() {
     let s = Scratch::new("external-paper");
     let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/paper.toml");
     let cfg = s.write("paper.toml", &std::fs::read_to_string(paper).unwrap());
-    let reference = s.path().join("in-process");
-    let o = run_cpsgd(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--engine",
-        "in-process",
-        "--rounds",
-        "200",
-        "--out",
-        reference.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let reference = in_process_reference(&s, &cfg, &["--rounds", "200"]);
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let out = s.path().join("external");
     let run = orchestrator(&cfg, &endpoint, &out, &["--rounds", "200"]);

@@ -6,7 +6,8 @@
 
 use crate::netns::TestNet;
 use crate::support::{
-    Scratch, assert_clean, convergence, cpsgd_bin, run_cpsgd, run_with_watchdog, stderr, summary,
+    Scratch, assert_clean, convergence, cpsgd_bin, in_process_reference, run_cpsgd,
+    run_with_watchdog, stderr, summary,
 };
 use std::path::Path;
 use std::process::Stdio;
@@ -93,19 +94,7 @@ fn the_paper_config_over_three_hosts_matches_the_in_process_engine() {
     let s = Scratch::new("hosts-paper");
     let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/paper.toml");
     let cfg = s.write("paper.toml", &std::fs::read_to_string(paper).unwrap());
-    let reference = s.path().join("in-process");
-    let o = run_cpsgd(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--engine",
-        "in-process",
-        "--rounds",
-        "400",
-        "--out",
-        reference.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let reference = in_process_reference(&s, &cfg, &["--rounds", "400"]);
     let layout: &[&[usize]] = &[&[0, 1], &[2, 3], &[4, 5]];
     // zenoh on every edge, the orchestrator's address given; auto (zenoh
     // only across hosts), the orchestrator's address found by route
@@ -151,17 +140,7 @@ fn a_changing_graph_across_hosts_matches_the_in_process_engine() {
                   [[dynamics.link_down]]\nbetween = [0, 1]\nrounds = [3, 30]\nevery = 4\n";
     let graph = "kind = \"ring\"\nagents = 5\ntime_varying = { edge_probability = 0.7 }";
     let cfg = s.write("ring.toml", &crate::dynamics::config(graph, outage, 30));
-    let reference = s.path().join("in-process");
-    let o = run_cpsgd(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--engine",
-        "in-process",
-        "--out",
-        reference.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let reference = in_process_reference(&s, &cfg, &[]);
     let hosts = s.write(
         "hosts.toml",
         &hosts_file(&net, &[&[0, 1, 2], &[3, 4]], false),
@@ -394,17 +373,7 @@ fn agents_read_no_data_file_only_what_the_orchestrator_sends() {
             files.join(", ")
         ),
     );
-    let reference = s.path().join("in-process");
-    let o = run_cpsgd(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--engine",
-        "in-process",
-        "--out",
-        reference.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let reference = in_process_reference(&s, &cfg, &[]);
     let data = s.path().join("data");
     let hide = "mount -t tmpfs cpsgd-hidden \"$0\" && exec \"$@\"";
     let hosts = s.write(

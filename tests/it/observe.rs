@@ -3,7 +3,9 @@
 //! (what `iox2 service subscribe` is) changes nothing the agents see and
 //! cannot stall the run, even when it stops reading.
 
-use crate::support::{KillOnDrop, Scratch, cpsgd, run_cpsgd, run_prefix, stderr};
+use crate::support::{
+    KillOnDrop, Scratch, cpsgd, in_process_reference, run_cpsgd, run_prefix, stderr,
+};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -59,17 +61,7 @@ fn attach(
 fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
     let s = Scratch::new("observe");
     let cfg = s.write("run.toml", RUN);
-    let reference = s.path().join("in-process");
-    let o = run_cpsgd(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--engine",
-        "in-process",
-        "--out",
-        reference.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let reference = in_process_reference(&s, &cfg, &[]);
     for reads in [true, false] {
         let out = s.path().join(format!("observed-{reads}"));
         let mut c = cpsgd();

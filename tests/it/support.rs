@@ -133,6 +133,20 @@ pub fn run_cpsgd(args: &[&str]) -> Output {
     run_with_watchdog(c, WATCHDOG)
 }
 
+/// Runs `cfg` with the in-process engine (plus `extra` arguments) into
+/// `s`'s `in-process` folder, the reference a process-engine run is
+/// compared with; panics with cpsgd's stderr when it fails.
+pub fn in_process_reference(s: &Scratch, cfg: &Path, extra: &[&str]) -> PathBuf {
+    let out = s.path().join("in-process");
+    let cfg = cfg.to_str().unwrap();
+    let mut args = vec!["run", cfg, "--engine", "in-process"];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().unwrap(), "-q"]);
+    let o = run_cpsgd(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    out
+}
+
 /// stderr as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
