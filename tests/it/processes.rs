@@ -144,6 +144,14 @@ fn the_transport_benchmark_runs_and_compares() {
     for c in cases {
         assert!(c["round_time_p50_us"].as_f64().unwrap() > 0.0);
         assert!(c["rounds_per_second"].as_f64().unwrap() > 0.0);
+        // the agents run on this host: their CPU is always read
+        for key in ["cores_busy", "orchestrator_cores_busy"] {
+            let busy = c[key].as_f64();
+            assert!(
+                busy.is_some_and(|b| b.is_finite() && b > 0.0),
+                "{key} of {c}"
+            );
+        }
     }
     assert_eq!(r["ratios"].as_array().unwrap().len(), 6);
     for ratio in r["ratios"].as_array().unwrap() {

@@ -36,6 +36,14 @@ pub struct Case {
     pub round_time_p99_us: f64,
     /// Median message latency, µs.
     pub message_p50_us: f64,
+    /// The agents' CPU time (user + system, every thread) over the
+    /// measured rounds, divided by their wall time; null when an agent's
+    /// CPU is not this host's to read (one started through ssh).
+    #[serde(default)]
+    pub cores_busy: Option<f64>,
+    /// The orchestrator's own CPU time over the same window.
+    #[serde(default)]
+    pub orchestrator_cores_busy: Option<f64>,
     /// The hosts file the agents were placed by (none: this host).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hosts: Option<String>,
@@ -143,6 +151,7 @@ fn measure(
     if let Some(f) = o.failure {
         return Err(f.context(format!("{topology}/{payload}B/{}", transport.name())));
     }
+    let cpu = o.cpu.first().copied().flatten();
     let e = o
         .experiments
         .into_iter()
@@ -161,6 +170,8 @@ fn measure(
         round_time_p50_us: l.round_time.p50_us,
         round_time_p99_us: l.round_time.p99_us,
         message_p50_us: l.message.p50_us,
+        cores_busy: cpu.and_then(|c| c.agents_cores_busy),
+        orchestrator_cores_busy: cpu.and_then(|c| c.orchestrator_cores_busy),
         hosts: placement.map(|p| p.name.clone()),
     })
 }
@@ -270,14 +281,16 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 }
                 let c = best.expect("at least one repeat");
                 eprintln!(
-                    "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs",
+                    "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs  cores busy {:>5} (orchestrator {})",
                     c.topology,
                     c.payload_bytes,
                     c.transport.name(),
                     c.wait.name(),
                     c.rounds_per_second,
                     c.round_time_p50_us,
-                    c.round_time_p99_us
+                    c.round_time_p99_us,
+                    cores(c.cores_busy),
+                    cores(c.orchestrator_cores_busy)
                 );
                 cases.push(c);
             }
@@ -307,6 +320,10 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     }
     say!("wrote {}", out.display());
     if let Some(b) = baseline {
+        // no threshold on CPU use: shown beside the baseline's, never failed
+        for line in cpu_beside(&report, &b) {
+            say!("{line}");
+        }
         let problems = compare(&report, &b, args.threshold, args.abs_threshold);
         if !problems.is_empty() {
             return Err(Failure::Run(anyhow::anyhow!(
@@ -322,6 +339,31 @@ pub fn bench(args: BenchArgs) -> CmdResult {
         );
     }
     Ok(())
+}
+
+/// "1.93", or "-" when there is no figure.
+fn cores(c: Option<f64>) -> String {
+    c.map_or("-".to_string(), |c| format!("{c:.2}"))
+}
+
+/// Per case whose baseline has a CPU figure: both, side by side.
+fn cpu_beside(now: &Report, base: &Report) -> Vec<String> {
+    now.cases
+        .iter()
+        .filter_map(|c| {
+            let b = base.cases.iter().find(|b| b.key() == c.key())?;
+            (b.cores_busy.is_some() || b.orchestrator_cores_busy.is_some()).then(|| {
+                format!(
+                    "{}: cores busy {} (baseline {}), orchestrator {} (baseline {})",
+                    c.key(),
+                    cores(c.cores_busy),
+                    cores(b.cores_busy),
+                    cores(c.orchestrator_cores_busy),
+                    cores(b.orchestrator_cores_busy)
+                )
+            })
+        })
+        .collect()
 }
 
 struct RemoveOnDrop(PathBuf);
@@ -410,6 +452,8 @@ mod tests {
             round_time_p50_us: p50,
             round_time_p99_us: p50,
             message_p50_us: p50,
+            cores_busy: Some(1.5),
+            orchestrator_cores_busy: Some(0.1),
             hosts: None,
         }
     }
@@ -437,5 +481,29 @@ mod tests {
         // everything 4x slower: ratios fine, absolutes not
         let p = compare(&report(40.0, 120.0), &base, 1.5, 3.0);
         assert_eq!(p.len(), 2, "{p:?}");
+        // more CPU is not a regression, only shown beside the baseline's
+        let mut busy = report(11.0, 30.0);
+        for c in &mut busy.cases {
+            c.cores_busy = Some(2.0);
+        }
+        assert!(compare(&busy, &base, 1.5, 3.0).is_empty());
+        let shown = cpu_beside(&busy, &base);
+        assert_eq!(shown.len(), 2, "{shown:?}");
+        assert!(shown[0].contains("2.00 (baseline 1.50)"), "{shown:?}");
+    }
+
+    #[test]
+    fn reports_without_cpu_figures_still_load() {
+        let base: Report =
+            serde_json::from_str(include_str!("../../../benches/baseline.json")).unwrap();
+        assert!(!base.cases.is_empty());
+        assert!(base.cases.iter().all(|c| c.cores_busy.is_none()));
+        // a baseline without them shows none beside
+        assert!(cpu_beside(&report(10.0, 30.0), &base).is_empty());
+        // an agent whose CPU cannot be read is written as null
+        let mut c = case(TransportKind::Zenoh, WaitKind::Block, 5.0);
+        c.cores_busy = None;
+        let v = serde_json::to_value(&c).unwrap();
+        assert!(v["cores_busy"].is_null() && v.get("cores_busy").is_some());
     }
 }

@@ -216,4 +216,8 @@ impl Fleet for Joined {
     fn stderr_tail(&self, _: usize, _: usize) -> String {
         String::new()
     }
+
+    fn local_pid(&self, _: usize) -> Option<u32> {
+        None
+    }
 }

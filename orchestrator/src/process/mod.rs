@@ -3,6 +3,7 @@
 //! the latency histograms.
 
 mod assemble;
+pub mod cpu;
 mod external;
 pub mod latency;
 pub mod layout;
@@ -41,6 +42,9 @@ pub struct Outcome {
     pub leftovers: Vec<std::path::PathBuf>,
     /// The clocks of the agents on other hosts, measured at the start.
     pub clocks: Vec<summary::AgentClock>,
+    /// Per experiment, in config order: the CPU its rounds cost (`None`:
+    /// the experiment did not finish on every agent).
+    pub cpu: Vec<Option<cpu::CpuUse>>,
 }
 
 /// Runs every experiment of `inst` on agent processes.
@@ -144,6 +148,8 @@ struct State<'a> {
     is_ready: Vec<bool>,
     finished: Vec<bool>,
     started: Option<Instant>,
+    /// The agents' and the orchestrator's CPU time over each experiment.
+    cpu: cpu::Meter,
     /// Per agent: the error it stopped with (the first it sent).
     failed: Vec<Option<String>>,
     /// Per agent: the round and the agents it gave up waiting for.
@@ -188,6 +194,7 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
                 "agent {agent} sent bad telemetry: experiment {e} ended twice"
             );
             a.done[agent] = Some((status, *stats));
+            st.cpu.done(agent, e);
             if a.complete() {
                 a.finish_trace()?;
             }
@@ -234,6 +241,7 @@ fn supervise(
         is_ready: vec![false; n],
         finished: vec![false; n],
         started: None,
+        cpu: cpu::Meter::new(n, plan.experiments.len()),
         failed: vec![None; n],
         timeouts: vec![None; n],
         error: None,
@@ -310,6 +318,14 @@ fn supervise(
                 Some(s) => measure_clocks(s, prefix, plan, &clocked, &mut st),
                 None => vec![Vec::new(); n],
             };
+            let pids = (0..n)
+                .map(|i| {
+                    agents
+                        .local_pid(i)
+                        .filter(|&p| cpu::runs_program(p, node_bin))
+                })
+                .collect();
+            st.cpu.start(pids);
             agents.go(&|i| node::control::go_payload(&deltas[i]));
             started = true;
         }
@@ -395,12 +411,27 @@ fn supervise(
     if failure.is_some() && partial.is_none() {
         partial = Some("an agent failed".into());
     }
+    let cpu: Vec<Option<cpu::CpuUse>> = (0..plan.experiments.len())
+        .map(|e| st.cpu.usage(e))
+        .collect();
+    for (e, u) in cpu.iter().enumerate() {
+        if let Some(u) = u {
+            tracing::info!(
+                experiment = %plan.experiments[e].name,
+                seconds = u.window.as_secs_f64(),
+                agents_cores_busy = ?u.agents_cores_busy,
+                orchestrator_cores_busy = ?u.orchestrator_cores_busy,
+                "CPU over the experiment's rounds"
+            );
+        }
+    }
     Ok(Outcome {
         experiments,
         partial,
         failure,
         leftovers: Vec::new(),
         clocks: st.clocks,
+        cpu,
     })
 }
 

@@ -125,6 +125,10 @@ pub trait Fleet {
     fn who(&self, i: usize) -> String;
     /// The last `lines` lines of agent `i`'s stderr, when it is known.
     fn stderr_tail(&self, i: usize, lines: usize) -> String;
+    /// The pid of the process the orchestrator started for agent `i` (the
+    /// agent, or its launch prefix's command); `None` for an agent started
+    /// by someone else.
+    fn local_pid(&self, i: usize) -> Option<u32>;
 }
 
 impl Fleet for Agents {
@@ -154,6 +158,9 @@ impl Fleet for Agents {
     }
     fn stderr_tail(&self, i: usize, lines: usize) -> String {
         Agents::stderr_tail(self, i, lines)
+    }
+    fn local_pid(&self, i: usize) -> Option<u32> {
+        self.children.get(i).map(Child::id)
     }
 }
 
