@@ -15,10 +15,14 @@
 //! (or, after the first experiment, the arrival of its statistics of
 //! experiment `e - 1`) to the arrival of its statistics of `e`, the
 //! message it sends right after its last round; its wall time is from the
-//! earliest start to the latest arrival. That is the window of
-//! `rounds_per_second` (each agent's start signal to its last round), seen
-//! from the orchestrator: it adds the start signal's and the statistics'
-//! delivery, well under a millisecond each.
+//! earliest start to the latest arrival. For the bench's exchange-only
+//! rounds that is the window of `rounds_per_second` (each agent's start
+//! signal to its last round), seen from the orchestrator: it adds the
+//! delivery of the start signal and of the statistics, and the
+//! orchestrator's own delay in reading them (a real run's also holds each
+//! experiment's set-up before its round 0). Every CPU reading and the wall
+//! clock are taken at the same instants, so the ratio is of one interval
+//! even when the orchestrator reads late.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
