@@ -6,11 +6,13 @@ use crate::algorithm::{Agent, AgentSetup, StepError};
 use crate::config::Plan;
 use crate::dynamics::RoundGraph;
 use crate::links::{Compute, SenderLinks};
-use crate::metrics::{Evaluator, TraceBuilder, TraceRow};
+use crate::metrics::{TraceBuilder, TraceRow};
 use crate::problem::{Optimum, OptimumError, Problem, default_starts, given, search, start_points};
 use crate::wire::{Expected, HEADER_LEN, MessageHeader, ProtocolError};
 use std::ops::ControlFlow;
 use thiserror::Error;
+
+mod rows;
 
 /// A plan with its data loaded and its optimum computed.
 #[derive(Debug)]
@@ -263,6 +265,27 @@ pub fn run_experiment(
     observer: &mut dyn FnMut(&TraceRow) -> ControlFlow<()>,
 ) -> Result<Outcome, EngineError> {
     let mut agents = inst.agents(index)?;
+    // rows are evaluated on a second thread while the next rounds compute
+    std::thread::scope(|scope| {
+        let n = agents.len();
+        let mut rows = rows::Rows::start(scope, &inst.problem, &inst.optimum, n, observer);
+        match rounds(inst, index, &mut agents, &mut rows) {
+            Ok(()) => rows.finish().map(|last| Outcome {
+                last,
+                min_residual: last.min_residual,
+            }),
+            Err(e) => Err(rows.fail(e)),
+        }
+    })
+}
+
+/// Round 0's row, every round, and the rows of the logged rounds.
+fn rounds(
+    inst: &Instance,
+    index: usize,
+    agents: &mut [Agent],
+    rows: &mut rows::Rows<'_>,
+) -> Result<(), EngineError> {
     let n = agents.len();
     let graph = &inst.plan.graph;
     let mut payloads: Vec<Vec<u8>> = agents.iter().map(|a| vec![0u8; a.payload_len()]).collect();
@@ -302,23 +325,14 @@ pub fn run_experiment(
                 .collect()
         })
         .collect();
-    let mut round_graph = RoundGraph::new();
     let round_bits: u64 = agents.iter().map(|a| a.nominal_bits()).sum();
     let round_wire: u64 = agents
         .iter()
         .map(|a| (HEADER_LEN + a.payload_len()) as u64)
         .sum();
-    let mut eval = Evaluator::new(&inst.problem, &inst.optimum);
     let mut trace = TraceBuilder::default();
-    let mut emit = |round: u64, agents: &[Agent], trace: &mut TraceBuilder| {
-        let snap = eval.evaluate(agents.iter().map(|a| a.x()));
-        let row = trace.row(round, snap);
-        (row, observer(&row))
-    };
-    let (mut last, flow) = emit(0, &agents, &mut trace);
-    if flow.is_break() {
-        return Err(EngineError::Stopped { round: 0 });
-    }
+    let mut round_graph = RoundGraph::new();
+    rows.push(0, agents, &trace)?;
     let experiment = index as u32;
     let mut clock = Clock::new(inst, index);
     for t in 0..inst.plan.rounds() {
@@ -406,17 +420,10 @@ pub fn run_experiment(
         trace.count(bits, wire);
         trace.time_s = clock.round_end_s();
         if inst.logs_round(t + 1) {
-            let (row, flow) = emit(t + 1, &agents, &mut trace);
-            last = row;
-            if flow.is_break() {
-                return Err(EngineError::Stopped { round: t + 1 });
-            }
+            rows.push(t + 1, agents, &trace)?;
         }
     }
-    Ok(Outcome {
-        last,
-        min_residual: last.min_residual,
-    })
+    Ok(())
 }
 
 #[cfg(test)]
@@ -424,6 +431,100 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::problem::{MAX_ITERATIONS, newton_cg};
+
+    fn rows_of(
+        inst: &Instance,
+        index: usize,
+        stop_at: Option<u64>,
+    ) -> (Vec<TraceRow>, EngineError) {
+        let mut seen = Vec::new();
+        let r = run_experiment(inst, index, &mut |row| {
+            // time_s is measured computation: keep the convergence columns
+            seen.push(TraceRow {
+                time_s: 0.0,
+                ..*row
+            });
+            match Some(row.round) == stop_at {
+                true => ControlFlow::Break(()),
+                false => ControlFlow::Continue(()),
+            }
+        });
+        let end = match r {
+            Ok(o) => {
+                let last = TraceRow {
+                    time_s: 0.0,
+                    ..o.last
+                };
+                assert_eq!(Some(&last), seen.last());
+                EngineError::Stopped { round: u64::MAX }
+            }
+            Err(e) => e,
+        };
+        (seen, end)
+    }
+
+    #[test]
+    fn rows_evaluated_beside_the_rounds_are_those_of_an_inline_evaluation_in_order() {
+        let mut c = Config::paper();
+        c.rounds = 150;
+        let inst = Instance::new(Plan::resolve(c).unwrap()).unwrap();
+        let (all, _) = rows_of(&inst, 2, None);
+        assert_eq!(all.len(), 151);
+        // round 0 as an Evaluator on this thread gives it (every later
+        // row is pinned by the paper traces' hashes)
+        let agents = inst.agents(2).unwrap();
+        let mut eval = crate::metrics::Evaluator::new(&inst.problem, &inst.optimum);
+        let first = TraceBuilder::default().row(0, eval.evaluate(agents.iter().map(|a| a.x())));
+        assert_eq!(
+            TraceRow {
+                time_s: 0.0,
+                ..first
+            },
+            all[0]
+        );
+        let (want, _) = rows_of(&inst, 2, None);
+        assert_eq!(all, want, "two runs give the same rows");
+        for (k, row) in all.iter().enumerate() {
+            assert_eq!(row.round, k as u64);
+            let min = all[..=k]
+                .iter()
+                .map(|r| r.residual)
+                .fold(f64::INFINITY, f64::min);
+            assert_eq!(row.min_residual, min, "round {k}");
+        }
+        // a stop mid-batch and at a batch's end: exactly the rows up to it
+        for stop in [0, 37, 63, 64, 150] {
+            let (seen, end) = rows_of(&inst, 2, Some(stop));
+            assert_eq!(seen, all[..=stop as usize], "stop at {stop}");
+            assert_eq!(end, EngineError::Stopped { round: stop });
+        }
+    }
+
+    #[test]
+    fn a_divergence_comes_after_every_row_before_it() {
+        let mut c = Config::paper();
+        c.problem.noise_variance = 0.0;
+        c.rounds = 500;
+        c.experiments.truncate(3);
+        c.experiments[2].eta = Some(crate::config::Param::Number(50.0));
+        let inst = Instance::new(Plan::resolve(c).unwrap()).unwrap();
+        let (seen, end) = rows_of(&inst, 2, None);
+        let EngineError::Diverged(e) = end else {
+            panic!("expected divergence, got {end:?}");
+        };
+        // the round that diverged (0-based) is the one the last row seen
+        // came before
+        let round = seen.last().unwrap().round;
+        assert!(
+            e.to_string().contains(&format!("round {round}")),
+            "{e} after {round}"
+        );
+        assert!(seen.iter().enumerate().all(|(k, r)| r.round == k as u64));
+        // a stop at that last row still wins over the divergence
+        let (stopped, end) = rows_of(&inst, 2, Some(round));
+        assert_eq!(stopped, seen);
+        assert_eq!(end, EngineError::Stopped { round });
+    }
 
     #[test]
     fn the_paper_optimum_is_the_single_descent_from_the_mean_to_the_bit() {
