@@ -171,7 +171,8 @@ pub fn decode_sign(data: &[u8]) {
 /// it against what the receiver expects, decode the payload.
 ///
 /// Input: `mask` (1 byte: which expected fields are taken from the header,
-/// so that the check can pass), a codec prefix (5 bytes, as the decoders),
+/// so that the check can pass; bit 4: the receiver's experiment has a
+/// trigger, so a "no update" header alone is valid), a codec prefix (5 bytes, as the decoders),
 /// the 40-byte header, the payload.
 pub fn wire_header(data: &[u8]) {
     let Some((&mask, rest)) = data.split_first() else {
@@ -225,6 +226,7 @@ pub fn wire_header(data: &[u8]) {
         payload_len: c.payload_len(),
         wire: c.wire_float(),
         recipient: h.recipient(),
+        skips: mask & (1 << 4) != 0,
     };
     match h.check(&want, payload.len()) {
         Ok(()) => {
@@ -235,6 +237,12 @@ pub fn wire_header(data: &[u8]) {
             assert_eq!(h.round, want.round);
             assert_eq!(h.codec, want.codec as u16);
             assert_eq!(h.payload_len as usize, payload.len());
+            if h.is_skip() {
+                // "no update": accepted only where a trigger is, and bare
+                assert!(want.skips, "a skip accepted without a trigger");
+                assert!(payload.is_empty(), "a skip with a payload");
+                return;
+            }
             assert_eq!(payload.len(), c.payload_len());
             check_decode(c.as_ref(), payload);
         }
@@ -391,14 +399,14 @@ pub fn telemetry_shape() -> RunShape {
 }
 
 /// One telemetry message in the telemetry target's input: kind, agent,
-/// experiment, status (1 byte each), round, bits (u32 each, little endian),
+/// experiment, status (also an iterate's degree) (1 byte each), round, bits (u32 each, little endian),
 /// payload length (u16), payload.
 pub fn telemetry_message(head: &Head, payload: &[u8]) -> Vec<u8> {
     let mut m = vec![
         head.kind as u8,
         head.agent as u8,
         head.experiment as u8,
-        head.status as u8,
+        head.status.max(head.degree as u32) as u8,
     ];
     m.extend_from_slice(&(head.round as u32).to_le_bytes());
     m.extend_from_slice(&(head.bits as u32).to_le_bytes());
@@ -426,8 +434,10 @@ pub fn telemetry(data: &[u8]) {
             status: rest[3] as u32,
             round: u32_at(4) as u64,
             bits: u32_at(8) as u64,
-            wire_bytes: 0,
-            time_ns: 0,
+            // the status byte doubles as an iterate's degree (the decoder
+            // reads status for DONE only, degree for ITERATE only)
+            degree: rest[3] as u64,
+            ..Head::default()
         };
         let len = (u16_at(rest, 12) as usize).min(rest.len() - 14);
         let payload = &rest[14..14 + len];
@@ -447,7 +457,10 @@ pub fn telemetry(data: &[u8]) {
                     shape.neighbors[head.agent as usize].len()
                 );
             }
-            Ok(Some(Event::Iterate { x, .. })) => assert_eq!(x.len(), shape.dim * 8),
+            Ok(Some(Event::Iterate { x, head: counts })) => {
+                assert_eq!(x.len(), shape.dim * 8);
+                assert!(counts.degree <= shape.neighbors[head.agent as usize].len() as u64);
+            }
             Ok(Some(Event::Timeout { missing, .. })) => assert!(
                 missing
                     .iter()
@@ -546,6 +559,11 @@ mod tests {
                 m.extend_from_slice(&h.to_bytes());
                 m.extend_from_slice(&payload);
                 put("wire_header", &format!("{target}-{name}"), &m);
+                // suppressed by a trigger: the header alone, flagged
+                let mut m = vec![0xff];
+                m.extend_from_slice(&prefix);
+                m.extend_from_slice(&h.skipped().to_bytes());
+                put("wire_header", &format!("{target}-{name}-skip"), &m);
             }
         }
         // what each agent of the telemetry target's run sends for one

@@ -12,11 +12,15 @@ use crate::runtime::{self, NodeError};
 use crate::signals;
 use crate::telemetry::{Head, TelemetrySink, kind};
 use crate::transport::iox::{self, IoxPorts, WaitStrategy};
+use crate::transport::mixed::MixedTransport;
 use crate::transport::telemetry_iox::IoxTelemetry;
+use crate::transport::telemetry_zenoh::ZenohTelemetry;
 use crate::transport::uds::UdsTransport;
+use crate::transport::zenoh_peer::ZenohTransport;
+use crate::transport::zenoh_session;
 use crate::transport::{Transport, TransportKind};
 use clap::Parser;
-use shared::config::{Config, Plan, WaitKind};
+use shared::config::{AgentInputs, Config, Plan, WaitKind};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -25,42 +29,104 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Parser)]
 #[command(name = "cpsgd-node", version)]
 struct Args {
-    /// The resolved config of the run.
+    /// The resolved config of the run (default: the plan the orchestrator
+    /// sends on stdin).
     #[arg(long)]
-    config: PathBuf,
-    /// This agent's index.
+    config: Option<PathBuf>,
+    /// This agent's index (with `--join`, default: `SLURM_PROCID`, else
+    /// `OMPI_COMM_WORLD_RANK`).
     #[arg(long)]
-    agent: usize,
+    agent: Option<usize>,
+    /// Join the orchestrator waiting at this endpoint (`cpsgd run
+    /// --external --listen …`) as an agent started by someone else (srun,
+    /// mpirun): the plan, the agent's own data and its neighbours come
+    /// from the orchestrator; zenoh carries everything.
+    #[arg(long, value_name = "tcp/HOST:PORT", conflicts_with_all = ["config", "remove_run", "orchestrator", "zenoh_peers", "bench_payload", "seed"])]
+    join: Option<String>,
     /// The run's iceoryx2 prefix.
-    #[arg(long)]
+    #[arg(long, required_unless_present_any = ["remove_run", "join"], default_value = "")]
     prefix: String,
-    /// How messages travel between agents (telemetry always uses iceoryx2).
+    /// Remove every file of the run with this prefix on this host (what
+    /// killed agents left behind), then exit.
+    #[arg(long, conflicts_with_all = ["config", "agent"])]
+    remove_run: Option<String>,
+    /// How messages travel between agents.
     #[arg(long, value_enum, default_value_t = TransportKind::Iceoryx2)]
     transport: TransportKind,
     /// Benchmark mode: exchange messages of this many payload bytes, with
     /// no gradient and no codec, instead of running the experiments.
     #[arg(long)]
     bench_payload: Option<usize>,
+    /// zenoh: the endpoint this agent listens on (`tcp/ADDRESS:PORT`).
+    #[arg(long)]
+    zenoh_listen: Option<String>,
+    /// Send telemetry over zenoh to the orchestrator at this endpoint
+    /// (default: iceoryx2, the orchestrator is on this host).
+    #[arg(long)]
+    orchestrator: Option<String>,
+    /// zenoh: a neighbour reached over zenoh and its endpoint, as
+    /// `AGENT=tcp/ADDRESS:PORT` (repeated); this agent dials those with a
+    /// lower index, the others dial it.
+    #[arg(long = "zenoh-peer", value_parser = parse_peer)]
+    zenoh_peers: Vec<(usize, String)>,
     /// Run this seed instead of the config's (one of a run's several seeds).
     #[arg(long)]
     seed: Option<u64>,
 }
 
-/// Runs one agent; the process's exit code.
+fn parse_peer(s: &str) -> Result<(usize, String), String> {
+    let (a, e) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: expected AGENT=ENDPOINT"))?;
+    let a = a
+        .parse()
+        .map_err(|_| format!("{s:?}: {a:?} is not an agent index"))?;
+    Ok((a, e.to_string()))
+}
+
 pub fn main() -> ExitCode {
-    let args = Args::parse();
+    main_from(std::env::args_os())
+}
+
+/// [`main`] with the given command line (program name first).
+pub fn main_from<I, T>(argv: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let mut args = Args::parse_from(argv);
+    if let Some(endpoint) = args.join.clone() {
+        return joined(&mut args, &endpoint);
+    }
+    if let Some(prefix) = &args.remove_run {
+        if crate::transport::names::prefix_pid(prefix).is_none() {
+            eprintln!("--remove-run {prefix:?}: not a cpsgd run prefix");
+            return ExitCode::from(2);
+        }
+        let removed = crate::transport::cleanup::remove_run(prefix);
+        println!("removed {} files", removed.len());
+        return ExitCode::SUCCESS;
+    }
+    let Some(id) = args.agent else {
+        eprintln!("--agent is required");
+        return ExitCode::from(2);
+    };
     signals::install();
     crate::control::watch_stdin();
-    let id = args.agent;
-    let plan = match std::fs::read_to_string(&args.config)
-        .map_err(|e| format!("cannot read {}: {e}", args.config.display()))
-        .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
-        .and_then(|mut c| {
-            if let Some(s) = args.seed {
-                c.seed = s;
-            }
-            Plan::resolve(c).map_err(|e| e.to_string())
-        }) {
+    let resolved = match &args.config {
+        // a config file names every agent's files: read them as given
+        Some(path) => std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))
+            .and_then(|t| Config::parse(&t).map_err(|e| e.to_string()))
+            .and_then(|mut c| {
+                c.seed = args.seed.unwrap_or(c.seed);
+                Plan::resolve(c).map_err(|e| e.to_string())
+            }),
+        // the orchestrator sends the config and this agent's own data only
+        None => crate::control::wait_for_plan(PLAN_TIMEOUT)
+            .and_then(|got| own_plan(&got, id, args.seed)),
+    };
+    let plan = match resolved {
         Ok(p) => p,
         Err(e) => {
             eprintln!("agent {id}: bad config: {e}");
@@ -71,7 +137,7 @@ pub fn main() -> ExitCode {
         eprintln!("agent {id}: the graph has only {} agents", plan.agents());
         return ExitCode::from(2);
     }
-    match run(&plan, id, &args.prefix, args.transport, args.bench_payload) {
+    match run(&plan, id, &args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("agent {id}: error: {e}");
@@ -79,6 +145,140 @@ pub fn main() -> ExitCode {
         }
     }
 }
+
+/// The environment variables that give a process its rank under a
+/// cluster's launcher, in the order they are consulted.
+const RANK_VARIABLES: [&str; 2] = ["SLURM_PROCID", "OMPI_COMM_WORLD_RANK"];
+
+/// The index of an agent that joins: `--agent`, else the first rank
+/// variable set (`env` reads one).
+fn agent_index(
+    given: Option<usize>,
+    env: &dyn Fn(&str) -> Option<String>,
+) -> Result<usize, String> {
+    if let Some(i) = given {
+        return Ok(i);
+    }
+    for var in RANK_VARIABLES {
+        if let Some(v) = env(var) {
+            return v
+                .trim()
+                .parse()
+                .map_err(|_| format!("{var}={v:?} is not an agent index"));
+        }
+    }
+    Err(format!(
+        "no agent index: give --agent N, or start it under srun or mpirun ({} is read)",
+        RANK_VARIABLES.join(" or ")
+    ))
+}
+
+/// How long an agent that joins waits for the orchestrator to admit it
+/// (it waits for every agent of the run to join).
+const JOIN_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// `cpsgd-node --join ENDPOINT`: asks the orchestrator there for this
+/// agent's plan, data and neighbours, then runs as an agent the
+/// orchestrator started, over zenoh.
+fn joined(args: &mut Args, endpoint: &str) -> ExitCode {
+    use crate::control;
+    let id = match agent_index(args.agent, &|v| std::env::var(v).ok()) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("cpsgd-node --join: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    signals::install();
+    let listen = match &args.zenoh_listen {
+        Some(l) => l.clone(),
+        None => match zenoh_session::endpoint_towards(endpoint) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!(
+                    "agent {id}: --join {endpoint}: {e}; give --zenoh-listen tcp/ADDRESS:PORT"
+                );
+                return ExitCode::from(2);
+            }
+        },
+    };
+    let frames = match crate::transport::join::join(endpoint, id, &listen, JOIN_TIMEOUT) {
+        Ok(f) => f,
+        Err(crate::transport::join::JoinError::Refused(why)) => {
+            eprintln!("agent {id}: the orchestrator at {endpoint} refused it: {why}");
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            eprintln!("agent {id}: error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let mut got = control::Received::default();
+    let (mut prefix, mut peers) = (None, Vec::new());
+    for (tag, payload) in frames {
+        let text = String::from_utf8(payload.clone()).ok();
+        match tag {
+            control::PREFIX => prefix = text,
+            control::PEER => match text.as_deref().map(parse_peer) {
+                Some(Ok(p)) => peers.push(p),
+                _ => {
+                    eprintln!("agent {id}: the orchestrator sent a bad neighbour endpoint");
+                    return ExitCode::from(1);
+                }
+            },
+            control::DATA => got.data = Some(payload),
+            control::X0 => got.x0 = Some(payload),
+            control::PLAN => got.plan = Some(payload),
+            _ => {}
+        }
+    }
+    let (Some(prefix), true) = (prefix, got.plan.is_some()) else {
+        eprintln!("agent {id}: the orchestrator's answer has no prefix or no plan");
+        return ExitCode::from(1);
+    };
+    let plan = match own_plan(&got, id, None) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("agent {id}: bad config: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    args.agent = Some(id);
+    args.prefix = prefix;
+    args.transport = TransportKind::Zenoh;
+    args.zenoh_peers = peers;
+    args.zenoh_listen = Some(listen);
+    args.orchestrator = Some(endpoint.to_string());
+    match run(&plan, id, args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("agent {id}: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The plan of agent `id` from what the orchestrator sent: the config,
+/// and the agent's own samples and initial point when it reads files;
+/// `seed` replaces the config's.
+fn own_plan(got: &crate::control::Received, id: usize, seed: Option<u64>) -> Result<Plan, String> {
+    fn utf8<'a>(b: &'a Option<Vec<u8>>, what: &str) -> Result<Option<&'a str>, String> {
+        b.as_deref()
+            .map(|b| std::str::from_utf8(b).map_err(|_| format!("the {what} is not UTF-8")))
+            .transpose()
+    }
+    let text = utf8(&got.plan, "plan")?.unwrap_or("");
+    let inputs = AgentInputs {
+        data: utf8(&got.data, "data")?,
+        x0: utf8(&got.x0, "initial point")?,
+    };
+    let mut config = Config::parse(text).map_err(|e| e.to_string())?;
+    config.seed = seed.unwrap_or(config.seed);
+    Plan::resolve_agent(config, id, inputs).map_err(|e| e.to_string())
+}
+
+/// How long an agent waits for its plan on stdin.
+const PLAN_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// After the last experiment an agent stays, its ports open, until the
 /// orchestrator releases it, so neighbours can still read its last messages.
@@ -100,7 +300,7 @@ fn drive<T: Transport>(
     bench: Option<usize>,
     fault: Option<Fault>,
     transport: &mut T,
-    telemetry: &mut IoxTelemetry,
+    telemetry: &mut dyn TelemetrySink,
 ) -> Result<(), NodeError> {
     let r = match (fault, bench) {
         (Some(f), _) => {
@@ -116,17 +316,10 @@ fn drive<T: Transport>(
     r
 }
 
-fn run(
-    plan: &Plan,
-    id: usize,
-    prefix: &str,
-    kind: TransportKind,
-    bench: Option<usize>,
-) -> Result<(), NodeError> {
-    let cfg = iox::config(prefix)?;
-    let node = iox::node(&cfg, &format!("agent{id}"))?;
+/// The largest payload any experiment (or the benchmark) sends.
+fn max_payload(plan: &Plan, bench: Option<usize>) -> Result<usize, NodeError> {
     let d = plan.problem.dim;
-    let max_payload = plan
+    Ok(plan
         .experiments
         .iter()
         .map(|e| {
@@ -139,7 +332,42 @@ fn run(
         .into_iter()
         .max()
         .unwrap_or(1)
-        .max(bench.unwrap_or(0));
+        .max(bench.unwrap_or(0)))
+}
+
+/// Which neighbours this agent reaches over zenoh, and the endpoints it
+/// dials (its neighbours of lower index among them).
+fn zenoh_layout(
+    plan: &Plan,
+    id: usize,
+    args: &Args,
+) -> Result<(Vec<usize>, Vec<String>), NodeError> {
+    let nb = plan.graph.neighbors(id);
+    let remote: Vec<usize> = match args.transport {
+        TransportKind::Zenoh => nb.to_vec(),
+        TransportKind::Auto => nb
+            .iter()
+            .copied()
+            .filter(|j| args.zenoh_peers.iter().any(|(a, _)| a == j))
+            .collect(),
+        TransportKind::Iceoryx2 | TransportKind::Uds => Vec::new(),
+    };
+    let mut dial = Vec::new();
+    for &j in remote.iter().filter(|&&j| j < id) {
+        let e = args
+            .zenoh_peers
+            .iter()
+            .find(|(a, _)| *a == j)
+            .map(|(_, e)| e.clone())
+            .ok_or_else(|| NodeError::Setup(format!("no --zenoh-peer for neighbour {j}")))?;
+        dial.push(e);
+    }
+    Ok((remote, dial))
+}
+
+fn run(plan: &Plan, id: usize, args: &Args) -> Result<(), NodeError> {
+    let (prefix, kind, bench) = (args.prefix.as_str(), args.transport, args.bench_payload);
+    let max_payload = max_payload(plan, bench)?;
     let wait = match plan.config.runtime.wait {
         WaitKind::Block => WaitStrategy::Block,
         WaitKind::Spin => WaitStrategy::Spin,
@@ -148,20 +376,88 @@ fn run(
         }
     };
     let fault = Fault::from_env(id).map_err(NodeError::Setup)?;
-    let mut telemetry =
-        IoxTelemetry::open(&node, plan.agents(), crate::telemetry::max_sample_len(d))?;
-    let result = match kind {
-        TransportKind::Iceoryx2 => {
-            let buffer = crate::transport::names::outbox_buffer(plan);
-            let ports = IoxPorts::open(&node, &plan.graph, id, max_payload, buffer)?;
-            let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-            let mut transport = ports.transport(wait, plan.agents() > cores)?;
-            drive(plan, id, bench, fault, &mut transport, &mut telemetry)
+    let nb = plan.graph.neighbors(id);
+    let (remote, dial) = zenoh_layout(plan, id, args)?;
+    let local: Vec<usize> = nb.iter().copied().filter(|j| !remote.contains(j)).collect();
+    // zenoh when a neighbour or the orchestrator is reached over it
+    let mut dial_all = dial;
+    dial_all.extend(args.orchestrator.iter().cloned());
+    let session = if !remote.is_empty() || args.orchestrator.is_some() {
+        let listen: Vec<String> = args.zenoh_listen.iter().cloned().collect();
+        if !remote.is_empty() && listen.is_empty() {
+            return Err(NodeError::Setup(
+                "zenoh neighbours need --zenoh-listen".into(),
+            ));
         }
-        TransportKind::Uds => {
+        Some(zenoh_session::open(&listen, &dial_all)?)
+    } else {
+        None
+    };
+    // an agent that joined hears from the orchestrator over zenoh; the
+    // watch is declared before anything is sent, so it is known to the
+    // orchestrator by the time this agent reports ready
+    let _control = match (&session, &args.join) {
+        (Some(s), Some(_)) => Some(crate::transport::join::ControlWatch::open(s, prefix, id)?),
+        _ => None,
+    };
+    // on another host than the orchestrator: answer its clock queries
+    // (declared before ready is reported, like the watch)
+    let _clock = match (&session, &args.orchestrator) {
+        (Some(s), Some(_)) => Some(crate::transport::clock_zenoh::ClockServer::open(
+            s, prefix, id,
+        )?),
+        _ => None,
+    };
+    // iceoryx2 when a neighbour or the orchestrator is reached over it
+    let needs_iox = kind == TransportKind::Iceoryx2
+        || (kind == TransportKind::Auto && !local.is_empty())
+        || args.orchestrator.is_none();
+    let node = if needs_iox {
+        let cfg = iox::config(prefix)?;
+        Some(iox::node(&cfg, &format!("agent{id}"))?)
+    } else {
+        None
+    };
+    let mut telemetry: Box<dyn TelemetrySink> = match (&session, &node) {
+        (Some(s), _) if args.orchestrator.is_some() => {
+            Box::new(ZenohTelemetry::open(s, prefix, id)?)
+        }
+        (_, Some(n)) => Box::new(IoxTelemetry::open(
+            n,
+            plan.agents(),
+            crate::telemetry::max_sample_len(plan.problem.dim),
+        )?),
+        _ => return Err(NodeError::Setup("no way to reach the orchestrator".into())),
+    };
+    let telemetry = telemetry.as_mut();
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let yield_core = plan.agents() > cores;
+    let buffer = crate::transport::names::outbox_buffer(plan);
+    let result = match (kind, &node, &session) {
+        (TransportKind::Uds, _, _) => {
             let mut transport = UdsTransport::open(prefix, &plan.graph, id, max_payload)?;
-            drive(plan, id, bench, fault, &mut transport, &mut telemetry)
+            drive(plan, id, bench, fault, &mut transport, telemetry)
         }
+        (TransportKind::Auto, Some(node), Some(s)) if !remote.is_empty() && !local.is_empty() => {
+            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload, buffer)?;
+            let zen = ZenohTransport::open(s, prefix, id, &remote, buffer)?;
+            let routes = crate::transport::mixed::routes(nb, &remote);
+            let iox_side = ports.transport(WaitStrategy::Block, yield_core)?;
+            let mut transport = MixedTransport::new(iox_side, zen, routes);
+            drive(plan, id, bench, fault, &mut transport, telemetry)
+        }
+        (TransportKind::Zenoh | TransportKind::Auto, _, Some(s)) if !remote.is_empty() => {
+            let mut transport = ZenohTransport::open(s, prefix, id, &remote, buffer)?;
+            drive(plan, id, bench, fault, &mut transport, telemetry)
+        }
+        (_, Some(node), _) => {
+            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload, buffer)?;
+            let mut transport = ports.transport(wait, yield_core)?;
+            drive(plan, id, bench, fault, &mut transport, telemetry)
+        }
+        _ => Err(NodeError::Setup(format!(
+            "agent {id} has no transport to its neighbours"
+        ))),
     };
     if let Err(e) = &result {
         // best effort: the orchestrator also reads our stderr. A timeout
@@ -195,5 +491,41 @@ fn run(
             out.copy_from_slice(text.as_bytes())
         });
     }
+    if let Some(s) = session {
+        // a graceful close delivers what is queued (a failure notice, the
+        // last telemetry) and tells the peers at once
+        zenoh_session::close(s);
+    }
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_joining_agent_takes_its_index_from_the_flag_then_the_launcher() {
+        let env = |pairs: &'static [(&'static str, &'static str)]| {
+            move |k: &str| {
+                pairs
+                    .iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.to_string())
+            }
+        };
+        let both = env(&[("SLURM_PROCID", "3"), ("OMPI_COMM_WORLD_RANK", "5")]);
+        assert_eq!(agent_index(Some(1), &both), Ok(1));
+        assert_eq!(agent_index(None, &both), Ok(3));
+        assert_eq!(
+            agent_index(None, &env(&[("OMPI_COMM_WORLD_RANK", "5")])),
+            Ok(5)
+        );
+        let none = agent_index(None, &env(&[])).unwrap_err();
+        assert!(
+            none.contains("--agent") && none.contains("SLURM_PROCID"),
+            "{none}"
+        );
+        let bad = agent_index(None, &env(&[("SLURM_PROCID", "x")])).unwrap_err();
+        assert!(bad.contains("SLURM_PROCID=\"x\""), "{bad}");
+    }
 }

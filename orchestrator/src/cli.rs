@@ -21,9 +21,10 @@ pub struct Cli {
 pub enum Command {
     /// Run the experiments of a config (default: the paper's experiment).
     Run(RunArgs),
-    /// Validate a config and print what it would run.
+    /// Validate a config, or a sweep file and every grid point, and print
+    /// what it would run.
     Check {
-        /// The config file.
+        /// The config or sweep file.
         config: PathBuf,
     },
     /// Run a config over a grid of overrides, resumably, and draw the
@@ -34,7 +35,7 @@ pub enum Command {
         /// The run folder (holding summary.json).
         dir: PathBuf,
     },
-    /// Compare transports end to end: iceoryx2 against Unix sockets.
+    /// Compare transports end to end: iceoryx2, Unix sockets and zenoh.
     Bench(BenchArgs),
     /// Remove shared memory left by cpsgd runs that died.
     Clean,
@@ -79,6 +80,18 @@ pub struct RunArgs {
     /// How agents exchange messages (process engine).
     #[arg(long, value_enum, default_value_t = TransportKind::Iceoryx2)]
     pub transport: TransportKind,
+    /// Run the agents on the hosts of this file (see the README's Several
+    /// hosts).
+    #[arg(long, conflicts_with = "external")]
+    pub hosts: Option<PathBuf>,
+    /// Start no agent: wait for the run's agents, started by someone else
+    /// (`srun`, `mpirun`: `cpsgd-node --join`), to join at `--listen`.
+    #[arg(long, requires = "listen")]
+    pub external: bool,
+    /// With `--external`: the zenoh endpoint the agents join at
+    /// (`tcp/0.0.0.0:7447`).
+    #[arg(long, value_name = "tcp/ADDRESS:PORT", requires = "external")]
+    pub listen: Option<String>,
     /// Override `rounds` (0 is left to the config's validation).
     #[arg(long, value_parser = whole_number, allow_hyphen_values = true)]
     pub rounds: Option<u64>,
@@ -142,6 +155,11 @@ pub struct BenchArgs {
     /// processes land on cores is luck on a small machine).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub repeat: u32,
+    /// Place the agents on the hosts of this file and measure zenoh and
+    /// auto across them (repeatable: each topology takes the first file
+    /// that fits its number of agents; a topology no file fits is skipped).
+    #[arg(long)]
+    pub hosts: Vec<PathBuf>,
     /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
     #[arg(long)]
     pub node_bin: Option<PathBuf>,

@@ -7,11 +7,13 @@
 //! input files a config names.
 
 pub mod algorithm;
+pub mod clock_offset;
 pub mod compress;
 pub mod config;
 pub mod dynamics;
 pub mod engine;
 pub mod graph;
+pub mod hosts;
 pub mod links;
 pub mod metrics;
 pub mod problem;

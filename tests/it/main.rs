@@ -3,9 +3,12 @@
 mod bad_input;
 mod cli;
 mod dynamics;
+mod external;
 mod failures;
 mod first_use;
+mod hosts;
 mod links;
+mod netns;
 mod observe;
 mod optimum;
 mod processes;

@@ -213,15 +213,18 @@ impl std::fmt::Debug for IoxPorts {
 impl IoxPorts {
     /// Opens agent `id`'s outbox (for messages of at most `max_payload`
     /// bytes; subscribers hold `buffer` of them, [`names::outbox_buffer`]),
-    /// its subscriptions to every neighbour, and the wake-ups.
+    /// its subscriptions to the neighbours in `local` (those on this host:
+    /// all of them, unless some are reached another way), and the wake-ups.
+    /// Services are sized by the graph, so every process asks for the same.
     pub fn open(
         node: &Node<ipc::Service>,
         graph: &Graph,
         id: usize,
+        local: &[usize],
         max_payload: usize,
         buffer: usize,
     ) -> Result<Self, TransportError> {
-        let neighbors = graph.neighbors(id).to_vec();
+        let neighbors = local.to_vec();
         let outbox = outbox_service(node, graph, id, buffer)?;
         let publisher = outbox
             .publisher_builder()
@@ -386,8 +389,20 @@ impl IoxTransport<'_> {
         Ok(())
     }
 
+    /// The descriptor that becomes readable when a neighbour notifies.
+    pub fn wake_fd(&self) -> i32 {
+        // SAFETY: the descriptor is only polled, never closed or moved; the
+        // listener owns it for as long as these ports live.
+        unsafe { self.ports.listener.file_descriptor().native_handle() }
+    }
+
+    /// Consumes pending wake-ups (before checking for samples).
+    pub fn drain_wake(&self) {
+        let _ = self.ports.listener.try_wait(|_| {});
+    }
+
     /// Whether a neighbour we still wait for has a sample queued.
-    fn any_pending(&self, have: &[bool]) -> bool {
+    pub fn any_pending(&self, have: &[bool]) -> bool {
         self.ports
             .subscribers
             .iter()

@@ -2,10 +2,16 @@
 //! [`Transport`]; only the modules below name a transport's types.
 
 pub mod cleanup;
+pub mod clock_zenoh;
 pub mod iox;
+pub mod join;
+pub mod mixed;
 pub mod names;
 pub mod telemetry_iox;
+pub mod telemetry_zenoh;
 pub mod uds;
+pub mod zenoh_peer;
+pub mod zenoh_session;
 
 use shared::wire::MessageHeader;
 use std::time::Duration;
@@ -22,6 +28,11 @@ pub enum TransportKind {
     Iceoryx2,
     /// Unix-domain stream sockets, the baseline.
     Uds,
+    /// zenoh over TCP for every edge: agents on several hosts (on one
+    /// host, over loopback).
+    Zenoh,
+    /// iceoryx2 between agents on the same host, zenoh across hosts.
+    Auto,
 }
 
 impl TransportKind {
@@ -30,6 +41,8 @@ impl TransportKind {
         match self {
             TransportKind::Iceoryx2 => "iceoryx2",
             TransportKind::Uds => "uds",
+            TransportKind::Zenoh => "zenoh",
+            TransportKind::Auto => "auto",
         }
     }
 }

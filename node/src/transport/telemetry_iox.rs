@@ -5,7 +5,7 @@
 use super::TransportError;
 use super::iox::backpressure;
 use super::names;
-use crate::telemetry::{Head, TelemetrySink};
+use crate::telemetry::{Collector, Head, TelemetrySink};
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -22,6 +22,8 @@ pub struct IoxHead {
     bits: u64,
     wire_bytes: u64,
     time_ns: u64,
+    skipped: u64,
+    degree: u64,
 }
 
 impl From<Head> for IoxHead {
@@ -35,6 +37,8 @@ impl From<Head> for IoxHead {
             bits: h.bits,
             wire_bytes: h.wire_bytes,
             time_ns: h.time_ns,
+            skipped: h.skipped,
+            degree: h.degree,
         }
     }
 }
@@ -50,6 +54,8 @@ impl From<IoxHead> for Head {
             bits: h.bits,
             wire_bytes: h.wire_bytes,
             time_ns: h.time_ns,
+            skipped: h.skipped,
+            degree: h.degree,
         }
     }
 }
@@ -169,13 +175,13 @@ impl IoxCollector {
             subscriber,
         })
     }
+}
 
-    /// Hands queued messages to `f`, oldest first, until the queue is
-    /// empty or `until` has passed; returns how many. Agents may publish
-    /// faster than `f` consumes, so the queue need never run dry: the
-    /// deadline keeps the caller's other duties (stop requests, exits)
-    /// on time.
-    pub fn drain(
+impl Collector for IoxCollector {
+    /// Agents may publish faster than `f` consumes, so the queue need never
+    /// run dry: the deadline keeps the caller's other duties (stop
+    /// requests, exits) on time.
+    fn drain(
         &mut self,
         until: Instant,
         f: &mut dyn FnMut(Head, &[u8]),

@@ -8,8 +8,8 @@ use crate::outdir::{self, OutRequest};
 use crate::output::{self, Layout, TraceWriter};
 use crate::progress::Bars;
 use crate::summary::{
-    Claim, ExperimentSummary, GraphSummary, OptimumSummary, Remark, SeedRun, Status, Summary,
-    Verdict, experiment_summary,
+    Claim, DynamicsSummary, ExperimentSummary, GraphSummary, OptimumSummary, Remark, SeedRun,
+    Status, Summary, Verdict, experiment_summary,
 };
 use shared::config::Plan;
 use shared::engine::{EngineError, Instance, run_experiment};
@@ -23,6 +23,14 @@ pub fn run(args: RunArgs) -> CmdResult {
     let mut loaded = load_config(args.config.as_deref())?;
     apply_overrides(&mut loaded, &args);
     let plan = resolve(&loaded)?;
+    let hosts = match &args.hosts {
+        Some(path) => Some(load_hosts(path, plan.agents(), args.transport)?),
+        None => None,
+    };
+    let external = match (&args.listen, args.external) {
+        (Some(listen), true) => Some(check_external(listen, &args, &plan)?),
+        _ => None,
+    };
     let node_bin = match args.engine {
         Engine::Processes => Some(
             crate::process::spawn::node_binary(args.node_bin.as_deref()).map_err(Failure::Usage)?,
@@ -43,6 +51,8 @@ pub fn run(args: RunArgs) -> CmdResult {
         },
         node_bin,
         transport: args.transport,
+        hosts,
+        external,
         quiet: args.quiet,
         bars: !args.quiet,
         clean_dead_runs: true,
@@ -69,6 +79,10 @@ pub struct Job {
     pub node_bin: Option<PathBuf>,
     /// Transport of the process engine.
     pub transport: TransportKind,
+    /// The hosts agents run on (none: all on this host).
+    pub hosts: Option<shared::hosts::Hosts>,
+    /// Start no agent: wait for agents to join at this zenoh endpoint.
+    pub external: Option<String>,
     /// Print no results table, notes or report path.
     pub quiet: bool,
     /// Draw the progress bars (when stderr is a terminal).
@@ -80,35 +94,21 @@ pub struct Job {
 /// What of a changing network the engines do not run yet is refused,
 /// naming its key, rather than run as something else under its name.
 /// Both engines run a changing graph (`graph.time_varying`,
-/// `dynamics.link_down`); the process engine models its links then only
-/// point to point (a shared uplink or a broadcast medium depends on
-/// messages a receiver never sees).
+/// `dynamics.link_down`), stragglers and event triggers; the process
+/// engine models a changing graph's links only point to point (a shared
+/// uplink or a broadcast medium depends on messages a receiver never
+/// sees).
 fn refuse_unrun_dynamics(plan: &Plan, processes: bool) -> CmdResult {
-    let c = &plan.config;
-    let dynamics = c.dynamics.as_ref();
     let shared_medium = plan
         .network
         .as_ref()
         .is_some_and(|n| n.medium != shared::links::Medium::PointToPoint);
-    let key = if dynamics.is_some_and(|d| !d.straggler.is_empty()) {
-        Some("dynamics.straggler".to_string())
-    } else if processes && shared_medium && plan.changing_graph().is_some() {
-        Some("network.medium".to_string())
-    } else {
-        c.experiments
-            .iter()
-            .position(|e| e.trigger.is_some())
-            .map(|i| format!("experiment[{i}].trigger"))
-    };
-    match key {
-        Some(key) if key == "network.medium" => Err(Failure::Usage(anyhow::anyhow!(
-            "{key}: the process engine runs a changing graph on point-to-point links only; `--engine in-process` runs this one"
-        ))),
-        Some(key) => Err(Failure::Usage(anyhow::anyhow!(
-            "{key}: valid, but the engines do not run it yet; `cpsgd check` accepts it"
-        ))),
-        None => Ok(()),
+    if processes && shared_medium && plan.changing_graph().is_some() {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "network.medium: the process engine runs a changing graph on point-to-point links only; `--engine in-process` runs this one"
+        )));
     }
+    Ok(())
 }
 
 /// Problems whose `x*` search takes seconds or more (`d` times the samples
@@ -138,6 +138,7 @@ struct SeedOutcome {
     transport: Option<TransportKind>,
     partial: Option<String>,
     failure: Option<anyhow::Error>,
+    clocks: Vec<crate::summary::AgentClock>,
 }
 
 /// How a job runs each of its seeds: [`Job`] without its plan.
@@ -147,6 +148,8 @@ struct Runner<'a> {
     quiet: bool,
     bars: bool,
     clean_dead_runs: bool,
+    hosts: Option<&'a shared::hosts::Hosts>,
+    external: Option<&'a str>,
 }
 
 /// Runs every experiment of `inst` once, its files where `layout` says.
@@ -173,6 +176,7 @@ fn run_seed(
             transport: None,
             partial: None,
             failure: None,
+            clocks: Vec::new(),
         },
         Some(bin) => {
             if job.clean_dead_runs && first {
@@ -185,7 +189,9 @@ fn run_seed(
                 transport: job.transport,
                 bench_payload: None,
                 announce: !job.quiet && first,
+                hosts: job.hosts.cloned(),
                 seed: layout.seed,
+                external: job.external.map(str::to_string),
             };
             let o = crate::process::run(inst, layout, bin, &opts, &bars).map_err(Failure::Run)?;
             if !o.leftovers.is_empty() && !job.quiet {
@@ -200,6 +206,7 @@ fn run_seed(
                 transport: Some(job.transport),
                 partial: o.partial,
                 failure: o.failure,
+                clocks: o.clocks,
             }
         }
     })
@@ -250,6 +257,8 @@ pub fn execute(job: Job) -> CmdResult {
         quiet: job.quiet,
         bars: job.bars,
         clean_dead_runs: job.clean_dead_runs,
+        hosts: job.hosts.as_ref(),
+        external: job.external.as_deref(),
     };
     announce_search(&job.plan, job.quiet);
     let inst = match Instance::new_unless(job.plan, &node::signals::requested) {
@@ -279,6 +288,7 @@ pub fn execute(job: Job) -> CmdResult {
     }
     let first = run_seed(&inst, &Layout::single(&out), &runner, true)?;
     let (engine, transport) = (first.engine, first.transport);
+    let clocks = first.clocks;
     let mut partial = first.partial;
     let mut failure = first.failure;
     let mut results = vec![crate::seeds::SeedResult {
@@ -359,6 +369,7 @@ pub fn execute(job: Job) -> CmdResult {
         started,
     );
     summary.seeds = seed_runs;
+    summary.clock_offsets = clocks;
     summary.sweep_page = job.sweep_page.clone();
     if partial.is_some() {
         summary.partial = true;
@@ -438,6 +449,65 @@ pub fn execute(job: Job) -> CmdResult {
             failed.join("; ")
         )))
     }
+}
+
+/// Checks what `--external --listen ENDPOINT` needs: the process engine
+/// over zenoh, one seed (each seed runs its own agents, and the agents
+/// that join are started once), an endpoint zenoh can listen on.
+fn check_external(listen: &str, args: &RunArgs, plan: &Plan) -> CmdResult<String> {
+    let usage = |m: String| Failure::Usage(anyhow::anyhow!("--external: {m}"));
+    if args.engine != Engine::Processes {
+        return Err(usage("runs on the process engine only".into()));
+    }
+    if args.transport != TransportKind::Zenoh {
+        return Err(usage(format!(
+            "agents that join talk over zenoh: add --transport zenoh (not {})",
+            args.transport.name()
+        )));
+    }
+    if plan.seeds().count() > 1 {
+        return Err(usage(
+            "runs one seed (report.seeds or --seeds asks for several): agents that join run one"
+                .into(),
+        ));
+    }
+    let addr = listen
+        .strip_prefix("tcp/")
+        .and_then(|a| a.parse::<std::net::SocketAddr>().ok());
+    if addr.is_none() {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "--listen {listen:?}: expected tcp/ADDRESS:PORT (an IP address, such as tcp/0.0.0.0:7447)"
+        )));
+    }
+    Ok(listen.to_string())
+}
+
+/// Reads and checks a hosts file for a run of `agents` agents; a bad one
+/// is bad usage, named by file and key.
+fn load_hosts(
+    path: &Path,
+    agents: usize,
+    transport: TransportKind,
+) -> CmdResult<shared::hosts::Hosts> {
+    use shared::hosts::Hosts;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Failure::Usage(anyhow::anyhow!(
+            "hosts {}: cannot read it: {e}",
+            path.display()
+        ))
+    })?;
+    let hosts = Hosts::parse(&text)
+        .and_then(|f| Hosts::resolve(&f, agents))
+        .map_err(|e| Failure::Usage(anyhow::anyhow!("hosts {}: {e}", path.display())))?;
+    let one_host = hosts.hosts.len() == 1 && hosts.hosts[0].is_local();
+    if !one_host && matches!(transport, TransportKind::Iceoryx2 | TransportKind::Uds) {
+        return Err(Failure::Usage(anyhow::anyhow!(
+            "hosts {}: --transport {} cannot reach other hosts; use --transport zenoh or auto",
+            path.display(),
+            transport.name()
+        )));
+    }
+    Ok(hosts)
 }
 
 fn apply_overrides(loaded: &mut Loaded, args: &RunArgs) {
@@ -594,6 +664,7 @@ fn build_summary(
         f_star: inst.optimum.f_star,
         optimum_grad_norm: inst.optimum.grad_norm,
         optimum: Some(optimum),
+        dynamics: plan.dynamics.as_ref().and_then(DynamicsSummary::of),
         network: plan.config.network.clone(),
         target_residual: inst.target_residual(),
         target_relative: plan.config.report.target_residual.relative(),
@@ -603,6 +674,7 @@ fn build_summary(
         claims,
         seeds: Vec::new(),
         sweep_page: None,
+        clock_offsets: Vec::new(),
     }
 }
 

@@ -64,6 +64,7 @@ th, td { padding: 6px 8px; border-bottom: 1px solid #e3e6ea; text-align: left; v
 th { background: #f0f2f5; font-weight: 600; }
 td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; }
 td.num { white-space: nowrap; }
+.spread { color: #5a6270; font-size: 12px; }
 tbody tr:nth-child(even) td { background: #fafbfc; }
 .scroll { overflow-x: auto; }
 .scroll + .scroll { margin-top: 16px; }
@@ -225,6 +226,16 @@ fn header(out: &mut String, run: &Run) {
             s.graph.max_degree
         ),
     );
+    if let Some(d) = &s.dynamics {
+        if let Some(g) = &d.graph_changes {
+            fact(out, "the graph changes", g);
+        }
+        if !d.stragglers.is_empty() {
+            let list: Vec<String> = d.stragglers.iter().map(|a| a.to_string()).collect();
+            let agents = if list.len() == 1 { "agent" } else { "agents" };
+            fact(out, "stragglers", &format!("{agents} {}", list.join(", ")));
+        }
+    }
     fact(
         out,
         "λ₂ of the Laplacian",
@@ -306,7 +317,35 @@ fn header(out: &mut String, run: &Run) {
             escape(&growing.join(", "))
         );
     }
+    time_varying_note(out, s);
     out.push_str("</header>");
+}
+
+/// The paper analyses CP-SGD (and PD-SGD) on a fixed graph: a run on a
+/// graph that changes says so, rather than let its rows read as the
+/// paper's setting.
+fn time_varying_note(out: &mut String, s: &crate::summary::Summary) {
+    let Some(changes) = s.dynamics.as_ref().and_then(|d| d.graph_changes.as_ref()) else {
+        return;
+    };
+    let fixed_graph: Vec<&str> = s
+        .experiments
+        .iter()
+        .filter(|e| e.algorithm == "cp-sgd" || e.algorithm == "pd-sgd")
+        .map(|e| e.name.as_str())
+        .collect();
+    if fixed_graph.is_empty() {
+        return;
+    }
+    let _ = write!(
+        out,
+        "<p class=\"banner note\"><strong>A graph that changes ({}):</strong> the paper's analysis of \
+         CP-SGD and PD-SGD assumes a fixed connected graph, so no rate or parameter condition of the paper \
+         covers {}. Each round uses that round's Laplacian (DSGD and Choco-SGD: that round's Metropolis \
+         weights); a round's graph need not be connected.</p>",
+        escape(changes),
+        escape(&fixed_graph.join(", "))
+    );
 }
 
 fn verdict_class(v: Verdict) -> &'static str {
@@ -357,6 +396,8 @@ fn results(out: &mut String, run: &Run) {
         .iter()
         .any(|e| e.latency.is_some() || e.rounds_per_second.is_some());
     let target = escape(&s.target_text());
+    // two tables, convergence then messages, so that neither is wider
+    // than the page
     let _ = write!(
         out,
         "<section id=\"results\"><h2>Results</h2><div class=\"scroll\"><table><thead><tr>\
@@ -365,20 +406,8 @@ fn results(out: &mut String, run: &Run) {
          <th class=\"num\" title=\"the running minimum at the last round\">R<sub>K</sub> = min r<sub>k</sub></th>\
          <th class=\"num\">first round with R<sub>k</sub>&nbsp;&lt;&nbsp;{target}</th>\
          <th class=\"num\">bits sent by then</th>\
-         <th class=\"num\">seconds by then</th>\
-         <th class=\"num\" title=\"the paper's count per message\">nominal bits per message</th>\
-         <th class=\"num\">payload bytes per message</th>\
-         <th class=\"num\" title=\"payload and the 40-byte header\">wire bytes per message</th>\
-         <th class=\"num\" title=\"every broadcast counted once\">wire bytes sent (per broadcast)</th>\
-         <th class=\"num\" title=\"every broadcast counted once per receiving neighbour\">wire bytes delivered (per directed edge)</th>"
+         <th class=\"num\">seconds by then</th></tr></thead><tbody>"
     );
-    if timed {
-        out.push_str(
-            "<th class=\"num\">round time p50, µs</th><th class=\"num\">round time p99, µs</th>\
-             <th class=\"num\">rounds/s</th>",
-        );
-    }
-    out.push_str("</tr></thead><tbody>");
     for e in &s.experiments {
         let status_class = status_class(e.status);
         let error = e
@@ -402,8 +431,7 @@ fn results(out: &mut String, run: &Run) {
             "<tr><td class=\"name\"><strong>{}</strong></td><td>{}</td><td>{}</td>\
              <td><span class=\"{status_class}\">{}</span>{error}</td>\
              <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>",
+             <td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
             escape(&e.name),
             escape(&e.algorithm),
             escape(&e.compressor),
@@ -413,12 +441,54 @@ fn results(out: &mut String, run: &Run) {
             rounds,
             bits,
             secs,
+        );
+    }
+    out.push_str(
+        "</tbody></table></div><div class=\"scroll\"><table><thead><tr><th>experiment</th>\
+         <th class=\"num\" title=\"the paper's count per message\">nominal bits per message</th>\
+         <th class=\"num\">payload bytes per message</th>\
+         <th class=\"num\" title=\"payload and the 40-byte header\">wire bytes per message</th>\
+         <th class=\"num\" title=\"every broadcast counted once\">wire bytes sent (per broadcast)</th>\
+         <th class=\"num\" title=\"every broadcast counted once per receiving neighbour\">wire bytes delivered (per directed edge)</th>",
+    );
+    let triggered = s.experiments.iter().any(|e| e.trigger.is_some());
+    if triggered {
+        out.push_str(
+            "<th class=\"num\" title=\"each sent as its 40-byte header alone\">messages the trigger suppressed</th>\
+             <th class=\"num\" title=\"suppressed messages times the nominal bits per message\">nominal bits saved</th>",
+        );
+    }
+    if timed {
+        out.push_str(
+            "<th class=\"num\">round time p50, µs</th><th class=\"num\">round time p99, µs</th>\
+             <th class=\"num\">rounds/s</th>",
+        );
+    }
+    out.push_str("</tr></thead><tbody>");
+    for e in &s.experiments {
+        let _ = write!(
+            out,
+            "<tr><td class=\"name\"><strong>{}</strong></td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td>",
+            escape(&e.name),
             thousands(e.message_bits),
             thousands(e.payload_bytes as u64),
             thousands(e.message_bytes as u64),
             thousands(e.wire_bytes),
-            thousands(s.bytes_delivered(e)),
+            s.bytes_delivered(e)
+                .map_or_else(|| "—".to_string(), thousands),
         );
+        if triggered {
+            let (skipped, saved) = match (e.trigger.as_ref(), e.messages_skipped) {
+                (Some(_), Some(k)) => (thousands(k), thousands(k.saturating_mul(e.message_bits))),
+                _ => ("—".to_string(), "—".to_string()),
+            };
+            let _ = write!(
+                out,
+                "<td class=\"num\">{skipped}</td><td class=\"num\">{saved}</td>"
+            );
+        }
         if timed {
             let (p50, p99) = e.latency.as_ref().map_or_else(
                 || ("—".to_string(), "—".to_string()),

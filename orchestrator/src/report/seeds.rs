@@ -93,17 +93,7 @@ pub fn across(traces: &[Vec<TraceRow>]) -> (Vec<TraceRow>, Vec<TraceRow>, Vec<Tr
                 n => [(v[n / 2 - 1] + v[n / 2]) / 2.0, v[0], v[n - 1]],
             }
         };
-        let u = |g: fn(&TraceRow) -> u64| {
-            let mut v: Vec<u64> = rows.iter().map(|r| g(r)).collect();
-            v.sort_unstable();
-            let n = v.len();
-            let m = if n % 2 == 1 {
-                v[n / 2]
-            } else {
-                v[n / 2 - 1] + (v[n / 2] - v[n / 2 - 1]) / 2
-            };
-            [m, v[0], v[n - 1]]
-        };
+        let u = |g: fn(&TraceRow) -> u64| median_u64(rows.iter().map(|r| g(r)).collect());
         let round = u(|r| r.round);
         let residual = f(|r| r.residual);
         let min_residual = f(|r| r.min_residual);
@@ -113,6 +103,16 @@ pub fn across(traces: &[Vec<TraceRow>]) -> (Vec<TraceRow>, Vec<TraceRow>, Vec<Tr
         let bits = u(|r| r.bits);
         let wire = u(|r| r.wire_bytes);
         let time = f(|r| r.time_s);
+        // an older trace lacks the dynamics columns: none in the median
+        let opt = |g: fn(&TraceRow) -> Option<u64>| {
+            let v: Option<Vec<u64>> = rows.iter().map(|r| g(r)).collect();
+            match v {
+                Some(v) => median_u64(v).map(Some),
+                None => [None; 3],
+            }
+        };
+        let edges = opt(|r| r.active_edges);
+        let skipped = opt(|r| r.messages_skipped);
         for (k, out) in [&mut med, &mut lo, &mut hi].into_iter().enumerate() {
             out.push(TraceRow {
                 round: round[k],
@@ -124,10 +124,25 @@ pub fn across(traces: &[Vec<TraceRow>]) -> (Vec<TraceRow>, Vec<TraceRow>, Vec<Tr
                 bits: bits[k],
                 wire_bytes: wire[k],
                 time_s: time[k],
+                active_edges: edges[k],
+                messages_skipped: skipped[k],
             });
         }
     }
     (med, lo, hi)
+}
+
+/// Median (the lower middle's midpoint with its upper neighbour, in
+/// integers), smallest and largest of `v`, not empty.
+fn median_u64(mut v: Vec<u64>) -> [u64; 3] {
+    v.sort_unstable();
+    let n = v.len();
+    let m = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        v[n / 2 - 1] + (v[n / 2] - v[n / 2 - 1]) / 2
+    };
+    [m, v[0], v[n - 1]]
 }
 
 /// The outline of the band of column `y` of `e` (smallest to largest
@@ -183,11 +198,14 @@ pub fn caption(s: &Summary, caption: &str) -> String {
 }
 
 /// The results table's cells for a run over seeds, in its order: final
-/// `r_k`, `R_K`, rounds, bits and seconds to the target.
+/// `r_k`, `R_K`, rounds, bits and seconds to the target, as HTML: the mean,
+/// and under it, smaller, `± sd` and how many seeds reached the target
+/// (one line each would make the table wider than the page).
 pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
     let st = e.stats.as_ref()?;
+    let under = |text: String| format!("<br><span class=\"spread\">{text}</span>");
     let res = |s: &Spread| match (s.mean, s.sd) {
-        (Some(m), Some(sd)) => format!("{} ± {}", sci(m), sci(sd)),
+        (Some(m), Some(sd)) => format!("{}{}", sci(m), under(format!("± {}", sci(sd)))),
         (Some(m), None) => sci(m),
         _ => "—".to_string(),
     };
@@ -202,9 +220,9 @@ pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
         };
         let of = format!("{} of {}", s.n, st.seeds);
         match (s.mean, s.sd) {
-            (Some(m), Some(sd)) => format!("{} ± {} ({of})", num(m), num(sd)),
-            (Some(m), None) => format!("{} ({of})", num(m)),
-            _ => format!("never ({of})"),
+            (Some(m), Some(sd)) => format!("{}{}", num(m), under(format!("± {} ({of})", num(sd)))),
+            (Some(m), None) => format!("{}{}", num(m), under(format!("({of})"))),
+            _ => format!("never{}", under(format!("({of})"))),
         }
     };
     Some([
@@ -278,6 +296,8 @@ mod tests {
             bits,
             wire_bytes: bits,
             time_s: r,
+            active_edges: None,
+            messages_skipped: None,
         }
     }
 

@@ -30,6 +30,8 @@ struct Counters {
     bits: u64,
     wire_bytes: u64,
     time_s: f64,
+    active_edges: u64,
+    messages_skipped: u64,
 }
 
 /// Iterates of `counters.len()` logged rounds, `n · d` values each, in
@@ -122,6 +124,8 @@ impl<'o> Rows<'o> {
             bits: trace.bits,
             wire_bytes: trace.wire_bytes,
             time_s: trace.time_s,
+            active_edges: trace.active_edges,
+            messages_skipped: trace.messages_skipped,
         });
         for a in agents {
             self.filling.xs.extend_from_slice(a.x());
@@ -215,6 +219,8 @@ impl<'o> Rows<'o> {
             self.trace.bits = c.bits;
             self.trace.wire_bytes = c.wire_bytes;
             self.trace.time_s = c.time_s;
+            self.trace.active_edges = c.active_edges;
+            self.trace.messages_skipped = c.messages_skipped;
             let row = self.trace.row(c.round, s);
             self.last = Some(row);
             if (self.observer)(&row).is_break() {

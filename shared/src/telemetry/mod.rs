@@ -95,6 +95,11 @@ pub struct Head {
     /// ITERATE: the agent's `CLOCK_MONOTONIC`, ns, when the round ended
     /// (round 0: when the experiment started).
     pub time_ns: u64,
+    /// ITERATE and DONE: cumulative messages an event trigger suppressed.
+    pub skipped: u64,
+    /// ITERATE: the agent's degree in the round that led to the iterate
+    /// (0 for round 0).
+    pub degree: u64,
 }
 
 /// Writes `x` as little-endian f64 into `out`.
@@ -179,14 +184,10 @@ pub enum Event<'a> {
     Ready,
     /// `x_i` at a logged round: `d` little-endian f64.
     Iterate {
-        /// The round of the iterate.
-        round: u64,
-        /// Cumulative nominal bits sent.
-        bits: u64,
-        /// Cumulative wire bytes sent.
-        wire_bytes: u64,
-        /// When the round ended, the agent's `CLOCK_MONOTONIC` ns.
-        time_ns: u64,
+        /// Its head: the round and what the agent counted up to it
+        /// (`round`, `bits`, `wire_bytes`, `time_ns`, `skipped`, `degree`,
+        /// the degree checked).
+        head: Head,
         /// The iterate's bytes.
         x: &'a [u8],
     },
@@ -281,13 +282,14 @@ impl Decoder {
                         self.shape.dim * 8
                     ));
                 }
-                Event::Iterate {
-                    round: head.round,
-                    bits: head.bits,
-                    wire_bytes: head.wire_bytes,
-                    time_ns: head.time_ns,
-                    x: payload,
+                let base = self.shape.neighbors[agent].len();
+                if head.degree > base as u64 {
+                    return msg(format!(
+                        "an iterate after a round of degree {}, its degree in the graph is {base}",
+                        head.degree
+                    ));
                 }
+                Event::Iterate { head, x: payload }
             }
             kind::STATS_PART => {
                 let deg = self.shape.neighbors[agent].len();
