@@ -285,16 +285,21 @@ pub fn parse_x_star_csv(text: &str, file: &str, dim: usize) -> Result<Vec<f64>, 
 }
 
 /// LIBSVM text of parsed samples, read back by [`parse_libsvm`] to the
-/// same bits: every stored value (a zero too, when its sign bit is set) in
-/// Rust's shortest round-trip form. How an agent's own data travel to it.
+/// same bits: every stored value (a zero too, when its sign bit is set) in its
+/// shortest round-trip form. How an agent's own data travel to it.
 pub fn write_libsvm(features: &[f64], targets: &[f64], dim: usize) -> String {
     use std::fmt::Write as _;
     let mut out = String::with_capacity(targets.len() * (8 + dim.min(64) * 12));
+    // ryu: the shortest form that reads back to the same bits, in
+    // exponent notation where that is shorter (`Display` writes 1e-300
+    // with 300 zeros), several times faster than `Display`
+    let mut float = ryu::Buffer::new();
     for (i, t) in targets.iter().enumerate() {
-        let _ = write!(out, "{t}");
+        out.push_str(float.format(*t));
         for (j, v) in features[i * dim..(i + 1) * dim].iter().enumerate() {
             if v.to_bits() != 0 {
-                let _ = write!(out, " {}:{v}", j + 1);
+                let _ = write!(out, " {}:", j + 1);
+                out.push_str(float.format(*v));
             }
         }
         out.push('\n');
@@ -304,8 +309,14 @@ pub fn write_libsvm(features: &[f64], targets: &[f64], dim: usize) -> String {
 
 /// One CSV row of `x`, read back by [`parse_x0_csv`] to the same bits.
 pub fn write_csv_row(x: &[f64]) -> String {
-    let cells: Vec<String> = x.iter().map(|v| v.to_string()).collect();
-    let mut row = cells.join(",");
+    let mut float = ryu::Buffer::new();
+    let mut row = String::with_capacity(x.len() * 24);
+    for (i, v) in x.iter().enumerate() {
+        if i > 0 {
+            row.push(',');
+        }
+        row.push_str(float.format(*v));
+    }
     row.push('\n');
     row
 }
@@ -316,10 +327,25 @@ mod tests {
 
     #[test]
     fn written_samples_and_rows_read_back_to_the_same_bits() {
-        let features = [0.1, -0.0, 0.0, 1e-300, 3.0, f64::MAX, -2.5e17, 0.0, 7.0];
-        let targets = [1.0, -1.0, -1.0];
+        let features = [
+            0.1,
+            -0.0,
+            0.0,
+            1e-300,
+            3.0,
+            f64::MAX,
+            -2.5e17,
+            5e-324,
+            7.0,
+            -1e-310,
+            123456.789,
+            1e21,
+        ];
+        let targets = [1.0, -1.0, -1.0, 1.0];
         let text = write_libsvm(&features, &targets, 3);
         let back = parse_libsvm(&text, "f", Some(3), Loss::Logistic).unwrap();
+        // exponent form where it is shorter: no 300 zeros
+        assert!(text.len() < 200, "{text}");
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&back.features), bits(&features));
         assert_eq!(back.targets, targets);
