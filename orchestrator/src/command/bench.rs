@@ -494,9 +494,18 @@ mod tests {
 
     #[test]
     fn reports_without_cpu_figures_still_load() {
-        let base: Report =
-            serde_json::from_str(include_str!("../../../benches/baseline.json")).unwrap();
-        assert!(!base.cases.is_empty());
+        let text = include_str!("../../../benches/baseline.json");
+        let committed: Report = serde_json::from_str(text).unwrap();
+        assert!(committed.cases.iter().all(|c| c.cores_busy.is_some()));
+        // the same report as written before the CPU figures existed
+        let mut old: serde_json::Value = serde_json::from_str(text).unwrap();
+        for c in old["cases"].as_array_mut().unwrap() {
+            let c = c.as_object_mut().unwrap();
+            assert!(c.remove("cores_busy").is_some());
+            assert!(c.remove("orchestrator_cores_busy").is_some());
+        }
+        let base: Report = serde_json::from_value(old).unwrap();
+        assert_eq!(base.cases.len(), committed.cases.len());
         assert!(base.cases.iter().all(|c| c.cores_busy.is_none()));
         // a baseline without them shows none beside
         assert!(cpu_beside(&report(10.0, 30.0), &base).is_empty());
