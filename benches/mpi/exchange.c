@@ -3,13 +3,14 @@
  * the same machine on the same day: every round each rank writes every
  * byte of its payload, sends it to each graph neighbour and receives
  * each neighbour's (non-blocking sends and receives, then one wait), and
- * checks a sampled byte of what it got. Rounds are timed per rank like
+ * checks the first and last byte of what it got. Rounds are timed per rank like
  * an agent's round time; the CPU time of every rank over the measured
  * rounds, over their wall time, is `cores_busy`.
  *
  *   mpicc -O2 -o exchange exchange.c
  *   mpirun -np 6 ./exchange paper 64 20000
  *
+ * `cpsgd bench --mpi` carries this file, builds it and runs every case.
  * Prints one JSON object: topology, payload_bytes, rounds,
  * rounds_per_second, round_time_p50_us, round_time_p99_us, cores_busy.
  */

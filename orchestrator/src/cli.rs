@@ -160,6 +160,10 @@ pub struct BenchArgs {
     /// that fits its number of agents; a topology no file fits is skipped).
     #[arg(long)]
     pub hosts: Vec<PathBuf>,
+    /// Also run every case on this host with OpenMPI (the same exchange in
+    /// C, built with `mpicc`; needs `mpicc` and `mpirun` on PATH).
+    #[arg(long)]
+    pub mpi: bool,
     /// The agent binary (default: `cpsgd-node` next to `cpsgd`).
     #[arg(long)]
     pub node_bin: Option<PathBuf>,

@@ -15,6 +15,8 @@ use shared::config::{Config, Plan, WaitKind};
 use shared::engine::Instance;
 use std::path::{Path, PathBuf};
 
+mod mpi;
+
 /// One measured case.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Case {
@@ -77,6 +79,10 @@ pub struct Ratio {
     /// The same for zenoh over loopback TCP (absent in older reports).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub zenoh_over_iceoryx2_p50: Option<f64>,
+    /// OpenMPI's median over iceoryx2's (with `--mpi`): below 1, MPI is
+    /// faster.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mpi_over_iceoryx2_p50: Option<f64>,
 }
 
 /// The file `cpsgd bench` writes.
@@ -90,6 +96,10 @@ pub struct Report {
     pub cases: Vec<Case>,
     /// UDS / iceoryx2 per topology and payload.
     pub ratios: Vec<Ratio>,
+    /// The same cases with OpenMPI (`--mpi`); never compared against a
+    /// baseline: they measure the machine, not cpsgd.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mpi: Vec<mpi::MpiCase>,
 }
 
 fn config(topology: &str, rounds: u64, wait: WaitKind) -> String {
@@ -179,6 +189,12 @@ fn measure(
 /// Runs `cpsgd bench`.
 pub fn bench(args: BenchArgs) -> CmdResult {
     let bin = process::spawn::node_binary(args.node_bin.as_deref()).map_err(Failure::Usage)?;
+    let mpi_tools = if args.mpi {
+        let path = std::env::var_os("PATH");
+        Some(mpi::tools(path.as_deref()).map_err(|e| Failure::Usage(anyhow::anyhow!(e)))?)
+    } else {
+        None
+    };
     let baseline: Option<Report> = match &args.compare {
         None => None,
         Some(p) => {
@@ -211,7 +227,14 @@ pub fn bench(args: BenchArgs) -> CmdResult {
             .map_err(|e| Failure::Usage(anyhow::anyhow!("hosts {}: {e}", p.display())))?;
         files.push((p.display().to_string(), file));
     }
+    let mpi_bin = match &mpi_tools {
+        Some((cc, _)) => {
+            Some(mpi::build(cc, &root.join("mpi")).run_ctx("cannot build the MPI program")?)
+        }
+        None => None,
+    };
     let mut cases = Vec::new();
+    let mut mpi_cases = Vec::new();
     for topology in ["pingpong", "paper"] {
         let placement = if files.is_empty() {
             None
@@ -294,14 +317,48 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 );
                 cases.push(c);
             }
+            if let (Some((_, mpirun)), Some(mpi_bin), None) = (&mpi_tools, &mpi_bin, &placement) {
+                let mut best: Option<mpi::MpiCase> = None;
+                for _ in 0..args.repeat {
+                    let c = mpi::measure(
+                        mpirun,
+                        mpi_bin,
+                        topology,
+                        agents_of(topology),
+                        payload,
+                        rounds / scale,
+                    )
+                    .run_ctx("MPI case failed")?;
+                    if best
+                        .as_ref()
+                        .is_none_or(|b| c.round_time_p50_us < b.round_time_p50_us)
+                    {
+                        best = Some(c);
+                    }
+                }
+                let c = best.expect("at least one repeat");
+                eprintln!(
+                    "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs  cores busy {:>5.2}",
+                    c.topology,
+                    c.payload_bytes,
+                    "openmpi",
+                    c.wait,
+                    c.rounds_per_second,
+                    c.round_time_p50_us,
+                    c.round_time_p99_us,
+                    c.cores_busy,
+                );
+                mpi_cases.push(c);
+            }
         }
     }
-    let ratios = ratios(&cases);
+    let ratios = ratios(&cases, &mpi_cases);
     let report = Report {
         cpsgd_version: env!("CARGO_PKG_VERSION").into(),
         cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
         cases,
         ratios,
+        mpi: mpi_cases,
     };
     if let Some(parent) = out.parent() {
         std::fs::create_dir_all(parent).run_ctx(format!("cannot create {}", parent.display()))?;
@@ -310,12 +367,14 @@ pub fn bench(args: BenchArgs) -> CmdResult {
     output::write_atomic(&out, json.as_bytes()).map_err(Failure::Run)?;
     for r in &report.ratios {
         say!(
-            "{:<9} {:>8} B  median round time over iceoryx2's: UDS {:.2}, zenoh {}",
+            "{:<9} {:>8} B  median round time over iceoryx2's: UDS {:.2}, zenoh {}{}",
             r.topology,
             r.payload_bytes,
             r.uds_over_iceoryx2_p50,
             r.zenoh_over_iceoryx2_p50
-                .map_or("-".to_string(), |z| format!("{z:.2}"))
+                .map_or("-".to_string(), |z| format!("{z:.2}")),
+            r.mpi_over_iceoryx2_p50
+                .map_or(String::new(), |m| format!(", OpenMPI {m:.2}"))
         );
     }
     say!("wrote {}", out.display());
@@ -374,7 +433,7 @@ impl Drop for RemoveOnDrop {
     }
 }
 
-fn ratios(cases: &[Case]) -> Vec<Ratio> {
+fn ratios(cases: &[Case], mpi: &[mpi::MpiCase]) -> Vec<Ratio> {
     let mut out = Vec::new();
     for c in cases.iter().filter(|c| c.transport == TransportKind::Uds) {
         if let Some(i) = cases.iter().find(|i| {
@@ -394,6 +453,10 @@ fn ratios(cases: &[Case]) -> Vec<Ratio> {
                 payload_bytes: c.payload_bytes,
                 uds_over_iceoryx2_p50: c.round_time_p50_us / i.round_time_p50_us,
                 zenoh_over_iceoryx2_p50: zenoh.map(|z| z.round_time_p50_us / i.round_time_p50_us),
+                mpi_over_iceoryx2_p50: mpi
+                    .iter()
+                    .find(|m| m.topology == c.topology && m.payload_bytes == c.payload_bytes)
+                    .map(|m| m.round_time_p50_us / i.round_time_p50_us),
             });
         }
     }
@@ -466,8 +529,9 @@ mod tests {
         Report {
             cpsgd_version: "x".into(),
             cores: 2,
-            ratios: ratios(&cases),
+            ratios: ratios(&cases, &[]),
             cases,
+            mpi: Vec::new(),
         }
     }
 

@@ -1,0 +1,194 @@
+//! `cpsgd bench --mpi`: the same exchange with OpenMPI, measured in the
+//! same invocation, so the comparison is of one machine on one day. The
+//! program is `benches/mpi/exchange.c`, carried inside `cpsgd` and built
+//! with the host's `mpicc`; shared memory only (`btl self,vader`).
+
+use serde::{Deserialize, Serialize};
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The MPI program, as in the repository.
+const SOURCE: &str = include_str!("../../../../benches/mpi/exchange.c");
+
+/// The longest one MPI case may take before it is killed (the slowest,
+/// 600 rounds of 1 MiB on six ranks, takes seconds).
+const CASE_DEADLINE: Duration = Duration::from_secs(300);
+
+/// One case measured with MPI: the figures the program prints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MpiCase {
+    /// `pingpong` (2 ranks) or `paper` (6 ranks).
+    pub topology: String,
+    /// Payload bytes per message.
+    pub payload_bytes: usize,
+    /// Rounds measured.
+    pub rounds: u64,
+    /// Rounds per second (the slowest rank's wall time).
+    pub rounds_per_second: f64,
+    /// Median round time over every rank's rounds, µs.
+    pub round_time_p50_us: f64,
+    /// 99th percentile of the same, µs.
+    pub round_time_p99_us: f64,
+    /// The ranks' CPU time (user + system) over the measured rounds,
+    /// divided by their wall time.
+    pub cores_busy: f64,
+    /// How OpenMPI waits: `busy-poll` when the ranks fit the cores,
+    /// `yield-when-idle` (it polls, yielding the core) when they do not.
+    #[serde(default)]
+    pub wait: String,
+}
+
+/// `mpicc` and `mpirun` on `path` (a `PATH` value), or what is missing.
+pub fn tools(path: Option<&OsStr>) -> Result<(PathBuf, PathBuf), String> {
+    let find = |name: &str| {
+        path.into_iter()
+            .flat_map(std::env::split_paths)
+            .map(|d| d.join(name))
+            .find(|p| p.is_file())
+    };
+    match (find("mpicc"), find("mpirun")) {
+        (Some(cc), Some(run)) => Ok((cc, run)),
+        (cc, _) => Err(format!(
+            "--mpi needs {} on PATH (Debian: apt-get install openmpi-bin libopenmpi-dev)",
+            if cc.is_none() { "mpicc" } else { "mpirun" }
+        )),
+    }
+}
+
+/// Builds the MPI program in `dir`.
+pub fn build(mpicc: &Path, dir: &Path) -> anyhow::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let src = dir.join("exchange.c");
+    std::fs::write(&src, SOURCE)?;
+    let bin = dir.join("exchange");
+    let out = Command::new(mpicc)
+        .arg("-O2")
+        .arg("-o")
+        .arg(&bin)
+        .arg(&src)
+        .output()?;
+    anyhow::ensure!(
+        out.status.success(),
+        "mpicc failed: {}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    Ok(bin)
+}
+
+/// Runs one case: `ranks` ranks of `bin` on this host.
+pub fn measure(
+    mpirun: &Path,
+    bin: &Path,
+    topology: &str,
+    ranks: usize,
+    payload: usize,
+    rounds: u64,
+) -> anyhow::Result<MpiCase> {
+    // by name, as found on PATH: OpenMPI reads an absolute mpirun path as
+    // `--prefix` of its install (and refuses `/bin/mpirun`, prefix `/`)
+    let name = mpirun.file_name().unwrap_or(mpirun.as_os_str());
+    let mut child = Command::new(name)
+        // more ranks than cores: OpenMPI then yields the core while it polls
+        .arg("--oversubscribe")
+        .args(["-np", &ranks.to_string(), "--mca", "btl", "self,vader"])
+        .arg(bin)
+        .args([topology, &payload.to_string(), &rounds.to_string()])
+        // OpenMPI refuses root unless told; containers and CI run as root
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()?;
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait()? {
+            break s;
+        }
+        if start.elapsed() > CASE_DEADLINE || node::signals::requested() {
+            let _ = child.kill();
+            let _ = child.wait();
+            anyhow::bail!(
+                "mpirun {topology} {payload} B: stopped after {:.0?}",
+                start.elapsed()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let out = child.wait_with_output()?;
+    anyhow::ensure!(
+        status.success(),
+        "mpirun {topology} {payload} B failed ({status}): {}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    let mut case = parse(&String::from_utf8_lossy(&out.stdout))?;
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    case.wait = if ranks > cores {
+        "yield-when-idle"
+    } else {
+        "busy-poll"
+    }
+    .into();
+    Ok(case)
+}
+
+/// The program's one JSON line (mpirun may print notices around it).
+pub fn parse(stdout: &str) -> anyhow::Result<MpiCase> {
+    let line = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with('{'))
+        .ok_or_else(|| anyhow::anyhow!("no figures in the MPI program's output: {stdout:?}"))?;
+    Ok(serde_json::from_str(line)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_programs_line_parses_and_names_every_field() {
+        let line = "{\"topology\": \"paper\", \"payload_bytes\": 64, \"rounds\": 20000, \
+                    \"rounds_per_second\": 11843.4, \"round_time_p50_us\": 17.092, \
+                    \"round_time_p99_us\": 2768.230, \"cores_busy\": 1.03}";
+        let c = parse(&format!("a notice\n{line}\n")).unwrap();
+        assert_eq!(c.topology, "paper");
+        assert_eq!((c.payload_bytes, c.rounds), (64, 20000));
+        assert_eq!(c.round_time_p50_us, 17.092);
+        assert_eq!(c.cores_busy, 1.03);
+        // the carried source prints exactly these keys
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        for key in v.as_object().unwrap().keys() {
+            assert!(SOURCE.contains(&format!("\\\"{key}\\\"")), "{key}");
+        }
+        assert!(parse("no figures\n").is_err());
+        assert!(parse("{\"topology\": \"paper\"}").is_err());
+    }
+
+    #[test]
+    fn missing_tools_are_named() {
+        let empty = tempfile_dir("none");
+        let err = tools(Some(empty.as_os_str())).unwrap_err();
+        assert!(err.contains("mpicc") && err.contains("apt-get"), "{err}");
+        assert!(tools(None).unwrap_err().contains("mpicc"));
+        // mpicc alone is not enough
+        std::fs::write(empty.join("mpicc"), "").unwrap();
+        let err = tools(Some(empty.as_os_str())).unwrap_err();
+        assert!(err.contains("mpirun"), "{err}");
+        std::fs::write(empty.join("mpirun"), "").unwrap();
+        let (cc, run) = tools(Some(empty.as_os_str())).unwrap();
+        assert_eq!(
+            (cc.file_name(), run.file_name()),
+            (Some("mpicc".as_ref()), Some("mpirun".as_ref()))
+        );
+        std::fs::remove_dir_all(&empty).unwrap();
+    }
+
+    fn tempfile_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("cpsgd-mpi-test-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+}
