@@ -141,6 +141,23 @@ fn a_bad_out_is_bad_usage_before_anything_runs() {
 }
 
 #[test]
+fn bench_with_mpi_but_no_mpi_on_path_exits_2_before_measuring() {
+    let s = Scratch::new("bench-mpi");
+    let out = s.path().join("bench.json");
+    let empty = s.path().join("bin");
+    std::fs::create_dir_all(&empty).unwrap();
+    let mut c = cpsgd();
+    c.args(["bench", "--quick", "--mpi", "--out", out.to_str().unwrap()])
+        .env("PATH", &empty);
+    let o = run_with_watchdog(c, WATCHDOG);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--mpi needs mpicc"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
 fn bad_numbers_on_the_command_line_exit_2_with_a_short_message() {
     for (args, expect) in [
         (&["run", "--rounds", "-5"][..], "whole number"),
