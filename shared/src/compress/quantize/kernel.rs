@@ -16,6 +16,9 @@
 use super::super::DecodeError;
 use super::super::bits::{BitReader, BitWriter, packed_len};
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
+
 /// Coordinates per block.
 pub(super) const BLOCK: usize = 512;
 
@@ -333,20 +336,24 @@ pub(super) struct EncodeArgs {
     pub width: u32,
 }
 
+/// Encodes coordinates `from..` of `x` (`from` a multiple of 8, and 0
+/// for widths above 8: the earlier codes are already in `packed`).
 #[inline(always)]
-fn encode_body(x: &[f64], a: EncodeArgs, packed: &mut [u8]) {
+fn encode_body(x: &[f64], a: EncodeArgs, packed: &mut [u8], from: usize) {
     let w = a.width as usize;
+    let first = |b: usize| from + b * BLOCK;
     if w <= 8 {
         let sq = Squeeze::new(a.width);
         let mut codes = [0u8; BLOCK];
-        for (b, xb) in x.chunks(BLOCK).enumerate() {
+        for (b, xb) in x[from..].chunks(BLOCK).enumerate() {
             let n = xb.len();
             let codes = &mut codes[..n.div_ceil(8) * 8];
-            code_block(xb, b * BLOCK, a.scale, a.levels, a.key, &mut codes[..n]);
+            code_block(xb, first(b), a.scale, a.levels, a.key, &mut codes[..n]);
             codes[n..].fill(0);
-            pack_bytes(codes, sq, w, packed, b * BLOCK / 8 * w);
+            pack_bytes(codes, sq, w, packed, first(b) / 8 * w);
         }
     } else if w <= 16 {
+        debug_assert_eq!(from, 0);
         let mut codes = [0u32; BLOCK];
         for (b, xb) in x.chunks(BLOCK).enumerate() {
             let n = xb.len();
@@ -355,6 +362,7 @@ fn encode_body(x: &[f64], a: EncodeArgs, packed: &mut [u8]) {
             pack_wide(&codes[..n], w, &mut packed[at..at + packed_len(n, a.width)]);
         }
     } else {
+        debug_assert_eq!(from, 0);
         let mut codes = [0u32; BLOCK];
         let mut bw = BitWriter::new(packed);
         for (b, xb) in x.chunks(BLOCK).enumerate() {
@@ -366,6 +374,31 @@ fn encode_body(x: &[f64], a: EncodeArgs, packed: &mut [u8]) {
         }
         bw.finish();
     }
+}
+
+/// The portable encode: every coordinate through [`encode_body`].
+#[inline(always)]
+fn encode_all(x: &[f64], a: EncodeArgs, packed: &mut [u8]) {
+    encode_body(x, a, packed, 0)
+}
+
+/// The AVX-512 encode: the vector loop for what it takes, then the
+/// portable loop for the rest.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn encode_avx512(x: &[f64], a: EncodeArgs, packed: &mut [u8]) {
+    // SAFETY: only called from the copy compiled with AVX-512 enabled,
+    // which runs only on a CPU that has it.
+    let done = unsafe { avx512::encode_prefix(x, a, packed) };
+    encode_body(x, a, packed, done)
+}
+
+/// The AVX-512 norm.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn norm_avx512(x: &[f64]) -> f64 {
+    // SAFETY: as in `encode_avx512`.
+    unsafe { avx512::norm(x) }
 }
 
 /// What decode needs besides the bytes.
@@ -453,6 +486,9 @@ fn decode_body(packed: &[u8], a: DecodeArgs, out: &mut [f64]) -> Result<(), Deco
 /// copy for `isa` (which the caller has checked the CPU has).
 macro_rules! per_isa {
     ($(#[$m:meta])* fn $name:ident($($arg:ident: $ty:ty),*) -> $ret:ty = $body:ident) => {
+        per_isa! { $(#[$m])* fn $name($($arg: $ty),*) -> $ret = $body, avx512: $body }
+    };
+    ($(#[$m:meta])* fn $name:ident($($arg:ident: $ty:ty),*) -> $ret:ty = $body:ident, avx512: $body512:ident) => {
         $(#[$m])*
         pub(super) fn $name(isa: Isa, $($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
@@ -463,7 +499,7 @@ macro_rules! per_isa {
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl,avx2")]
             fn avx512($($arg: $ty),*) -> $ret {
-                $body($($arg),*)
+                $body512($($arg),*)
             }
             match isa {
                 Isa::Generic => $body($($arg),*),
@@ -480,13 +516,13 @@ macro_rules! per_isa {
 
 per_isa! {
     /// `‖x‖₂`.
-    fn norm(x: &[f64]) -> f64 = norm_body
+    fn norm(x: &[f64]) -> f64 = norm_body, avx512: norm_avx512
 }
 
 per_isa! {
     /// Codes of every coordinate of `x`, packed into `packed` (exactly
     /// `packed_len(d, width)` bytes).
-    fn encode(x: &[f64], args: EncodeArgs, packed: &mut [u8]) -> () = encode_body
+    fn encode(x: &[f64], args: EncodeArgs, packed: &mut [u8]) -> () = encode_all, avx512: encode_avx512
 }
 
 per_isa! {

@@ -320,6 +320,35 @@ fn encode_matches_the_first_implementation_byte_for_byte() {
     }
 }
 
+/// The vector copy codes whole 64-coordinate blocks while their group
+/// stores fit and leaves the rest to the portable loop: every split of a
+/// dimension between the two, for every width up to 8.
+#[test]
+fn encode_matches_around_the_64_coordinate_blocks() {
+    for isa in Isa::available() {
+        for d in [64, 65, 72, 120, 127, 128, 129, 136, 191, 192, 200, 257] {
+            for (n, x) in inputs(d, 100 + d as u64).iter().enumerate() {
+                for q in quantizers(d, WireFloat::F32) {
+                    if q.width > 8 {
+                        continue;
+                    }
+                    let mut q = with_isa(q, isa);
+                    let mut ours = rng::stream(n as u64, 1, Purpose::Compressor);
+                    let mut theirs = ours.clone();
+                    let (mut a, mut b) =
+                        (vec![0xA5u8; q.payload_len()], vec![0u8; q.payload_len()]);
+                    let ra = q.encode(x, &mut ours, &mut a);
+                    assert_eq!(ra, oracle::encode(&q, x, &mut theirs, &mut b));
+                    if ra.is_ok() {
+                        let (l, w) = (q.levels, q.width);
+                        assert_eq!(a, b, "{isa:?} d={d} input {n} L={l} width={w}");
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn two_bit_encode_matches_at_a_million_coordinates() {
     let d = 1_000_003;
