@@ -67,6 +67,41 @@ fn load16(v: [u32; 16]) -> __m512i {
     unsafe { _mm512_loadu_si512(v.as_ptr().cast()) }
 }
 
+/// The constants of the dithering hash.
+#[derive(Clone, Copy)]
+struct Dither {
+    key: __m512i,
+    c1: __m512i,
+    c2: __m512i,
+    step16: __m512i,
+    grid: __m512d,
+}
+
+impl Dither {
+    /// `u` of the 64 coordinates whose first Weyl terms are `weyl` (16
+    /// lanes), as [`super::dither`]: 8 vectors of 8 coordinates, in order.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl,avx2")]
+    fn block(self, mut weyl: __m512i) -> [__m512d; 8] {
+        let mut u = [_mm512_setzero_pd(); 8];
+        for pair in u.chunks_exact_mut(2) {
+            let mut h = _mm512_xor_si512(weyl, self.key);
+            h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
+            h = _mm512_mullo_epi32(h, self.c1);
+            h = _mm512_xor_si512(h, _mm512_srli_epi32::<13>(h));
+            h = _mm512_mullo_epi32(h, self.c2);
+            h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
+            let k = _mm512_srli_epi32::<1>(h);
+            let lo = _mm512_cvtepi32_pd(_mm512_castsi512_si256(k));
+            let hi = _mm512_cvtepi32_pd(_mm512_extracti64x4_epi64::<1>(k));
+            pair[0] = _mm512_mul_pd(lo, self.grid);
+            pair[1] = _mm512_mul_pd(hi, self.grid);
+            weyl = _mm512_add_epi32(weyl, self.step16);
+        }
+        u
+    }
+}
+
 /// Encodes the longest prefix of `x` made of whole 64-coordinate blocks
 /// whose eight 8-byte group stores fit in `packed`; returns its length.
 /// Only codes of width `<= 8` and a non-zero `x`; otherwise returns 0.
@@ -91,43 +126,41 @@ pub(super) fn encode_prefix(x: &[f64], a: EncodeArgs, packed: &mut [u8]) -> usiz
     let (pos, neg) = (_mm512_set1_epi8(l), _mm512_set1_epi8(-l));
     let lanes = load16(std::array::from_fn(|j| (j as u32).wrapping_mul(WEYL)));
     let step16 = _mm512_set1_epi32(16u32.wrapping_mul(WEYL) as i32);
+    let step64 = _mm512_set1_epi32(64u32.wrapping_mul(WEYL) as i32);
     // After the two packs, dword `4l + q` of the bytes holds coordinates
     // `16q + 4l ..+ 4`: this puts dword `N` (coordinates `4N ..+ 4`) back.
     let order = load16(std::array::from_fn(|n| (4 * (n % 4) + n / 4) as u32));
+    let dither = Dither {
+        key,
+        c1,
+        c2,
+        step16,
+        grid,
+    };
+    // The dithering of the next block is computed while this one is coded:
+    // the hash's chain of multiplies is then off the critical path.
+    let mut weyl = lanes;
+    let mut u = dither.block(weyl);
     let mut i = 0;
     while i + 64 <= x.len() {
         let at = i / 8 * w;
         let Some(dst) = packed.get_mut(at..at + 7 * w + 8) else {
             break;
         };
-        let mut weyl = _mm512_add_epi32(
-            lanes,
-            _mm512_set1_epi32((i as u32).wrapping_mul(WEYL) as i32),
-        );
+        weyl = _mm512_add_epi32(weyl, step64);
+        let u_next = dither.block(weyl);
         let mut z = [_mm512_setzero_si512(); 4];
         for (m, zm) in z.iter_mut().enumerate() {
-            // the dithering of 16 coordinates, as `dither`
-            let mut h = _mm512_xor_si512(weyl, key);
-            h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
-            h = _mm512_mullo_epi32(h, c1);
-            h = _mm512_xor_si512(h, _mm512_srli_epi32::<13>(h));
-            h = _mm512_mullo_epi32(h, c2);
-            h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
-            let k = _mm512_srli_epi32::<1>(h);
-            let u = [
-                _mm512_cvtepi32_pd(_mm512_castsi512_si256(k)),
-                _mm512_cvtepi32_pd(_mm512_extracti64x4_epi64::<1>(k)),
-            ];
             let mut t = [_mm256_setzero_si256(); 2];
             for (half, th) in t.iter_mut().enumerate() {
                 // SAFETY: i + 16m + 8·half + 8 <= i + 64 <= x.len().
                 let v = unsafe { _mm512_loadu_pd(x.as_ptr().add(i + 16 * m + 8 * half)) };
-                let u = _mm512_or_pd(_mm512_mul_pd(u[half], grid), _mm512_and_pd(v, sign));
-                *th = _mm512_cvttpd_epi32(_mm512_add_pd(_mm512_mul_pd(v, scale), u));
+                let us = _mm512_or_pd(u[2 * m + half], _mm512_and_pd(v, sign));
+                *th = _mm512_cvttpd_epi32(_mm512_add_pd(_mm512_mul_pd(v, scale), us));
             }
             *zm = _mm512_inserti64x4::<1>(_mm512_castsi256_si512(t[0]), t[1]);
-            weyl = _mm512_add_epi32(weyl, step16);
         }
+        u = u_next;
         let bytes = _mm512_packs_epi16(
             _mm512_packs_epi32(z[0], z[1]),
             _mm512_packs_epi32(z[2], z[3]),
