@@ -278,31 +278,24 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                     transport.name(),
                     wait.name()
                 ));
-                let mut best: Option<Case> = None;
-                for _ in 0..args.repeat {
-                    let _ = std::fs::remove_dir_all(&dir);
-                    let c = measure(
-                        &dir,
-                        &bin,
-                        topology,
-                        payload,
-                        transport,
-                        wait,
-                        rounds / scale,
-                        placement.as_ref(),
-                    )
-                    .run_ctx("benchmark case failed")?;
-                    if best
-                        .as_ref()
-                        .is_none_or(|b| c.round_time_p50_us < b.round_time_p50_us)
-                    {
-                        best = Some(c);
-                    }
-                    if node::signals::requested() {
-                        return Err(Failure::Run(anyhow::anyhow!("interrupted")));
-                    }
-                }
-                let c = best.expect("at least one repeat");
+                let c = best_of(
+                    args.repeat,
+                    || {
+                        let _ = std::fs::remove_dir_all(&dir);
+                        measure(
+                            &dir,
+                            &bin,
+                            topology,
+                            payload,
+                            transport,
+                            wait,
+                            rounds / scale,
+                            placement.as_ref(),
+                        )
+                        .run_ctx("benchmark case failed")
+                    },
+                    |c| c.round_time_p50_us,
+                )?;
                 eprintln!(
                     "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs  cores busy {:>5} (orchestrator {})",
                     c.topology,
@@ -318,25 +311,21 @@ pub fn bench(args: BenchArgs) -> CmdResult {
                 cases.push(c);
             }
             if let (Some((_, mpirun)), Some(mpi_bin), None) = (&mpi_tools, &mpi_bin, &placement) {
-                let mut best: Option<mpi::MpiCase> = None;
-                for _ in 0..args.repeat {
-                    let c = mpi::measure(
-                        mpirun,
-                        mpi_bin,
-                        topology,
-                        agents_of(topology),
-                        payload,
-                        rounds / scale,
-                    )
-                    .run_ctx("MPI case failed")?;
-                    if best
-                        .as_ref()
-                        .is_none_or(|b| c.round_time_p50_us < b.round_time_p50_us)
-                    {
-                        best = Some(c);
-                    }
-                }
-                let c = best.expect("at least one repeat");
+                let c = best_of(
+                    args.repeat,
+                    || {
+                        mpi::measure(
+                            mpirun,
+                            mpi_bin,
+                            topology,
+                            agents_of(topology),
+                            payload,
+                            rounds / scale,
+                        )
+                        .run_ctx("MPI case failed")
+                    },
+                    |c| c.round_time_p50_us,
+                )?;
                 eprintln!(
                     "{:<9} {:>8} B {:<9} {:<16} {:>9.0} rounds/s  p50 {:>9.1} µs  p99 {:>9.1} µs  cores busy {:>5.2}",
                     c.topology,
@@ -398,6 +387,26 @@ pub fn bench(args: BenchArgs) -> CmdResult {
         );
     }
     Ok(())
+}
+
+/// The run of `repeat` with the lowest median (`p50`): where processes
+/// land on cores is luck on a small machine. A stop request ends it.
+fn best_of<T>(
+    repeat: u32,
+    mut run: impl FnMut() -> CmdResult<T>,
+    p50: impl Fn(&T) -> f64,
+) -> CmdResult<T> {
+    let mut best: Option<T> = None;
+    for _ in 0..repeat.max(1) {
+        let c = run()?;
+        if best.as_ref().is_none_or(|b| p50(&c) < p50(b)) {
+            best = Some(c);
+        }
+        if node::signals::requested() {
+            return Err(Failure::Run(anyhow::anyhow!("interrupted")));
+        }
+    }
+    Ok(best.expect("at least one run"))
 }
 
 /// "1.93", or "-" when there is no figure.

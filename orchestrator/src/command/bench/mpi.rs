@@ -89,6 +89,8 @@ pub fn measure(
     // by name, as found on PATH: OpenMPI reads an absolute mpirun path as
     // `--prefix` of its install (and refuses `/bin/mpirun`, prefix `/`)
     let name = mpirun.file_name().unwrap_or(mpirun.as_os_str());
+    let dir = bin.parent().unwrap_or(Path::new("."));
+    let (out_path, err_path) = (dir.join("stdout"), dir.join("stderr"));
     let mut child = Command::new(name)
         // more ranks than cores: OpenMPI then yields the core while it polls
         .arg("--oversubscribe")
@@ -98,9 +100,11 @@ pub fn measure(
         // OpenMPI refuses root unless told; containers and CI run as root
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        // files, not pipes: a pipe nobody reads while mpirun runs could
+        // fill and stall it until the deadline
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        .stdout(std::fs::File::create(&out_path)?)
+        .stderr(std::fs::File::create(&err_path)?)
         .spawn()?;
     let start = Instant::now();
     let status = loop {
@@ -117,13 +121,14 @@ pub fn measure(
         }
         std::thread::sleep(Duration::from_millis(10));
     };
-    let out = child.wait_with_output()?;
+    let read =
+        |p: &Path| String::from_utf8_lossy(&std::fs::read(p).unwrap_or_default()).into_owned();
     anyhow::ensure!(
         status.success(),
         "mpirun {topology} {payload} B failed ({status}): {}",
-        String::from_utf8_lossy(&out.stderr).trim()
+        read(&err_path).trim()
     );
-    let mut case = parse(&String::from_utf8_lossy(&out.stdout))?;
+    let mut case = parse(&read(&out_path))?;
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     case.wait = if ranks > cores {
         "yield-when-idle"
