@@ -2,6 +2,8 @@
 
 use crate::problem::{Optimum, Problem};
 
+pub mod worker;
+
 /// Convergence figures of one round.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snapshot {
