@@ -26,8 +26,8 @@ pub fn batch_rounds(values: usize) -> usize {
     (BATCH_BYTES / (8 * values).max(1)).clamp(1, BATCH)
 }
 
-/// Batches at the worker at once when it keeps pace: a few, so the rows
-/// trail the rounds by little.
+/// The in-process engine's bound on batches at the worker: a few, so its
+/// rows trail the rounds by little.
 pub const IN_FLIGHT: usize = 4;
 
 /// Iterates of `tags.len()` rounds, `width` values each.
@@ -44,7 +44,7 @@ struct Done<T> {
 
 /// The caller's side of the worker.
 pub struct EvalWorker<T> {
-    to_worker: Option<SyncSender<Batch<T>>>,
+    to_worker: SyncSender<Batch<T>>,
     from_worker: Receiver<Done<T>>,
     filling: Batch<T>,
     spare: Vec<Batch<T>>,
@@ -73,7 +73,8 @@ impl<T> std::fmt::Debug for EvalWorker<T> {
 impl<T: Send> EvalWorker<T> {
     /// Starts the worker in `scope` for rounds of `agents` iterates of
     /// dimension `problem.dim()`, holding at most `in_flight` batches (at
-    /// least 1) of [`batch_rounds`] rounds. It ends when this side is dropped.
+    /// least 1) of [`batch_rounds`] rounds. It ends when this side is
+    /// dropped (with its sender).
     pub fn start<'scope, 'env: 'scope>(
         scope: &'scope Scope<'scope, 'env>,
         (problem, optimum): (&'env Problem, &'env Optimum),
@@ -103,7 +104,7 @@ impl<T: Send> EvalWorker<T> {
             }
         });
         Self {
-            to_worker: Some(to_worker),
+            to_worker,
             from_worker,
             filling: Self::empty(width),
             rounds: batch_rounds(width),
@@ -154,11 +155,8 @@ impl<T: Send> EvalWorker<T> {
         }
         let next = self.spare.pop().unwrap_or_else(|| Self::empty(self.width));
         let batch = std::mem::replace(&mut self.filling, next);
-        let sent = self.to_worker.as_ref().map(|tx| tx.send(batch));
-        assert!(
-            matches!(sent, Some(Ok(()))),
-            "the evaluation worker ended early"
-        );
+        let sent = self.to_worker.send(batch);
+        assert!(sent.is_ok(), "the evaluation worker ended early");
         self.at_worker += 1;
     }
 
@@ -209,13 +207,6 @@ impl<T: Send> EvalWorker<T> {
                 false
             }
         }
-    }
-}
-
-impl<T> Drop for EvalWorker<T> {
-    fn drop(&mut self) {
-        // the worker's loop ends with the channel
-        self.to_worker = None;
     }
 }
 
