@@ -389,6 +389,15 @@ fn supervise(
         }
         if got == 0 {
             std::thread::sleep(Duration::from_micros(500));
+        } else if got < names::TELEMETRY_BUFFER {
+            // Not behind: give the core to a runnable agent before polling
+            // again. Polling straight on kept this process runnable for a
+            // whole scheduler slice (about 0.25 ms) while an agent waited,
+            // its neighbours stalled behind it: the default run's round-time
+            // p99 was 4x higher (README, "Round-time tails"). A short sleep
+            // instead cut less and cost throughput (each wake-up preempts an
+            // agent).
+            std::thread::yield_now();
         }
     }
     agents.stop(Duration::from_secs(1));
