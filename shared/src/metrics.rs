@@ -2,7 +2,7 @@
 
 use crate::problem::{Optimum, Problem};
 
-pub mod worker;
+pub(crate) mod worker;
 
 /// Convergence figures of one round.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -8,11 +8,15 @@
 
 use super::EngineError;
 use crate::algorithm::Agent;
-use crate::metrics::worker::{EvalWorker, IN_FLIGHT};
+use crate::metrics::worker::EvalWorker;
 use crate::metrics::{TraceBuilder, TraceRow};
 use crate::problem::{Optimum, Problem};
 use std::ops::ControlFlow;
 use std::thread::Scope;
+
+/// Batches at the worker at once: a few, so the rows trail the rounds by
+/// little.
+const IN_FLIGHT: usize = 4;
 
 /// One logged round's counters, taken when it was pushed.
 #[derive(Debug, Clone, Copy)]

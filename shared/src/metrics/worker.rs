@@ -15,20 +15,16 @@ use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::Scope;
 
 /// Queued rounds per hand-over to the worker, at most.
-pub const BATCH: usize = 32;
+const BATCH: usize = 32;
 
 /// Iterates per hand-over, bytes, at most (unless one round is more): a
 /// batch of wide iterates is a few rounds, not [`BATCH`].
 const BATCH_BYTES: usize = 256 << 10;
 
 /// Rounds per batch for rounds of `values` f64 each.
-pub fn batch_rounds(values: usize) -> usize {
+fn batch_rounds(values: usize) -> usize {
     (BATCH_BYTES / (8 * values).max(1)).clamp(1, BATCH)
 }
-
-/// The in-process engine's bound on batches at the worker: a few, so its
-/// rows trail the rounds by little.
-pub const IN_FLIGHT: usize = 4;
 
 /// Iterates of `tags.len()` rounds, `width` values each.
 struct Batch<T> {
@@ -106,7 +102,7 @@ impl<T: Send> EvalWorker<T> {
         Self {
             to_worker,
             from_worker,
-            filling: Self::empty(width),
+            filling: Self::empty(batch_rounds(width), width),
             rounds: batch_rounds(width),
             spare: Vec::new(),
             at_worker: 0,
@@ -116,8 +112,7 @@ impl<T: Send> EvalWorker<T> {
         }
     }
 
-    fn empty(width: usize) -> Batch<T> {
-        let rounds = batch_rounds(width);
+    fn empty(rounds: usize, width: usize) -> Batch<T> {
         Batch {
             tags: Vec::with_capacity(rounds),
             xs: Vec::with_capacity(rounds * width),
@@ -153,7 +148,10 @@ impl<T: Send> EvalWorker<T> {
         while self.at_worker >= self.in_flight {
             self.receive(true);
         }
-        let next = self.spare.pop().unwrap_or_else(|| Self::empty(self.width));
+        let next = self
+            .spare
+            .pop()
+            .unwrap_or_else(|| Self::empty(self.rounds, self.width));
         let batch = std::mem::replace(&mut self.filling, next);
         let sent = self.to_worker.send(batch);
         assert!(sent.is_ok(), "the evaluation worker ended early");
