@@ -96,18 +96,13 @@ fn parse_peer(s: &str) -> Result<(usize, String), String> {
     Ok((a, e.to_string()))
 }
 
-pub fn main() -> ExitCode {
-    main_from(std::env::args_os())
-}
-
-/// [`main`] with the given command line (program name first).
+/// The agent program with the given command line (program name first).
 pub fn main_from<I, T>(argv: I) -> ExitCode
 where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
-    zenoh_session::one_runtime_thread();
-    crate::quiet_iceoryx2();
+    crate::setup_process();
     // zenoh's own log, when RUST_LOG asks for it (into the agent's log)
     #[cfg(feature = "zenoh")]
     ::zenoh::try_init_log_from_env();
@@ -389,7 +384,7 @@ fn drive<T: Transport>(
 }
 
 /// The largest payload any experiment (or the benchmark) sends.
-fn max_payload(plan: &Plan, bench: Option<usize>) -> Result<usize, NodeError> {
+pub(crate) fn max_payload(plan: &Plan, bench: Option<usize>) -> Result<usize, NodeError> {
     let d = plan.problem.dim;
     Ok(plan
         .experiments

@@ -81,7 +81,6 @@ pub fn run<T: Transport>(
             neighbors: &nb,
             experiment: 0,
             round: t,
-            msg_bytes,
             aborted: &[],
             timeout: round_timeout(plan, slowest, msg_bytes),
             changing: false,

@@ -67,9 +67,6 @@ pub struct Round<'a> {
     pub experiment: usize,
     /// The current round.
     pub round: u64,
-    /// Wire bytes of one full message (the round's deadline allows for
-    /// it).
-    pub msg_bytes: u64,
     /// Which experiments were abandoned (their left-overs are dropped).
     pub aborted: &'a [bool],
     /// The deadline of the whole round.

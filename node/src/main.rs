@@ -1,5 +1,5 @@
 //! `cpsgd-node`: one agent of a cpsgd run, started by the orchestrator.
 
 fn main() -> std::process::ExitCode {
-    node::agent_main::main()
+    node::run_agent(std::env::args_os())
 }

@@ -149,7 +149,6 @@ pub fn run<T: Transport>(
                 neighbors: &nb,
                 experiment: e,
                 round: t,
-                msg_bytes,
                 aborted: &aborted,
                 timeout: round_timeout(plan, slowest, msg_bytes),
                 changing: changing.is_some(),

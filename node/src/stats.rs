@@ -1,7 +1,7 @@
 //! What one agent measures: the figures and their record are shared's
 //! ([`shared::telemetry::stats`]); the peak memory is read here.
 
-pub use shared::telemetry::stats::{AgentStats, PHASES, histogram};
+pub use shared::telemetry::stats::AgentStats;
 
 /// Peak resident set size of this process, KiB: `VmHWM` of
 /// `/proc/self/status`. (`getrusage`'s maximum survives `exec`, so in an

@@ -13,6 +13,7 @@ pub struct Stop(Arc<AtomicBool>);
 
 impl Stop {
     /// A token nobody has asked to stop yet (signals still count).
+    #[cfg(test)]
     pub fn new() -> Self {
         Self::default()
     }

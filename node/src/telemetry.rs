@@ -3,9 +3,7 @@
 
 use crate::transport::TransportError;
 use shared::telemetry::{AgentStats, done_messages};
-pub use shared::telemetry::{
-    Head, PART_LEN, Status, kind, max_sample_len, write_iterate, write_missing,
-};
+pub use shared::telemetry::{Head, Status, kind, max_sample_len, write_iterate, write_missing};
 
 /// Where a node sends its telemetry.
 pub trait TelemetrySink {

@@ -5,13 +5,10 @@
 //! 0.10 itself allocates a small record per loaned sample (and in WaitSet
 //! waits); those are counted and reported, not failed.
 
-use node::control::Control;
-use node::runtime;
-use node::telemetry::{Head, TelemetrySink, kind};
-use node::transport::iox::{self, IoxPorts, WaitStrategy};
-use node::transport::uds::UdsTransport;
-use node::transport::{TransportError, cleanup, names};
+use node::protocol::{TransportError, cleanup, new_prefix};
+use node::testing::{TelemetrySink, WaitStrategy, round_loop_over_iceoryx2, round_loop_over_uds};
 use shared::config::{Config, Plan};
+use shared::telemetry::{Head, kind};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
@@ -145,36 +142,16 @@ fn iceoryx2_round_loop_does_not_allocate() {
         ("{ kind = \"top-k\", k = 50 }", 5000, spin),
         ("{ kind = \"b-bit\", bits = 2 }", 5000, spin),
     ] {
-        let prefix = names::new_prefix(std::process::id());
+        let prefix = new_prefix(std::process::id());
         let plan = plan(compressor, dim);
-        let payload = plan.experiments[0]
-            .compressor
-            .build(dim, plan.config.wire_float)
-            .unwrap()
-            .payload_len();
-        let cfg = iox::config(&prefix).unwrap();
         reset();
         std::thread::scope(|s| {
             let handles: Vec<_> = (0..2)
                 .map(|id| {
-                    let (plan, cfg) = (&plan, &cfg);
+                    let (plan, prefix) = (&plan, &prefix);
                     s.spawn(move || {
-                        let control = Control::new();
-                        let node = iox::node(cfg, &format!("agent{id}")).unwrap();
-                        let buffer = names::outbox_buffer(plan);
-                        let ports = IoxPorts::open(
-                            &node,
-                            &plan.graph,
-                            id,
-                            plan.graph.neighbors(id),
-                            payload,
-                            buffer,
-                            control.stop(),
-                        )
-                        .unwrap();
-                        let mut t = ports.transport(wait, false).unwrap();
                         let mut rec = recorder(dim);
-                        runtime::run(plan, id, &control, &mut t, &mut rec).unwrap();
+                        round_loop_over_iceoryx2(plan, id, prefix, wait, &mut rec).unwrap();
                     })
                 })
                 .collect();
@@ -193,18 +170,15 @@ fn uds_round_loop_does_not_allocate() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     reset();
     let before = ALLOCATIONS.load(Ordering::SeqCst);
-    let prefix = names::new_prefix(std::process::id());
+    let prefix = new_prefix(std::process::id());
     let plan = plan("{ kind = \"top-k\", k = 20 }", 200);
     std::thread::scope(|s| {
         let handles: Vec<_> = (0..2)
             .map(|id| {
                 let (plan, prefix) = (&plan, &prefix);
                 s.spawn(move || {
-                    let control = Control::new();
-                    let stop = control.stop();
-                    let mut t = UdsTransport::open(prefix, &plan.graph, id, 4096, stop).unwrap();
                     let mut rec = recorder(200);
-                    runtime::run(plan, id, &control, &mut t, &mut rec).unwrap();
+                    round_loop_over_uds(plan, id, prefix, 4096, &mut rec).unwrap();
                 })
             })
             .collect();
@@ -212,7 +186,7 @@ fn uds_round_loop_does_not_allocate() {
             h.join().unwrap();
         }
     });
-    let _ = std::fs::remove_dir_all(node::transport::uds::socket_dir(&prefix));
+    let _ = std::fs::remove_dir_all(node::testing::uds_socket_dir(&prefix));
     assert!(
         ALLOCATIONS.load(Ordering::SeqCst) > before,
         "the counter counts"

@@ -3,7 +3,7 @@
 
 pub use crate::summary::Engine;
 use clap::{Parser, Subcommand, ValueEnum};
-pub use node::transport::TransportKind;
+pub use node::protocol::TransportKind;
 use std::path::PathBuf;
 
 /// Decentralized stochastic optimization with compressed communication,

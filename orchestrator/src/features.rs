@@ -3,7 +3,7 @@
 //! bad usage, in one line naming the command that builds it.
 
 use crate::failure::{CmdResult, Failure};
-use node::transport::TransportKind;
+use node::protocol::TransportKind;
 
 /// Refuses `what` unless this build carries zenoh.
 pub fn need_zenoh(what: &str) -> CmdResult {

@@ -31,10 +31,9 @@ use std::process::ExitCode;
 pub fn main() -> ExitCode {
     // started under the agent's name (see process::spawn): be the agent
     if let Some(args) = process::spawn::invoked_as_agent() {
-        return node::agent_main::main_from(args);
+        return node::run_agent(args);
     }
-    node::transport::zenoh_session::one_runtime_thread();
-    node::quiet_iceoryx2();
+    node::setup_process();
     let args = cli::Cli::parse();
     // logging through `tracing`, filtered by RUST_LOG (default: warnings,
     // but zenoh's only from errors: it warns about features cpsgd turns off

@@ -215,7 +215,7 @@ impl std::fmt::Display for Status {
 
 /// The transport a run used: its name, or `none` in-process.
 mod transport_name {
-    use node::transport::TransportKind;
+    use node::protocol::TransportKind;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
     pub fn serialize<S: Serializer>(v: &Option<TransportKind>, s: S) -> Result<S::Ok, S::Error> {
@@ -285,7 +285,7 @@ pub struct Summary {
     /// `iceoryx2`, `uds`, or `none` in-process.
     #[serde(with = "transport_name")]
     #[schemars(with = "String")]
-    pub transport: Option<node::transport::TransportKind>,
+    pub transport: Option<node::protocol::TransportKind>,
     /// Where the config came from.
     pub config_source: String,
     /// Agents.

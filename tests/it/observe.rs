@@ -31,13 +31,7 @@ alpha_x = 0.2
 
 /// Waits (bounded) for the run's roster, then for agent `i`'s outbox, and
 /// subscribes to it.
-fn attach(
-    out: &Path,
-    i: usize,
-) -> (
-    node::transport::iox::IoxNode,
-    node::transport::iox::OutboxSubscriber,
-) {
+fn attach(out: &Path, i: usize) -> node::protocol::observer::Observer {
     let start = Instant::now();
     let prefix = loop {
         if let Some(p) = run_prefix(out) {
@@ -46,15 +40,12 @@ fn attach(
         assert!(start.elapsed() < Duration::from_secs(120), "no roster");
         std::thread::sleep(Duration::from_millis(2));
     };
-    let cfg = node::transport::iox::config(&prefix).unwrap();
-    let ionode = node::transport::iox::node(&cfg, "observer").unwrap();
-    loop {
-        if let Some(s) = node::transport::iox::observe(&ionode, i) {
-            return (ionode, s);
-        }
+    let mut observer = node::protocol::observer::Observer::open(&prefix, i).unwrap();
+    while !observer.attached() {
         assert!(start.elapsed() < Duration::from_secs(120), "no outbox");
         std::thread::sleep(Duration::from_millis(1));
     }
+    observer
 }
 
 #[test]
@@ -75,7 +66,7 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
         let mut child = KillOnDrop(Some(c.spawn().unwrap()));
-        let (ionode, sub) = attach(&out, 0);
+        let sub = attach(&out, 0);
         let mut seen = 0u64;
         let mut last_round = None;
         let start = Instant::now();
@@ -85,8 +76,7 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
             // while the run is live (samples refer to the publisher's
             // memory, gone once the run has ended), then reads no more
             if reads || seen == 0 {
-                while let Some(m) = sub.receive().unwrap() {
-                    let h: shared::wire::MessageHeader = (*m.user_header()).into();
+                while let Some(h) = sub.receive().unwrap() {
                     assert_eq!(h.sender, 0);
                     if let Some(r) = last_round {
                         assert!(h.round > r || h.experiment > 0, "rounds in order");
@@ -113,7 +103,6 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
         // the run removed its files, the observer's node's too; leaving
         // now recreates nothing
         drop(sub);
-        drop(ionode);
         crate::support::assert_clean(&out);
     }
 }
@@ -128,6 +117,6 @@ fn the_run_folder_holds_the_iceoryx2_config_of_its_prefix() {
     // the hint is for a terminal; a pipe gets none
     assert!(!stderr(&o).contains("iox2"), "{}", stderr(&o));
     let file = out.join("iceoryx2/config/iceoryx2.toml");
-    let prefix = node::transport::iox::config_file_prefix(&file).unwrap();
+    let prefix = node::protocol::observer::config_file_prefix(&file).unwrap();
     assert_eq!(Some(prefix), run_prefix(&out));
 }

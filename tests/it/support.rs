@@ -178,7 +178,7 @@ pub fn agent_pid(dir: &Path, i: usize) -> Option<u32> {
 
 /// Shared-memory and iceoryx2 files of a prefix still on the host.
 pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
-    node::transport::cleanup::files_of(prefix)
+    node::protocol::cleanup::files_of(prefix)
 }
 
 /// Every run folder (holding a roster) below `dir`.
@@ -202,7 +202,7 @@ pub fn clean_runs_below(dir: &Path) {
     run_dirs(dir, &mut dirs);
     for d in dirs {
         if let Some(p) = run_prefix(&d) {
-            node::transport::cleanup::remove_run(&p);
+            node::protocol::cleanup::remove_run(&p);
         }
     }
 }

@@ -26,11 +26,14 @@ pub const PREFIX: u8 = b'n';
 /// See [`PREFIX`].
 pub const PEER: u8 = b'q';
 /// See [`PREFIX`].
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
 pub const REFUSED: u8 = b'!';
 /// Tag of a build's version ([`crate::version::VERSION`]): in an agent's
 /// request to join, and in the orchestrator's answer.
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
 pub const VERSION: u8 = b'v';
 /// Tag of the endpoint an agent that joins will listen on, in its request.
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
 pub const LISTEN: u8 = b'l';
 /// Tag of the agent's credentials for a run across hosts
 /// ([`crate::transport::credentials`]), after its plan.
@@ -115,6 +118,7 @@ fn next_frame(mut input: impl std::io::Read) -> Result<Option<(u8, Vec<u8>)>, Fr
 
 /// Every frame of `bytes` (a message that holds several, such as the
 /// answer to an agent that joined).
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
 pub fn parse_frames(mut bytes: &[u8]) -> Result<Vec<(u8, Vec<u8>)>, FrameError> {
     let mut out = Vec::new();
     while let Some(f) = next_frame(&mut bytes)? {

@@ -27,9 +27,10 @@
 mod frames;
 
 pub use frames::{
-    CREDENTIALS, DATA, END, FrameError, GO, LISTEN, PEER, PLAN, PREFIX, REFUSED, Received, VERSION,
-    X0, frame, go_payload, parse_frames,
+    CREDENTIALS, DATA, END, FrameError, GO, PEER, PLAN, PREFIX, Received, X0, frame, go_payload,
 };
+#[cfg(feature = "zenoh")]
+pub use frames::{LISTEN, REFUSED, VERSION, parse_frames};
 
 use crate::error::{NodeError, stopped};
 use crate::stop::Stop;

@@ -447,6 +447,7 @@ impl IoxTransport<'_> {
     }
 
     /// The descriptor that becomes readable when a neighbour notifies.
+    #[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
     pub fn wake_fd(&self) -> i32 {
         // SAFETY: the descriptor is only polled, never closed or moved; the
         // listener owns it for as long as these ports live.
@@ -454,6 +455,7 @@ impl IoxTransport<'_> {
     }
 
     /// Consumes pending wake-ups (before checking for samples).
+    #[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
     pub fn drain_wake(&self) {
         let _ = self.ports.listener.try_wait(|_| {});
     }

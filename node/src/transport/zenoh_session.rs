@@ -25,7 +25,7 @@ pub type Session = ::zenoh::Session;
 /// A build without the `zenoh` feature has no session: a value of this
 /// type cannot exist, so code that would hold one is known unreachable.
 #[cfg(not(feature = "zenoh"))]
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub enum Session {}
 
 /// Closing a session that cannot exist.
@@ -237,6 +237,7 @@ pub fn route_source(to: std::net::IpAddr) -> Result<std::net::IpAddr, TransportE
 /// An endpoint of this host that the host of `towards` (a
 /// `tcp/HOST:PORT` endpoint) can reach: this host's address on the route
 /// there, and a free port.
+#[cfg_attr(not(feature = "zenoh"), allow(dead_code))]
 pub fn endpoint_towards(towards: &str) -> Result<String, TransportError> {
     use std::net::ToSocketAddrs as _;
     let addr = towards

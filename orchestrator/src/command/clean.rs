@@ -4,7 +4,7 @@
 //! run whose orchestrator is alive is left alone.
 
 use crate::failure::CmdResult;
-use node::transport::cleanup;
+use node::protocol::cleanup;
 
 /// What was removed of one dead run.
 #[derive(Debug)]
@@ -56,7 +56,7 @@ pub fn clean() -> CmdResult {
             );
         }
     }
-    let alive: Vec<_> = node::transport::cleanup::run_prefixes()
+    let alive: Vec<_> = cleanup::run_prefixes()
         .into_iter()
         .filter(|(_, pid)| cleanup::pid_alive(*pid))
         .collect();

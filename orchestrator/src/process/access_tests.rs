@@ -1,4 +1,4 @@
-//! zenoh's access control as a run sets it up (`node::transport::access`,
+//! zenoh's access control as a run sets it up (`node::protocol`,
 //! credentials from this run's `pki`), rule by rule, between real sessions
 //! over TLS on the loopback: agent 2, with its own valid credentials, tries
 //! what only others may do on the sessions of the orchestrator and of
@@ -7,7 +7,9 @@
 //! the forbidden one would have arrived before it.
 
 use super::pki::{ORCHESTRATOR, RunCa, agent_name};
-use node::transport::zenoh_session::{self, Options, Session, free_ports, tcp_endpoint};
+use node::protocol::Session;
+use node::protocol::endpoints::{free_ports, tcp_endpoint};
+use node::testing::zenoh_session::{self, Options};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait as _;

@@ -4,7 +4,7 @@
 
 use crate::output::TraceWriter;
 use anyhow::Result;
-use node::transport::names::TELEMETRY_BUFFER;
+use node::protocol::TELEMETRY_BUFFER;
 use shared::engine::Instance;
 use shared::metrics::{Evaluator, Progress, TraceBuilder};
 use shared::telemetry::{self, AgentStats, Head, Status};

@@ -6,9 +6,8 @@
 
 use super::spawn::{Exit, Fleet};
 use anyhow::{Result, anyhow};
-use node::control;
-use node::transport::join::{Lobby, Members};
-use node::transport::zenoh_session::Session;
+use node::protocol::frames as control;
+use node::protocol::{Lobby, Members, Session};
 use shared::config::Plan;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -62,7 +61,7 @@ impl Joined {
         how: &Waiting<'_>,
     ) -> Result<Self> {
         let n = plan.agents();
-        let e = |e: node::transport::TransportError| anyhow!("{e}");
+        let e = |e: node::protocol::TransportError| anyhow!("{e}");
         // watched before anyone is admitted, so no token is missed
         let members = Members::watch(session, how.prefix, n).map_err(e)?;
         let mut lobby = Lobby::open(session, n).map_err(e)?;

@@ -3,10 +3,10 @@
 //! the neighbours it reaches over zenoh, and whether its telemetry goes
 //! over zenoh (agents on other hosts) or iceoryx2 (this host).
 
-use super::spawn::AgentLaunch;
+use super::spawn::{AgentLaunch, Remote};
 use anyhow::{Context as _, Result, anyhow};
-use node::transport::TransportKind;
-use node::transport::zenoh_session::{free_ports, tcp_endpoint};
+use node::protocol::TransportKind;
+use node::protocol::endpoints::{free_ports, tcp_endpoint};
 use shared::graph::Graph;
 use shared::hosts::{DEFAULT_PORT, Host, Hosts};
 use std::net::IpAddr;
@@ -25,7 +25,7 @@ pub struct Layout {
 }
 
 fn route_source(to: IpAddr) -> Result<IpAddr> {
-    node::transport::zenoh_session::route_source(to).map_err(|e| anyhow!("{e}"))
+    node::protocol::endpoints::route_source(to).map_err(|e| anyhow!("{e}"))
 }
 
 /// Lays out a run of `plane` over `graph` on `hosts` (none: every agent
@@ -117,7 +117,10 @@ pub fn layout(graph: &Graph, plane: TransportKind, hosts: Option<&Hosts>) -> Res
         if !h.is_local()
             && let Some(o) = &orchestrator
         {
-            l.args.push(format!("--orchestrator={o}"));
+            l.remote = Some(Remote {
+                host: h.name.clone(),
+                orchestrator: o.clone(),
+            });
         }
     }
     Ok(Layout {
@@ -271,10 +274,12 @@ mod tests {
             a1.args
         );
         assert!(!a1.args.iter().any(|a| a.starts_with("--zenoh-peer=0=")));
+        let remote = a1.remote.as_ref().expect("agent 1 is on another host");
+        assert_eq!(remote.host, "a");
+        assert!(remote.orchestrator.starts_with("tcp/127.0.0.1:"));
         assert!(
-            a1.args
-                .iter()
-                .any(|a| a.starts_with("--orchestrator=tcp/127.0.0.1:"))
+            a1.command_args()
+                .contains(&format!("--orchestrator={}", remote.orchestrator))
         );
         let z = layout(&g, TransportKind::Zenoh, Some(&h)).unwrap();
         assert!(

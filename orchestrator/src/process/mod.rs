@@ -19,16 +19,7 @@ use anyhow::{Context as _, Result, anyhow};
 use assemble::Assembly;
 use hdrhistogram::Histogram;
 use latency::write_hlog;
-use node::telemetry::{Collector, Collectors};
-use node::transport::cleanup;
-#[cfg(feature = "zenoh")]
-use node::transport::credentials::Credentials;
-use node::transport::iox;
-use node::transport::names;
-use node::transport::telemetry_iox::IoxCollector;
-#[cfg(feature = "zenoh")]
-use node::transport::telemetry_zenoh::{Bounds, ZenohCollector};
-use node::transport::zenoh_session;
+use node::protocol::{Credentials, Hub, Listen, Session, cleanup, frames, observer};
 use shared::engine::Instance;
 use shared::telemetry::{AgentStats, Decoder, Event, Head, PHASES, RunShape, Status, histogram};
 use spawn::{Agents, Exit, Fleet};
@@ -63,7 +54,7 @@ pub fn run(
     opts: &spawn::Options,
     bars: &crate::progress::Bars,
 ) -> Result<Outcome> {
-    let prefix = names::new_prefix(std::process::id());
+    let prefix = node::protocol::new_prefix(std::process::id());
     // a second Ctrl-C exits at once, yet leaves no agent and no file
     opts.stop.on_second({
         let prefix = prefix.clone();
@@ -88,7 +79,6 @@ fn run_prefix(
 ) -> Result<Outcome> {
     let prefix = prefix.to_string();
     let n = inst.plan.agents();
-    let cfg = iox::orchestrator_config(&prefix).map_err(|e| anyhow!("{e}"))?;
     let watch = write_observer_config(&layout.root, &prefix)?;
     if opts.announce && std::io::stderr().is_terminal() {
         eprintln!(
@@ -119,40 +109,30 @@ fn run_prefix(
     if let (Some(listen), Some(_)) = (&opts.external, &security.orchestrator) {
         write_join_env(&layout.root, listen, &security.agents)?;
     }
+    // agents on other hosts, or that join, send their telemetry over
+    // zenoh
+    let listen = opts
+        .external
+        .as_ref()
+        .or(lay.orchestrator.as_ref())
+        .map(|endpoint| Listen {
+            endpoint,
+            tls: security.orchestrator.as_ref(),
+        });
     let result = {
-        let ionode = iox::node(&cfg, "orchestrator").map_err(|e| anyhow!("{e}"))?;
-        cleanup::restrict_permissions(&prefix);
-        let mut collectors = Collectors(vec![Box::new(
-            IoxCollector::create(&ionode, n).map_err(|e| anyhow!("{e}"))?,
-        )]);
-        // agents on other hosts, or that join, send their telemetry over
-        // zenoh
-        let listen = opts.external.as_ref().or(lay.orchestrator.as_ref());
-        let session = match listen {
-            Some(endpoint) => Some(listen_over_zenoh(
-                endpoint,
-                &prefix,
-                (n, inst.plan.problem.dim),
-                security.orchestrator.as_ref(),
-                &mut collectors,
-            )?),
-            None => None,
-        };
-        let r = supervise(
+        let mut hub =
+            Hub::open(&prefix, (n, inst.plan.problem.dim), listen).map_err(|e| anyhow!("{e}"))?;
+        supervise(
             inst,
             layout,
             node_bin,
             &prefix,
             opts,
             &lay.launches,
-            (collectors, session.as_ref()),
+            &mut hub,
             bars,
             &security.agents,
-        );
-        if let Some(s) = session {
-            zenoh_session::close(s);
-        }
-        r
+        )
     };
     if let Some(h) = &opts.hosts {
         layout::clean_remote(h, node_bin, &prefix);
@@ -165,12 +145,6 @@ fn run_prefix(
     outcome.leftovers = leftovers;
     Ok(outcome)
 }
-
-/// Without zenoh no session exists, nor its credentials: a value of this
-/// type cannot exist.
-#[cfg(not(feature = "zenoh"))]
-#[derive(Debug, Clone)]
-enum Credentials {}
 
 /// The credentials of a run's zenoh sessions: none on plain TCP.
 struct Security {
@@ -213,19 +187,6 @@ impl Security {
     }
 }
 
-/// The control frame that hands an agent the orchestrator starts its
-/// credentials.
-#[cfg(feature = "zenoh")]
-fn credentials_frame(c: &Credentials) -> Vec<u8> {
-    node::control::frame(node::control::CREDENTIALS, &c.to_bytes())
-}
-
-/// Without zenoh there are no credentials to hand over.
-#[cfg(not(feature = "zenoh"))]
-fn credentials_frame(c: &Credentials) -> Vec<u8> {
-    match *c {}
-}
-
 /// The name of the file agents that join take their credentials from.
 #[cfg(feature = "zenoh")]
 pub const JOIN_ENV: &str = "join.env";
@@ -264,51 +225,12 @@ fn write_join_env(dir: &Path, listen: &str, agents: &[Credentials]) -> Result<()
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
-/// Listens on `endpoint` for the telemetry of the agents on other hosts,
-/// or that join, which they send over zenoh. Telemetry is bounded by the run's `n` agents and its dimension `dim`;
-/// with `tls`, the session speaks TLS and enforces the run's access
-/// control.
-#[cfg(feature = "zenoh")]
-fn listen_over_zenoh(
-    endpoint: &str,
-    prefix: &str,
-    (n, dim): (usize, usize),
-    tls: Option<&Credentials>,
-    collectors: &mut Collectors,
-) -> Result<zenoh_session::Session> {
-    let bounds = Bounds {
-        agents: n,
-        max_payload: node::telemetry::max_sample_len(dim),
-    };
-    let options = zenoh_session::Options::receiving(bounds.max_payload)
-        .with_tls(tls.cloned(), Some((prefix, n)));
-    let s =
-        zenoh_session::open(&[endpoint.to_string()], &[], &options).map_err(|e| anyhow!("{e}"))?;
-    collectors.0.push(Box::new(
-        ZenohCollector::create(&s, prefix, bounds).map_err(|e| anyhow!("{e}"))?,
-    ));
-    Ok(s)
-}
-
-/// Without zenoh no agent is on another host or joins: what would need
-/// this is refused with the command line (`features`), and here again.
-#[cfg(not(feature = "zenoh"))]
-fn listen_over_zenoh(
-    _endpoint: &str,
-    _prefix: &str,
-    _shape: (usize, usize),
-    _tls: Option<&Credentials>,
-    _collectors: &mut Collectors,
-) -> Result<zenoh_session::Session> {
-    anyhow::bail!(node::build::zenoh_left_out("agents on other hosts"))
-}
-
 /// Writes the iceoryx2 config of the run's prefix where `iox2` finds it
 /// when started in `out/iceoryx2`; returns that folder.
 fn write_observer_config(out: &Path, prefix: &str) -> Result<std::path::PathBuf> {
-    let dir = out.join(names::OBSERVER_DIR);
-    let file = dir.join(names::OBSERVER_CONFIG);
-    let text = iox::config_toml(prefix).map_err(|e| anyhow!("{e}"))?;
+    let dir = out.join(observer::OBSERVER_DIR);
+    let file = dir.join(observer::OBSERVER_CONFIG);
+    let text = observer::config_toml(prefix).map_err(|e| anyhow!("{e}"))?;
     std::fs::create_dir_all(file.parent().expect("a config file has a folder"))
         .with_context(|| format!("cannot create {}", dir.display()))?;
     crate::output::write_atomic(&file, text.as_bytes())?;
@@ -403,7 +325,7 @@ fn supervise(
     prefix: &str,
     opts: &spawn::Options,
     launches: &[spawn::AgentLaunch],
-    (mut collector, session): (Collectors, Option<&zenoh_session::Session>),
+    hub: &mut Hub,
     bars: &crate::progress::Bars,
     credentials: &[Credentials],
 ) -> Result<Outcome> {
@@ -442,7 +364,7 @@ fn supervise(
     let started_share = |i: usize| {
         let mut out = credentials
             .get(i)
-            .map(credentials_frame)
+            .map(frames::credentials)
             .unwrap_or_default();
         out.extend_from_slice(&share(i));
         out
@@ -453,14 +375,14 @@ fn supervise(
     #[cfg_attr(not(feature = "zenoh"), allow(unused_mut))]
     let mut clocked: Vec<Option<String>> = (0..n)
         .map(|i| {
-            let remote = launches
+            launches
                 .get(i)
-                .is_some_and(|l| l.args.iter().any(|a| a.starts_with("--orchestrator=")));
-            let host = opts.hosts.as_ref().map(|h| h.host(i).name.clone());
-            host.filter(|_| remote)
+                .and_then(|l| l.remote.as_ref())
+                .map(|r| r.host.clone())
         })
         .collect();
-    let mut agents: Box<dyn Fleet + '_> = match (&opts.external, session) {
+    let session = hub.session();
+    let mut agents: Box<dyn Fleet + '_> = match (&opts.external, &session) {
         // a build without zenoh has no session
         #[cfg(not(feature = "zenoh"))]
         (Some(_), Some(s)) => match *s {},
@@ -496,9 +418,9 @@ fn supervise(
     // long, so a stop request or an agent's exit is seen within it (plus
     // one message's work) however fast the agents publish
     const DRAIN_SLICE: Duration = Duration::from_millis(20);
-    let drain = |collector: &mut Collectors, st: &mut State<'_>, slice: Duration| -> usize {
+    let drain = |hub: &mut Hub, st: &mut State<'_>, slice: Duration| -> usize {
         let mut err = None;
-        let r = collector.drain(Instant::now() + slice, &mut |h, p| {
+        let r = hub.drain(Instant::now() + slice, &mut |h, p| {
             if err.is_none()
                 && let Err(e) = handle(st, h, p)
             {
@@ -515,11 +437,11 @@ fn supervise(
     };
     let mut started = false;
     loop {
-        let got = drain(&mut collector, &mut st, DRAIN_SLICE);
+        let got = drain(hub, &mut st, DRAIN_SLICE);
         if !started && st.ready == n {
             // every agent is connected: clocks of other hosts are measured,
             // then round 0 starts everywhere at once
-            let deltas = match session {
+            let deltas = match &session {
                 Some(s) => measure_clocks(s, prefix, plan, &clocked, &mut st, opts.stop),
                 None => vec![Vec::new(); n],
             };
@@ -531,7 +453,7 @@ fn supervise(
                 })
                 .collect();
             st.cpu.start(pids);
-            agents.go(&|i| node::control::go_payload(&deltas[i]));
+            agents.go(&|i| frames::go_payload(&deltas[i]));
             started = true;
         }
         // an agent the orchestrator started times out by itself or exits;
@@ -557,7 +479,7 @@ fn supervise(
                     agents.as_mut(),
                     i,
                     status,
-                    &mut |st2: &mut State<'_>| drain(&mut collector, st2, DRAIN_SLICE),
+                    &mut |st2: &mut State<'_>| drain(hub, st2, DRAIN_SLICE),
                     &mut st,
                 ));
                 break;
@@ -587,7 +509,7 @@ fn supervise(
         }
         if got == 0 {
             std::thread::sleep(Duration::from_micros(500));
-        } else if got < names::TELEMETRY_BUFFER {
+        } else if got < node::protocol::TELEMETRY_BUFFER {
             // Not behind: give the core to a runnable agent before polling
             // again. Polling straight on kept this process runnable for a
             // whole scheduler slice (about 0.25 ms) while an agent waited,
@@ -602,13 +524,13 @@ fn supervise(
     // what the agents sent before they stopped; bounded, so a stop ends
     // the run promptly even with a long queue
     let deadline = Instant::now() + Duration::from_millis(500);
-    while Instant::now() < deadline && drain(&mut collector, &mut st, DRAIN_SLICE) > 0 {}
+    while Instant::now() < deadline && drain(hub, &mut st, DRAIN_SLICE) > 0 {}
     if failure.is_none()
         && let Some(e) = st.error.take()
     {
         failure = Some(e.context("bad telemetry"));
     }
-    drop(collector);
+    hub.stop_collecting();
     let experiments = st
         .asm
         .iter_mut()
@@ -645,7 +567,7 @@ fn supervise(
 /// Without zenoh no agent is on another host, and no session exists.
 #[cfg(not(feature = "zenoh"))]
 fn measure_clocks(
-    session: &zenoh_session::Session,
+    session: &Session,
     _prefix: &str,
     _plan: &shared::config::Plan,
     _clocked: &[Option<String>],
@@ -670,14 +592,14 @@ const CLOCK_DEADLINE: Duration = Duration::from_secs(10);
 /// sent, so latencies within a host stay exact).
 #[cfg(feature = "zenoh")]
 fn measure_clocks(
-    session: &zenoh_session::Session,
+    session: &Session,
     prefix: &str,
     plan: &shared::config::Plan,
     clocked: &[Option<String>],
     st: &mut State<'_>,
     stop: crate::stop::StopToken,
 ) -> Vec<Vec<(usize, i64)>> {
-    use node::transport::clock_zenoh::exchanges;
+    use node::protocol::clock::exchanges;
     let n = plan.agents();
     // every agent at once, under one deadline (a silent agent costs it
     // once, not once per agent); a stop request ends them all
@@ -724,7 +646,7 @@ fn measure_clocks(
 /// The control frames of agent `i`: its own data and initial point (when
 /// the config reads files), then the config it runs.
 fn agent_frames(plan: &shared::config::Plan, i: usize) -> Vec<u8> {
-    use node::control::{DATA, PLAN, X0, frame};
+    use frames::{DATA, PLAN, X0, frame};
     let share = plan.agent_share(i);
     let mut out = Vec::new();
     if let Some(d) = &share.data {

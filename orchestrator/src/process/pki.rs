@@ -6,13 +6,13 @@
 //! without the run's credentials, gets through the handshake.
 
 use anyhow::{Context as _, Result};
-use node::transport::credentials::Credentials;
+use node::protocol::Credentials;
 use rcgen::{
     BasicConstraints, CertificateParams, CertifiedIssuer, DnType, ExtendedKeyUsagePurpose, IsCa,
     KeyPair, KeyUsagePurpose,
 };
 
-pub use node::transport::access::{ORCHESTRATOR, agent_name};
+pub use node::protocol::{ORCHESTRATOR, agent_name};
 
 /// A run's authority.
 pub struct RunCa {

@@ -52,7 +52,7 @@ pub fn node_binary(explicit: Option<&Path>) -> Result<PathBuf> {
 #[derive(Debug, Clone)]
 pub struct Options {
     /// How agents exchange messages.
-    pub transport: node::transport::TransportKind,
+    pub transport: node::protocol::TransportKind,
     /// Exchange-only benchmark rounds of this many payload bytes.
     pub bench_payload: Option<usize>,
     /// Tell the person at the terminal how to watch the run with
@@ -175,8 +175,33 @@ pub struct AgentLaunch {
     /// A command that starts a process on the agent's host, put before the
     /// agent program (`ip netns exec NS`, `ssh HOST`); empty: this host.
     pub wrapper: Vec<String>,
-    /// Arguments for this agent only.
+    /// Arguments for this agent only (its zenoh endpoints).
     pub args: Vec<String>,
+    /// Set when the agent is on another host than the orchestrator.
+    pub remote: Option<Remote>,
+}
+
+/// An agent on another host: it sends its telemetry over zenoh, and its
+/// clock is measured against the orchestrator's.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Remote {
+    /// The host's name in the hosts file.
+    pub host: String,
+    /// `tcp/ADDRESS:PORT` of the orchestrator's zenoh session.
+    pub orchestrator: String,
+}
+
+impl AgentLaunch {
+    /// The agent's own arguments on its command line.
+    pub fn command_args(&self) -> Vec<String> {
+        let mut out = self.args.clone();
+        out.extend(
+            self.remote
+                .iter()
+                .map(|r| format!("--orchestrator={}", r.orchestrator)),
+        );
+        out
+    }
 }
 
 /// The running agents of one run.
@@ -257,7 +282,7 @@ impl Agents {
                 .arg(prefix)
                 .arg("--transport")
                 .arg(opts.transport.name())
-                .args(&launch.args)
+                .args(launch.command_args())
                 .stdin(Stdio::piped())
                 .stdout(Stdio::null())
                 .stderr(err)
@@ -343,7 +368,10 @@ impl Agents {
             if let Some(s) = s {
                 // an agent that is gone is noticed by `poll`
                 let _ = s
-                    .write_all(&node::control::frame(node::control::GO, &payload(i)))
+                    .write_all(&node::protocol::frames::frame(
+                        node::protocol::frames::GO,
+                        &payload(i),
+                    ))
                     .and_then(|()| s.flush());
             }
         }

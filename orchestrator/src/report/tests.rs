@@ -92,7 +92,7 @@ fn summary(engine: &str, experiments: Vec<ExperimentSummary>) -> Summary {
         partial: true,
         reason: Some("stopped by <SIGINT>".into()),
         engine: serde_json::from_value(serde_json::json!(engine)).unwrap(),
-        transport: (engine == "processes").then_some(node::transport::TransportKind::Iceoryx2),
+        transport: (engine == "processes").then_some(node::protocol::TransportKind::Iceoryx2),
         config_source: "test & \"config\"".into(),
         agents: 4,
         dim: 6,
