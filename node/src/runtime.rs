@@ -15,14 +15,18 @@ use crate::control::Control;
 use crate::error::{NodeError, stopped};
 use crate::gather::{Gathered, Round, gather, round_timeout};
 use crate::stats::AgentStats;
+use crate::stop::Stop;
 use crate::telemetry::{self, Head, Status, TelemetrySink, kind};
 use crate::transport::Transport;
 use shared::algorithm::{Agent, AgentSetup, StepError};
+use shared::compress::CodecId;
 use shared::config::Plan;
 use shared::dynamics::RoundGraph;
 use shared::links::Incoming;
+use shared::problem::LocalProblem;
 use shared::round::{Ledger, Protocol, Recipients};
-use shared::wire::{MessageHeader, ProtocolError};
+use shared::wire::{Expected, MessageHeader, ProtocolError};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// Runs every experiment of `plan` as agent `id`.
@@ -34,209 +38,396 @@ pub fn run<T: Transport>(
     sink: &mut dyn TelemetrySink,
 ) -> Result<(), NodeError> {
     let startup = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
-    let stop = control.stop();
+    connect_and_wait_for_start(id, control, transport, sink, startup)?;
+    let mut agent = AgentRun::new(plan, id, control);
+    for e in 0..plan.experiments.len() {
+        agent.experiment(e, transport, sink)?;
+    }
+    transport.finish(startup)?;
+    sink.send(
+        head(id, kind::FINISHED, plan.experiments.len()),
+        0,
+        &mut |_| {},
+    )?;
+    Ok(())
+}
+
+/// Connects to the neighbours and the orchestrator, reports ready, and
+/// waits for the start signal (sent once every agent is ready).
+fn connect_and_wait_for_start<T: Transport>(
+    id: usize,
+    control: &Control,
+    transport: &mut T,
+    sink: &mut dyn TelemetrySink,
+    startup: Duration,
+) -> Result<(), NodeError> {
     transport.connect(startup)?;
     sink.connect(startup)?;
-    let head = |kind, experiment: usize| Head {
+    sink.send(head(id, kind::READY, 0), 0, &mut |_| {})?;
+    control.wait_for_go(startup)
+}
+
+/// A telemetry head of agent `id` in `experiment`.
+fn head(id: usize, kind: u32, experiment: usize) -> Head {
+    Head {
         kind,
         agent: id as u32,
         experiment: experiment as u32,
         ..Head::default()
-    };
-    sink.send(head(kind::READY, 0), 0, &mut |_| {})?;
-    control.wait_for_go(startup)?;
-    let local = plan.local_problem(id);
-    let x0 = plan.initial_point(id);
-    let nb = plan.graph.neighbors(id).to_vec();
-    // neighbours' clocks, as the start signal gave them
-    let clock = control.clock_deltas(&nb);
-    let mut stats = AgentStats::new(&nb);
-    let mut scratch = Vec::new();
-    let mut aborted = vec![false; plan.experiments.len()];
-    let mut got = vec![false; nb.len()];
-    let mut want = Vec::with_capacity(nb.len());
-    // a changing graph: this round's edges
-    let changing = plan.changing_graph();
-    let mut round_graph = RoundGraph::new();
-    let mut slowest = Duration::ZERO;
-    let rounds = plan.rounds();
-    let log_every = plan.config.log_every;
-    let logs = |r: u64| r.is_multiple_of(log_every) || r == rounds;
-    for (e, spec) in plan.experiments.iter().enumerate() {
-        let mut agent = Agent::new(AgentSetup {
+    }
+}
+
+/// What one agent carries from round to round and experiment to
+/// experiment: its data, neighbours, statistics and scratch buffers.
+struct AgentRun<'a> {
+    plan: &'a Plan,
+    id: usize,
+    stop: &'a Stop,
+    local: Arc<LocalProblem>,
+    x0: Vec<f64>,
+    nb: Vec<usize>,
+    /// Neighbours' clocks, as the start signal gave them.
+    clock: Vec<i64>,
+    stats: AgentStats,
+    scratch: Vec<u8>,
+    /// Per experiment: it was abandoned (its left-overs are dropped).
+    aborted: Vec<bool>,
+    got: Vec<bool>,
+    want: Vec<Option<Expected>>,
+    /// A changing graph: this round's edges.
+    round_graph: RoundGraph,
+    slowest: Duration,
+}
+
+/// One experiment's state.
+struct Experiment {
+    e: usize,
+    agent: Agent,
+    protocol: Protocol,
+    msg_bytes: u64,
+    codec: CodecId,
+    ledger: Ledger,
+    incoming: Option<Incoming>,
+    /// The experiment's start: the head every iterate of it extends.
+    start: Head,
+}
+
+/// Why an experiment ended before its last round.
+enum Ended {
+    /// This agent's step failed.
+    Diverged(StepError),
+    /// A neighbour abandoned the experiment.
+    Aborted,
+}
+
+/// When a round's phases ended, ns.
+struct Times {
+    start: u64,
+    gradient: u64,
+    encoded: u64,
+    last_message: u64,
+    decode: u64,
+    end: u64,
+}
+
+impl<'a> AgentRun<'a> {
+    fn new(plan: &'a Plan, id: usize, control: &'a Control) -> Self {
+        let nb = plan.graph.neighbors(id).to_vec();
+        Self {
+            plan,
+            id,
+            stop: control.stop(),
+            local: plan.local_problem(id),
+            x0: plan.initial_point(id),
+            clock: control.clock_deltas(&nb),
+            stats: AgentStats::new(&nb),
+            scratch: Vec::new(),
+            aborted: vec![false; plan.experiments.len()],
+            got: vec![false; nb.len()],
+            want: Vec::with_capacity(nb.len()),
+            round_graph: RoundGraph::new(),
+            slowest: Duration::ZERO,
+            nb,
+        }
+    }
+
+    /// Runs experiment `e` to its end, reporting it to `sink`.
+    fn experiment<T: Transport>(
+        &mut self,
+        e: usize,
+        transport: &mut T,
+        sink: &mut dyn TelemetrySink,
+    ) -> Result<(), NodeError> {
+        let mut x = self.begin(e)?;
+        send_iterate(sink, &x.agent, x.start)?;
+        let mut ended = None;
+        for t in 0..self.plan.rounds() {
+            if self.stop.requested() {
+                return Err(stopped(self.stop));
+            }
+            ended = self.round(&mut x, t, transport, sink)?;
+            if ended.is_some() {
+                break;
+            }
+        }
+        self.end(&x, ended, sink)
+    }
+
+    /// The agent and protocol of experiment `e`, statistics reset.
+    fn begin(&mut self, e: usize) -> Result<Experiment, NodeError> {
+        let (plan, id) = (self.plan, self.id);
+        let spec = &plan.experiments[e];
+        let agent = Agent::new(AgentSetup {
             id,
             graph: &plan.graph,
             spec,
-            local: local.clone(),
-            x0: &x0,
+            local: self.local.clone(),
+            x0: &self.x0,
             oracle: plan.problem.oracle,
             seed: plan.config.seed,
             wire: plan.config.wire_float,
             changing_graph: plan.changing_graph().is_some(),
         })
         .map_err(NodeError::Setup)?;
-        stats.reset();
+        self.stats.reset();
         let skips = spec.params.trigger.is_some();
-        let mut protocol = Protocol::new(&agent, e, skips, changing.is_some());
-        let msg_bytes = protocol.msg_bytes();
-        let codec = agent.codec();
-        let mut ledger = Ledger::default();
-        let mut incoming = plan
+        let protocol = Protocol::new(&agent, e, skips, plan.changing_graph().is_some());
+        let incoming = plan
             .network
             .as_ref()
-            .map(|net| Incoming::new(net, id, &nb, |j| plan.graph.neighbors(j), e));
-        let exp_start = now_ns();
-        // the iterate after a round: the round's counts in the head
-        let iterate = |sink: &mut dyn TelemetrySink, agent: &Agent, counts: Head| {
-            let x = agent.x();
-            sink.send(
-                Head {
-                    kind: kind::ITERATE,
-                    ..counts
-                },
-                x.len() * 8,
-                &mut |out| telemetry::write_iterate(x, out),
-            )
-        };
-        let start = Head {
-            time_ns: exp_start,
-            ..head(kind::ITERATE, e)
-        };
-        iterate(sink, &agent, start)?;
-        let mut status = Status::Ok;
-        let mut divergence: Option<StepError> = None;
-        for t in 0..rounds {
-            if stop.requested() {
-                return Err(stopped(stop));
-            }
-            let t0 = now_ns();
-            if let Some(d) = changing {
-                round_graph.derive(&plan.graph, d, t);
-                agent.enter_round(&round_graph);
-            }
-            agent.compute_gradient();
-            let mut t1 = now_ns();
-            if let Some(d) = &plan.dynamics {
-                // a straggler computes longer: it sleeps the extra time, to
-                // an absolute instant, before it sends
-                let extra = d.straggler_extra_ns(id, t, t1 - t0);
-                if extra > 0 {
-                    t1 = crate::gather::gate(t1 + extra, stop)?;
-                }
-            }
-            let sent = protocol.send(&mut agent, t, |out, fill| {
-                let len = out.header.payload_len as usize;
-                match out.to {
-                    Recipients::All => transport.send(out.header, len, fill),
-                    Recipients::Slots(to) => transport.send_to(out.header, len, to, fill),
-                }
-            })?;
-            let sent = match sent {
-                Ok(sent) => sent,
-                Err(err) => {
-                    divergence = Some(err);
-                    send_abort(transport, id, e, t, codec)?;
-                    status = Status::Diverged;
-                    break;
-                }
-            };
-            let t2 = now_ns();
-            ledger.add(sent);
-            stats.messages_published += sent.messages();
-            stats.bytes_published += sent.wire_bytes;
-            let round = Round {
-                agent: id,
-                neighbors: &nb,
-                experiment: e,
-                round: t,
-                aborted: &aborted,
-                timeout: round_timeout(plan, slowest, msg_bytes),
-                changing: changing.is_some(),
-                clock: &clock,
-                stop,
-            };
-            protocol.expect(&agent, t, &mut want);
-            let g = gather(
-                transport,
-                &round,
-                incoming.as_mut(),
-                &want,
-                &mut got,
-                &mut stats,
-                |slot, payload| agent.absorb(slot, payload).map_err(ProtocolError::Decode),
-            )?;
-            let (last_ns, decode_ns) = match g {
-                Gathered::Complete { last_ns, decode_ns } => (last_ns, decode_ns),
-                Gathered::Aborted { .. } => {
-                    send_abort(transport, id, e, t, codec)?;
-                    status = Status::Aborted;
-                    break;
-                }
-            };
-            if let Err(err) = agent.finish_round() {
-                divergence = Some(err);
-                send_abort(transport, id, e, t + 1, codec)?;
-                status = Status::Diverged;
-                break;
-            }
-            let t4 = now_ns();
-            let exchange = last_ns.saturating_sub(t2);
-            let rec = |h: &mut hdrhistogram::Histogram<u64>, v: u64| h.saturating_record(v.max(1));
-            rec(&mut stats.round_time, t4 - t0);
-            rec(&mut stats.exchange, exchange);
-            rec(&mut stats.phases[0], t1 - t0);
-            rec(&mut stats.phases[1], t2 - t1);
-            rec(&mut stats.phases[2], exchange.saturating_sub(decode_ns));
-            rec(&mut stats.phases[3], decode_ns);
-            rec(&mut stats.phases[4], t4.saturating_sub(last_ns));
-            stats.rounds = t + 1;
-            slowest = slowest.max(Duration::from_nanos(t4 - t0));
-            if logs(t + 1) {
-                let degree = match changing {
-                    Some(_) => round_graph.degree(id),
-                    None => nb.len(),
-                };
-                let counts = Head {
-                    round: t + 1,
-                    bits: ledger.bits,
-                    wire_bytes: ledger.wire_bytes,
-                    time_ns: t4,
-                    skipped: ledger.skipped,
-                    degree: degree as u64,
-                    ..start
-                };
-                iterate(sink, &agent, counts)?;
-            }
+            .map(|net| Incoming::new(net, id, &self.nb, |j| plan.graph.neighbors(j), e));
+        Ok(Experiment {
+            e,
+            msg_bytes: protocol.msg_bytes(),
+            codec: agent.codec(),
+            agent,
+            protocol,
+            ledger: Ledger::default(),
+            incoming,
+            start: Head {
+                time_ns: now_ns(),
+                ..head(id, kind::ITERATE, e)
+            },
+        })
+    }
+
+    /// Round `t`: gradient, send, gather, step, and its figures; what
+    /// ended the experiment, if something did.
+    fn round<T: Transport>(
+        &mut self,
+        x: &mut Experiment,
+        t: u64,
+        transport: &mut T,
+        sink: &mut dyn TelemetrySink,
+    ) -> Result<Option<Ended>, NodeError> {
+        let start = now_ns();
+        if let Some(d) = self.plan.changing_graph() {
+            self.round_graph.derive(&self.plan.graph, d, t);
+            x.agent.enter_round(&self.round_graph);
         }
+        x.agent.compute_gradient();
+        let gradient = self.straggle(t, start, now_ns())?;
+        let sent = match send_round(x, t, transport)? {
+            Ok(sent) => sent,
+            Err(err) => {
+                send_abort(transport, self.id, x.e, t, x.codec)?;
+                return Ok(Some(Ended::Diverged(err)));
+            }
+        };
+        let encoded = now_ns();
+        x.ledger.add(sent);
+        self.stats.messages_published += sent.messages();
+        self.stats.bytes_published += sent.wire_bytes;
+        let (last_message, decode) = match self.gather_round(x, t, transport)? {
+            Gathered::Complete { last_ns, decode_ns } => (last_ns, decode_ns),
+            Gathered::Aborted { .. } => {
+                send_abort(transport, self.id, x.e, t, x.codec)?;
+                return Ok(Some(Ended::Aborted));
+            }
+        };
+        if let Err(err) = x.agent.finish_round() {
+            send_abort(transport, self.id, x.e, t + 1, x.codec)?;
+            return Ok(Some(Ended::Diverged(err)));
+        }
+        let times = Times {
+            start,
+            gradient,
+            encoded,
+            last_message,
+            decode,
+            end: now_ns(),
+        };
+        self.record(&times, t);
+        if self.logs(t + 1) {
+            self.log_iterate(x, t + 1, times.end, sink)?;
+        }
+        Ok(None)
+    }
+
+    /// A straggler computes longer: it sleeps its extra time, to an
+    /// absolute instant, before it sends. Returns when its gradient
+    /// phase ends.
+    fn straggle(&self, t: u64, start: u64, gradient: u64) -> Result<u64, NodeError> {
+        let Some(d) = &self.plan.dynamics else {
+            return Ok(gradient);
+        };
+        match d.straggler_extra_ns(self.id, t, gradient - start) {
+            0 => Ok(gradient),
+            extra => crate::gather::gate(gradient + extra, self.stop),
+        }
+    }
+
+    /// Waits for every message the protocol expects in round `t`,
+    /// absorbing each as it arrives.
+    fn gather_round<T: Transport>(
+        &mut self,
+        x: &mut Experiment,
+        t: u64,
+        transport: &mut T,
+    ) -> Result<Gathered, NodeError> {
+        let round = Round {
+            agent: self.id,
+            neighbors: &self.nb,
+            experiment: x.e,
+            round: t,
+            aborted: &self.aborted,
+            timeout: round_timeout(self.plan, self.slowest, x.msg_bytes),
+            changing: self.plan.changing_graph().is_some(),
+            clock: &self.clock,
+            stop: self.stop,
+        };
+        x.protocol.expect(&x.agent, t, &mut self.want);
+        let agent = &mut x.agent;
+        gather(
+            transport,
+            &round,
+            x.incoming.as_mut(),
+            &self.want,
+            &mut self.got,
+            &mut self.stats,
+            |slot, payload| agent.absorb(slot, payload).map_err(ProtocolError::Decode),
+        )
+    }
+
+    /// Records round `t`'s phase times.
+    fn record(&mut self, at: &Times, t: u64) {
+        let s = &mut self.stats;
+        let exchange = at.last_message.saturating_sub(at.encoded);
+        let rec = |h: &mut hdrhistogram::Histogram<u64>, v: u64| h.saturating_record(v.max(1));
+        rec(&mut s.round_time, at.end - at.start);
+        rec(&mut s.exchange, exchange);
+        rec(&mut s.phases[0], at.gradient - at.start);
+        rec(&mut s.phases[1], at.encoded - at.gradient);
+        rec(&mut s.phases[2], exchange.saturating_sub(at.decode));
+        rec(&mut s.phases[3], at.decode);
+        rec(&mut s.phases[4], at.end.saturating_sub(at.last_message));
+        s.rounds = t + 1;
+        self.slowest = self.slowest.max(Duration::from_nanos(at.end - at.start));
+    }
+
+    /// Whether the iterate after round `r` is logged.
+    fn logs(&self, r: u64) -> bool {
+        r.is_multiple_of(self.plan.config.log_every) || r == self.plan.rounds()
+    }
+
+    /// Sends the iterate after round `r` with the experiment's counts.
+    fn log_iterate(
+        &self,
+        x: &Experiment,
+        r: u64,
+        time_ns: u64,
+        sink: &mut dyn TelemetrySink,
+    ) -> Result<(), NodeError> {
+        let degree = match self.plan.changing_graph() {
+            Some(_) => self.round_graph.degree(self.id),
+            None => self.nb.len(),
+        };
+        let counts = Head {
+            round: r,
+            bits: x.ledger.bits,
+            wire_bytes: x.ledger.wire_bytes,
+            time_ns,
+            skipped: x.ledger.skipped,
+            degree: degree as u64,
+            ..x.start
+        };
+        send_iterate(sink, &x.agent, counts)
+    }
+
+    /// Reports the experiment's end: its divergence, if any, then its
+    /// statistics and DONE.
+    fn end(
+        &mut self,
+        x: &Experiment,
+        ended: Option<Ended>,
+        sink: &mut dyn TelemetrySink,
+    ) -> Result<(), NodeError> {
+        let status = match &ended {
+            None => Status::Ok,
+            Some(Ended::Diverged(_)) => Status::Diverged,
+            Some(Ended::Aborted) => Status::Aborted,
+        };
         if status != Status::Ok {
-            aborted[e] = true;
+            self.aborted[x.e] = true;
         }
-        if let Some(err) = &divergence {
+        if let Some(Ended::Diverged(err)) = &ended {
             let text = err.to_string();
-            sink.send(
-                Head {
-                    round: agent.round() + 1,
-                    ..head(kind::DIVERGED, e)
-                },
-                text.len(),
-                &mut |out| out.copy_from_slice(text.as_bytes()),
-            )?;
+            let h = Head {
+                round: x.agent.round() + 1,
+                ..head(self.id, kind::DIVERGED, x.e)
+            };
+            sink.send(h, text.len(), &mut |out| {
+                out.copy_from_slice(text.as_bytes())
+            })?;
         }
-        stats.wall_ns = now_ns() - exp_start;
-        stats.peak_rss_kib = crate::stats::peak_rss_kib();
+        self.stats.wall_ns = now_ns() - x.start.time_ns;
+        self.stats.peak_rss_kib = crate::stats::peak_rss_kib();
         let done = Head {
             status: status as u32,
-            round: stats.rounds,
-            bits: ledger.bits,
-            wire_bytes: ledger.wire_bytes,
-            skipped: ledger.skipped,
-            ..head(kind::DONE, e)
+            round: self.stats.rounds,
+            bits: x.ledger.bits,
+            wire_bytes: x.ledger.wire_bytes,
+            skipped: x.ledger.skipped,
+            ..head(self.id, kind::DONE, x.e)
         };
-        telemetry::send_done(sink, done, &stats, &mut scratch)?;
+        telemetry::send_done(sink, done, &self.stats, &mut self.scratch)?;
+        Ok(())
     }
-    transport.finish(startup)?;
-    sink.send(head(kind::FINISHED, plan.experiments.len()), 0, &mut |_| {})?;
+}
+
+/// The iterate after a round, the round's counts in its head.
+fn send_iterate(
+    sink: &mut dyn TelemetrySink,
+    agent: &Agent,
+    counts: Head,
+) -> Result<(), NodeError> {
+    let x = agent.x();
+    sink.send(
+        Head {
+            kind: kind::ITERATE,
+            ..counts
+        },
+        x.len() * 8,
+        &mut |out| telemetry::write_iterate(x, out),
+    )?;
     Ok(())
+}
+
+/// Sends round `t`'s messages as the protocol says: to all, or to some.
+/// The inner error is the agent's step error (nothing more is sent).
+fn send_round<T: Transport>(
+    x: &mut Experiment,
+    t: u64,
+    transport: &mut T,
+) -> Result<Result<Ledger, StepError>, NodeError> {
+    let sent = x.protocol.send(&mut x.agent, t, |out, fill| {
+        let len = out.header.payload_len as usize;
+        match out.to {
+            Recipients::All => transport.send(out.header, len, fill),
+            Recipients::Slots(to) => transport.send_to(out.header, len, to, fill),
+        }
+    })?;
+    Ok(sent)
 }
 
 fn send_abort<T: Transport>(
@@ -244,7 +435,7 @@ fn send_abort<T: Transport>(
     id: usize,
     e: usize,
     round: u64,
-    codec: shared::compress::CodecId,
+    codec: CodecId,
 ) -> Result<(), NodeError> {
     let h = MessageHeader::abort(id as u32, e as u32, round, codec);
     transport
