@@ -122,17 +122,14 @@ fn run_prefix(
     let result = {
         let mut hub =
             Hub::open(&prefix, (n, inst.plan.problem.dim), listen).map_err(|e| anyhow!("{e}"))?;
-        supervise(
+        let run = Run {
             inst,
             layout,
             node_bin,
-            &prefix,
+            prefix: &prefix,
             opts,
-            &lay.launches,
-            &mut hub,
-            bars,
-            &security.agents,
-        )
+        };
+        supervise(&run, &lay.launches, &mut hub, bars, &security.agents)
     };
     if let Some(h) = &opts.hosts {
         layout::clean_remote(h, node_bin, &prefix);
@@ -317,229 +314,347 @@ fn handle(st: &mut State<'_>, head: Head, payload: &[u8]) -> Result<()> {
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What supervising a run reads: the instance, where its files go, the
+/// agent program, the run's prefix and how to start the agents.
+struct Run<'a> {
+    inst: &'a Instance,
+    layout: &'a crate::output::Layout,
+    node_bin: &'a Path,
+    prefix: &'a str,
+    opts: &'a spawn::Options,
+}
+
+impl Run<'_> {
+    /// How long an agent has to start and connect.
+    fn startup_limit(&self) -> Duration {
+        Duration::from_millis(self.inst.plan.config.runtime.startup_timeout_ms)
+    }
+}
+
+impl<'a> State<'a> {
+    /// Nothing heard yet from the agents of `inst`; one assembly per
+    /// experiment, its traces under `layout`.
+    fn new(
+        inst: &'a Instance,
+        layout: &crate::output::Layout,
+        bars: &crate::progress::Bars,
+    ) -> Result<Self> {
+        let plan = &inst.plan;
+        let (n, experiments) = (plan.agents(), plan.experiments.len());
+        Ok(Self {
+            asm: (0..experiments)
+                .map(|i| {
+                    let dir = layout.experiment(&plan.experiments[i].name);
+                    Assembly::new(inst, i, &dir, bars.clone())
+                })
+                .collect::<Result<_>>()?,
+            decoder: Decoder::new(RunShape {
+                dim: plan.problem.dim,
+                experiments,
+                neighbors: (0..n).map(|i| plan.graph.neighbors(i).to_vec()).collect(),
+            }),
+            ready: 0,
+            offsets: vec![0; n],
+            clocks: Vec::new(),
+            is_ready: vec![false; n],
+            finished: vec![false; n],
+            started: None,
+            cpu: cpu::Meter::new(n, experiments),
+            failed: vec![None; n],
+            timeouts: vec![None; n],
+            error: None,
+        })
+    }
+}
+
+/// Starts (or admits) the agents, supervises them to the end of the run
+/// and builds its outcome.
 fn supervise(
-    inst: &Instance,
-    layout: &crate::output::Layout,
-    node_bin: &Path,
-    prefix: &str,
-    opts: &spawn::Options,
+    run: &Run<'_>,
     launches: &[spawn::AgentLaunch],
     hub: &mut Hub,
     bars: &crate::progress::Bars,
     credentials: &[Credentials],
 ) -> Result<Outcome> {
-    let n = inst.plan.agents();
-    let plan = &inst.plan;
-    let mut st = State {
-        asm: (0..plan.experiments.len())
-            .map(|i| {
-                let dir = layout.experiment(&inst.plan.experiments[i].name);
-                Assembly::new(inst, i, &dir, bars.clone())
-            })
-            .collect::<Result<_>>()?,
-        decoder: Decoder::new(RunShape {
-            dim: plan.problem.dim,
-            experiments: plan.experiments.len(),
-            neighbors: (0..n).map(|i| plan.graph.neighbors(i).to_vec()).collect(),
-        }),
-        ready: 0,
-        offsets: vec![0; n],
-        clocks: Vec::new(),
-        is_ready: vec![false; n],
-        finished: vec![false; n],
-        started: None,
-        cpu: cpu::Meter::new(n, plan.experiments.len()),
-        failed: vec![None; n],
-        timeouts: vec![None; n],
-        error: None,
-    };
-    // agents read their plan and their own data from stdin, not from
-    // this folder or the data files: one on another host needs no copy of
-    // them, and no agent parses another agent's data
-    let share = |i: usize| agent_frames(&inst.plan, i);
-    // agents the orchestrator starts get their credentials on stdin too;
-    // agents that join had theirs from join.env
-    // (before the plan: the agent starts once its plan is in)
-    let started_share = |i: usize| {
-        let mut out = credentials
-            .get(i)
-            .map(frames::credentials)
-            .unwrap_or_default();
-        out.extend_from_slice(&share(i));
-        out
-    };
-    // per agent: the host whose clock it reads, when that is not the
-    // orchestrator's (measured at the start)
-    // (set again only for agents that join, which need zenoh)
-    #[cfg_attr(not(feature = "zenoh"), allow(unused_mut))]
-    let mut clocked: Vec<Option<String>> = (0..n)
+    let mut st = State::new(run.inst, run.layout, bars)?;
+    let session = hub.session();
+    let (mut agents, clocked) = start_agents(run, launches, session.as_ref(), credentials)?;
+    let (partial, failure) = watch(
+        run,
+        hub,
+        agents.as_mut(),
+        &mut st,
+        (session.as_ref(), &clocked),
+    );
+    agents.stop(Duration::from_secs(1));
+    // what the agents sent before they stopped; bounded, so a stop ends
+    // the run promptly even with a long queue
+    let deadline = Instant::now() + Duration::from_millis(500);
+    while Instant::now() < deadline && drain(hub, &mut st, DRAIN_SLICE) > 0 {}
+    let failure = failure.or_else(|| st.error.take().map(|e| e.context("bad telemetry")));
+    hub.stop_collecting();
+    outcome(run, st, partial, failure)
+}
+
+/// Per agent: the host whose clock it reads, when that is not the
+/// orchestrator's (measured at the start).
+fn remote_hosts(launches: &[spawn::AgentLaunch], n: usize) -> Vec<Option<String>> {
+    (0..n)
         .map(|i| {
             launches
                 .get(i)
                 .and_then(|l| l.remote.as_ref())
                 .map(|r| r.host.clone())
         })
-        .collect();
-    let session = hub.session();
-    let mut agents: Box<dyn Fleet + '_> = match (&opts.external, &session) {
+        .collect()
+}
+
+/// The control frames of agent `i` that the orchestrator starts: its
+/// credentials first (the agent starts once its plan is in), then its
+/// own data and plan. Agents that join had theirs from join.env.
+fn started_frames(plan: &shared::config::Plan, credentials: &[Credentials], i: usize) -> Vec<u8> {
+    let mut out = credentials
+        .get(i)
+        .map(frames::credentials)
+        .unwrap_or_default();
+    out.extend_from_slice(&agent_frames(plan, i));
+    out
+}
+
+/// A run's agents, and per agent the host whose clock it reads when that
+/// is not the orchestrator's.
+type Started = (Box<dyn Fleet>, Vec<Option<String>>);
+
+/// Starts the agents, or admits those that join; with them, per agent,
+/// the host whose clock it reads when that is not the orchestrator's.
+fn start_agents(
+    run: &Run<'_>,
+    launches: &[spawn::AgentLaunch],
+    session: Option<&Session>,
+    credentials: &[Credentials],
+) -> Result<Started> {
+    let plan = &run.inst.plan;
+    // agents read their plan and their own data from stdin, not from
+    // this folder or the data files: one on another host needs no copy of
+    // them, and no agent parses another agent's data
+    match (&run.opts.external, session) {
         // a build without zenoh has no session
         #[cfg(not(feature = "zenoh"))]
         (Some(_), Some(s)) => match *s {},
         #[cfg(feature = "zenoh")]
         (Some(listen), Some(s)) => {
-            let limit = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
             let how = external::Waiting {
                 listen,
-                prefix,
-                limit,
-                logs: &layout.logs(),
-                announce: opts.announce,
-                stop: opts.stop,
+                prefix: run.prefix,
+                limit: run.startup_limit(),
+                logs: &run.layout.logs(),
+                announce: run.opts.announce,
+                stop: run.opts.stop,
             };
-            let joined = external::Joined::admit(s, plan, &share, &how)?;
-            clocked = joined.hosts().into_iter().map(Some).collect();
-            Box::new(joined)
+            let joined = external::Joined::admit(s, plan, &|i| agent_frames(plan, i), &how)?;
+            let clocked = joined.hosts().into_iter().map(Some).collect();
+            Ok((Box::new(joined), clocked))
         }
-        _ => Box::new(Agents::spawn(
-            node_bin,
-            &started_share,
-            prefix,
-            opts,
-            launches,
-            &layout.logs(),
-            Duration::from_millis(plan.config.runtime.startup_timeout_ms),
-        )?),
-    };
+        _ => {
+            let agents = Agents::spawn(
+                run.node_bin,
+                &|i| started_frames(plan, credentials, i),
+                run.prefix,
+                run.opts,
+                launches,
+                &run.layout.logs(),
+                run.startup_limit(),
+            )?;
+            Ok((Box::new(agents), remote_hosts(launches, plan.agents())))
+        }
+    }
+}
+
+/// One pass of the supervision loop drains telemetry for at most this
+/// long, so a stop request or an agent's exit is seen within it (plus one
+/// message's work) however fast the agents publish.
+const DRAIN_SLICE: Duration = Duration::from_millis(20);
+
+/// Applies the telemetry queued in `hub` for at most `slice`; the first
+/// bad message is kept in `st.error`. Returns how many were read.
+fn drain(hub: &mut Hub, st: &mut State<'_>, slice: Duration) -> usize {
+    let mut err = None;
+    let r = hub.drain(Instant::now() + slice, &mut |h, p| {
+        if err.is_none()
+            && let Err(e) = handle(st, h, p)
+        {
+            err = Some(e);
+        }
+    });
+    if let Some(e) = err {
+        st.error.get_or_insert(e);
+    }
+    r.unwrap_or_else(|e| {
+        st.error.get_or_insert(anyhow!("{e}"));
+        0
+    })
+}
+
+/// Drains telemetry and watches the agents until every one finished,
+/// one failed, or a stop request came; returns why the run is partial
+/// and its failure.
+fn watch(
+    run: &Run<'_>,
+    hub: &mut Hub,
+    agents: &mut dyn Fleet,
+    st: &mut State<'_>,
+    (session, clocked): (Option<&Session>, &[Option<String>]),
+) -> (Option<String>, Option<anyhow::Error>) {
     let admitted = Instant::now();
-    let mut partial = None;
-    let mut failure: Option<anyhow::Error> = None;
-    // one pass of the supervision loop drains telemetry for at most this
-    // long, so a stop request or an agent's exit is seen within it (plus
-    // one message's work) however fast the agents publish
-    const DRAIN_SLICE: Duration = Duration::from_millis(20);
-    let drain = |hub: &mut Hub, st: &mut State<'_>, slice: Duration| -> usize {
-        let mut err = None;
-        let r = hub.drain(Instant::now() + slice, &mut |h, p| {
-            if err.is_none()
-                && let Err(e) = handle(st, h, p)
-            {
-                err = Some(e);
-            }
-        });
-        if let Some(e) = err {
-            st.error.get_or_insert(e);
-        }
-        r.unwrap_or_else(|e| {
-            st.error.get_or_insert(anyhow!("{e}"));
-            0
-        })
-    };
     let mut started = false;
     loop {
-        let got = drain(hub, &mut st, DRAIN_SLICE);
-        if !started && st.ready == n {
-            // every agent is connected: clocks of other hosts are measured,
-            // then round 0 starts everywhere at once
-            let deltas = match &session {
-                Some(s) => measure_clocks(s, prefix, plan, &clocked, &mut st, opts.stop),
-                None => vec![Vec::new(); n],
-            };
-            let pids = (0..n)
-                .map(|i| {
-                    agents
-                        .local_pid(i)
-                        .filter(|&p| cpu::runs_program(p, node_bin))
-                })
-                .collect();
-            st.cpu.start(pids);
-            agents.go(&|i| frames::go_payload(&deltas[i]));
+        let got = drain(hub, st, DRAIN_SLICE);
+        if !started && st.ready == st.finished.len() {
+            start_rounds(run, agents, st, session, clocked);
             started = true;
         }
-        // an agent the orchestrator started times out by itself or exits;
-        // one that joined may die before it can be watched
-        let limit = Duration::from_millis(plan.config.runtime.startup_timeout_ms);
-        if !started
-            && opts.external.is_some()
-            && admitted.elapsed() > limit + Duration::from_secs(5)
-        {
-            let late: Vec<usize> = (0..n).filter(|&i| !st.is_ready[i]).collect();
-            failure = Some(anyhow!(
-                "agent(s) {late:?} joined but never reported ready within {limit:?}"
-            ));
-            break;
-        }
-        if let Some(e) = st.error.take() {
-            failure = Some(e.context("bad telemetry"));
-            break;
-        }
-        for (i, status) in agents.poll() {
-            if !(status.normal() && st.finished[i]) {
-                failure = Some(diagnose(
-                    agents.as_mut(),
-                    i,
-                    status,
-                    &mut |st2: &mut State<'_>| drain(hub, st2, DRAIN_SLICE),
-                    &mut st,
-                ));
-                break;
-            }
-        }
-        if failure.is_some() {
-            break;
+        if let Some(f) = failure_of(run, hub, agents, st, (started, admitted)) {
+            return (None, Some(f));
         }
         if st.finished.iter().all(|&f| f) {
-            agents.release();
-            let t = Instant::now();
-            // a deadline, not an expectation: 64 agents leaving a loaded
-            // 2-core machine can take seconds
-            let exited = agents.wait_all(Duration::from_secs(60));
-            tracing::info!(seconds = t.elapsed().as_secs_f64(), "the agents exited");
-            if !exited {
-                failure = Some(anyhow!(
-                    "agent(s) {:?} did not exit within 60 s after finishing",
-                    agents.running()
-                ));
-            }
-            break;
+            return (None, release(agents));
         }
-        if let Some(sig) = opts.stop.signal_name() {
-            partial = Some(format!("interrupted by {sig}"));
-            break;
+        if let Some(sig) = run.opts.stop.signal_name() {
+            return (Some(format!("interrupted by {sig}")), None);
         }
-        if got == 0 {
-            std::thread::sleep(Duration::from_micros(500));
-        } else if got < node::protocol::TELEMETRY_BUFFER {
-            // Not behind: give the core to a runnable agent before polling
-            // again. Polling straight on kept this process runnable for a
-            // whole scheduler slice (about 0.25 ms) while an agent waited,
-            // its neighbours stalled behind it: the default run's round-time
-            // p99 was 4x higher (README, "Round-time tails"). A short sleep
-            // instead cut less and cost throughput (each wake-up preempts an
-            // agent).
-            std::thread::yield_now();
-        }
+        pace(got);
     }
-    agents.stop(Duration::from_secs(1));
-    // what the agents sent before they stopped; bounded, so a stop ends
-    // the run promptly even with a long queue
-    let deadline = Instant::now() + Duration::from_millis(500);
-    while Instant::now() < deadline && drain(hub, &mut st, DRAIN_SLICE) > 0 {}
-    if failure.is_none()
-        && let Some(e) = st.error.take()
+}
+
+/// Every agent is connected: the clocks of other hosts are measured,
+/// then round 0 starts everywhere at once.
+fn start_rounds(
+    run: &Run<'_>,
+    agents: &mut dyn Fleet,
+    st: &mut State<'_>,
+    session: Option<&Session>,
+    clocked: &[Option<String>],
+) {
+    let plan = &run.inst.plan;
+    let n = plan.agents();
+    let deltas = match session {
+        Some(s) => measure_clocks(s, run.prefix, plan, clocked, st, run.opts.stop),
+        None => vec![Vec::new(); n],
+    };
+    let pids = (0..n)
+        .map(|i| {
+            agents
+                .local_pid(i)
+                .filter(|&p| cpu::runs_program(p, run.node_bin))
+        })
+        .collect();
+    st.cpu.start(pids);
+    agents.go(&|i| frames::go_payload(&deltas[i]));
+}
+
+/// What failed the run in this pass, if anything: agents that joined but
+/// never reported ready, bad telemetry, an agent that ended before it
+/// finished.
+fn failure_of(
+    run: &Run<'_>,
+    hub: &mut Hub,
+    agents: &mut dyn Fleet,
+    st: &mut State<'_>,
+    (started, admitted): (bool, Instant),
+) -> Option<anyhow::Error> {
+    // an agent the orchestrator started times out by itself or exits;
+    // one that joined may die before it can be watched
+    let limit = run.startup_limit();
+    if !started
+        && run.opts.external.is_some()
+        && admitted.elapsed() > limit + Duration::from_secs(5)
     {
-        failure = Some(e.context("bad telemetry"));
+        let late: Vec<usize> = (0..st.is_ready.len())
+            .filter(|&i| !st.is_ready[i])
+            .collect();
+        return Some(anyhow!(
+            "agent(s) {late:?} joined but never reported ready within {limit:?}"
+        ));
     }
-    hub.stop_collecting();
+    if let Some(e) = st.error.take() {
+        return Some(e.context("bad telemetry"));
+    }
+    let (i, status) = agents
+        .poll()
+        .into_iter()
+        .find(|&(i, status)| !(status.normal() && st.finished[i]))?;
+    Some(diagnose(
+        agents,
+        i,
+        status,
+        &mut |st2: &mut State<'_>| drain(hub, st2, DRAIN_SLICE),
+        st,
+    ))
+}
+
+/// Every agent finished: ends the hold so they exit, and waits for them;
+/// an error when some did not exit in time.
+fn release(agents: &mut dyn Fleet) -> Option<anyhow::Error> {
+    agents.release();
+    let t = Instant::now();
+    // a deadline, not an expectation: 64 agents leaving a loaded 2-core
+    // machine can take seconds
+    let exited = agents.wait_all(Duration::from_secs(60));
+    tracing::info!(seconds = t.elapsed().as_secs_f64(), "the agents exited");
+    (!exited).then(|| {
+        anyhow!(
+            "agent(s) {:?} did not exit within 60 s after finishing",
+            agents.running()
+        )
+    })
+}
+
+/// Paces the supervision loop after a pass that read `got` messages.
+fn pace(got: usize) {
+    if got == 0 {
+        std::thread::sleep(Duration::from_micros(500));
+    } else if got < node::protocol::TELEMETRY_BUFFER {
+        // Not behind: give the core to a runnable agent before polling
+        // again. Polling straight on kept this process runnable for a
+        // whole scheduler slice (about 0.25 ms) while an agent waited,
+        // its neighbours stalled behind it: the default run's round-time
+        // p99 was 4x higher (README, "Round-time tails"). A short sleep
+        // instead cut less and cost throughput (each wake-up preempts an
+        // agent).
+        std::thread::yield_now();
+    }
+}
+
+/// The run's outcome: every experiment's summary, and the CPU its rounds
+/// cost.
+fn outcome(
+    run: &Run<'_>,
+    mut st: State<'_>,
+    mut partial: Option<String>,
+    failure: Option<anyhow::Error>,
+) -> Result<Outcome> {
     let experiments = st
         .asm
         .iter_mut()
         .enumerate()
-        .map(|(i, a)| finalize(inst, i, a, layout))
+        .map(|(i, a)| finalize(run.inst, i, a, run.layout))
         .collect::<Result<Vec<_>>>()?;
     if failure.is_some() && partial.is_none() {
         partial = Some("an agent failed".into());
     }
+    let cpu = cpu_use(&run.inst.plan, &st);
+    Ok(Outcome {
+        experiments,
+        partial,
+        failure,
+        leftovers: Vec::new(),
+        clocks: st.clocks,
+        cpu,
+    })
+}
+
+/// Per experiment, the CPU its rounds cost (logged).
+fn cpu_use(plan: &shared::config::Plan, st: &State<'_>) -> Vec<Option<cpu::CpuUse>> {
     let cpu: Vec<Option<cpu::CpuUse>> = (0..plan.experiments.len())
         .map(|e| st.cpu.usage(e))
         .collect();
@@ -554,14 +669,7 @@ fn supervise(
             );
         }
     }
-    Ok(Outcome {
-        experiments,
-        partial,
-        failure,
-        leftovers: Vec::new(),
-        clocks: st.clocks,
-        cpu,
-    })
+    cpu
 }
 
 /// Without zenoh no agent is on another host, and no session exists.
