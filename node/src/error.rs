@@ -42,8 +42,8 @@ pub enum NodeError {
     Stopped(StopCause),
     /// The agent could not be set up: shared's word on its experiment
     /// (compressor, message size).
-    #[error("{0}")]
-    Setup(String),
+    #[error(transparent)]
+    Setup(shared::algorithm::SetupError),
     /// `CPSGD_FAULT` does not name a fault.
     #[error("{0}")]
     Fault(String),

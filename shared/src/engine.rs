@@ -123,8 +123,8 @@ pub enum EngineError {
         source: ProtocolError,
     },
     /// Agents could not be built.
-    #[error("{0}")]
-    Setup(String),
+    #[error(transparent)]
+    Setup(crate::algorithm::SetupError),
     /// The observer asked to stop after round `round`.
     #[error("stopped after round {round}")]
     Stopped { round: u64 },

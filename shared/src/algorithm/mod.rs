@@ -255,14 +255,39 @@ fn build_rule(s: &AgentSetup<'_>, d: usize) -> Box<dyn Rule> {
     }
 }
 
+/// Why an agent (or its message size) could not be set up for its
+/// experiment. The config validates both, so this is a breach of its
+/// checks or an agent handed another agent's input.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum SetupError {
+    /// The compressor cannot be built at this dimension (its own word).
+    #[error("{0}")]
+    Compressor(String),
+    /// The initial point has another dimension than the problem.
+    #[error("x0 has dimension {got}, expected {expected}")]
+    InitialPoint {
+        /// The initial point's length.
+        got: usize,
+        /// The problem's dimension.
+        expected: usize,
+    },
+}
+
 impl Agent {
     /// Builds the agent; the config has validated the spec.
-    pub fn new(s: AgentSetup<'_>) -> Result<Self, String> {
+    pub fn new(s: AgentSetup<'_>) -> Result<Self, SetupError> {
         let d = s.local.dim;
-        let compressor = s.spec.compressor.build(d, s.wire)?;
+        let compressor = s
+            .spec
+            .compressor
+            .build(d, s.wire)
+            .map_err(SetupError::Compressor)?;
         let rule = build_rule(&s, d);
         if s.x0.len() != d {
-            return Err(format!("x0 has dimension {}, expected {d}", s.x0.len()));
+            return Err(SetupError::InitialPoint {
+                got: s.x0.len(),
+                expected: d,
+            });
         }
         let round = s
             .changing_graph

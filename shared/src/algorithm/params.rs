@@ -299,8 +299,15 @@ impl ExperimentSpec {
 
     /// One message's size at dimension `dim`; an error if the compressor
     /// cannot be built for it.
-    pub fn message_size(&self, dim: usize, wire: WireFloat) -> Result<MessageSize, String> {
-        let codec = self.compressor.build(dim, wire)?;
+    pub fn message_size(
+        &self,
+        dim: usize,
+        wire: WireFloat,
+    ) -> Result<MessageSize, super::SetupError> {
+        let codec = self
+            .compressor
+            .build(dim, wire)
+            .map_err(super::SetupError::Compressor)?;
         Ok(MessageSize::of(self.params.algorithm.sections(), &*codec))
     }
 }
