@@ -4,8 +4,8 @@
 //! where the accuracy first reaches the target.
 
 use super::chart::{self, Axis, Figure, LegendEntry, LineStyle, Panel, Series, decimate};
+use super::format::sci;
 use super::goal;
-use super::html::sci;
 use super::load::Run;
 use super::plots::ResidualAxis;
 use anyhow::Result;

@@ -4,7 +4,8 @@
 //! answers "for the same traffic, who gets closer to x*?" where the
 //! rounds-to-target columns only say who crossed one line first.
 
-use super::html::{escape, sci, thousands};
+use super::escape::escape;
+use super::format::{sci, thousands};
 use super::load::Run;
 use shared::metrics::TraceRow;
 use std::fmt::Write as _;

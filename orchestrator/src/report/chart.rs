@@ -3,11 +3,12 @@
 //! series, a legend below the panels that never covers a curve, and notes
 //! naming what could not be drawn.
 
+mod draw;
+
+pub use super::svg::Color;
+pub use draw::render;
+
 use anyhow::Result;
-use plotters::coord::Shift;
-use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
-use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Width of every figure, px.
 pub const WIDTH: u32 = 960;
@@ -17,8 +18,6 @@ const PANEL_HEIGHT: u32 = 500;
 const TITLE_HEIGHT: u32 = 44;
 /// Height of a legend or note row, px.
 const ROW_HEIGHT: u32 = 22;
-/// Font.
-const FONT: &str = "sans-serif";
 /// Estimated width of one legend character, px (font size 15).
 const CHAR_WIDTH: f64 = 7.4;
 /// Width of a legend sample line and its gap to the label, px.
@@ -27,27 +26,27 @@ const SAMPLE_WIDTH: i32 = 44;
 const MAX_POINTS: usize = 3000;
 
 /// Tableau's ten colours, easy to tell apart.
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
+const PALETTE: [Color; 10] = [
+    Color(31, 119, 180),
+    Color(255, 127, 14),
+    Color(44, 160, 44),
+    Color(214, 39, 40),
+    Color(148, 103, 189),
+    Color(140, 86, 75),
+    Color(227, 119, 194),
+    Color(127, 127, 127),
+    Color(188, 189, 34),
+    Color(23, 190, 207),
 ];
 
 /// Grey of reference lines.
-const REFERENCE: RGBColor = RGBColor(90, 90, 90);
+const REFERENCE: Color = Color(90, 90, 90);
 
 /// How a line is drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineStyle {
     /// Colour.
-    pub color: RGBColor,
+    pub color: Color,
     /// Dashed rather than solid.
     pub dashed: bool,
     /// Thin and pale: the raw series behind a smoothed one of the same
@@ -132,7 +131,7 @@ pub enum Shape {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarkStyle {
     /// Colour.
-    pub color: RGBColor,
+    pub color: Color,
     /// Shape.
     pub shape: Shape,
 }
@@ -595,343 +594,6 @@ fn wrap_notes(notes: &[String]) -> Vec<String> {
     out
 }
 
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
-
-/// A linear coordinate whose ticks and light grid lines are given.
-struct Ticked {
-    lo: f64,
-    hi: f64,
-    ticks: Vec<f64>,
-    minor: Vec<f64>,
-}
-
-impl Ticked {
-    fn of(a: &Axis) -> Self {
-        Self {
-            lo: a.lo,
-            hi: a.hi,
-            ticks: a.ticks.clone(),
-            minor: a.minor.clone(),
-        }
-    }
-}
-
-impl Ranged for Ticked {
-    type FormatOption = DefaultFormatting;
-    type ValueType = f64;
-
-    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
-        let span = self.hi - self.lo;
-        let t = if span > 0.0 {
-            (value - self.lo) / span
-        } else {
-            0.0
-        };
-        let px = f64::from(limit.0) + t * f64::from(limit.1 - limit.0);
-        // far outside points are clamped; plotters clips what is outside
-        px.clamp(-1e6, 1e6).round() as i32
-    }
-
-    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
-        if hint.weight().allow_light_points() {
-            self.minor.clone()
-        } else {
-            self.ticks.clone()
-        }
-    }
-
-    fn range(&self) -> std::ops::Range<f64> {
-        self.lo..self.hi
-    }
-}
-
-/// The figure as SVG text.
-pub fn render(fig: &Figure) -> Result<String> {
-    let (cols, col_w) = legend_columns(&fig.legend);
-    let legend_rows = fig.legend.len().div_ceil(cols);
-    let notes = wrap_notes(&fig.notes);
-    let below = (legend_rows + notes.len()) as u32 * ROW_HEIGHT
-        + if legend_rows + notes.len() > 0 { 16 } else { 0 };
-    let panels_h = if fig.panels.is_empty() {
-        0
-    } else {
-        PANEL_HEIGHT
-    };
-    let height = TITLE_HEIGHT + panels_h + below + 8;
-    let mut svg = String::new();
-    let mut hover = Hover::default();
-    {
-        let root = SVGBackend::with_string(&mut svg, (WIDTH, height)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let (title, rest) = root.split_vertically(TITLE_HEIGHT);
-        title.draw(&Text::new(
-            fig.title.clone(),
-            (i32::try_from(WIDTH / 2).unwrap_or(480), 24),
-            TextStyle::from((FONT, 22).into_font())
-                .pos(Pos::new(HPos::Center, VPos::Center))
-                .color(&BLACK),
-        ))?;
-        let (charts, below_area) = rest.split_vertically(panels_h);
-        if !fig.panels.is_empty() {
-            let areas = charts.split_evenly((1, fig.panels.len()));
-            for (p, a) in fig.panels.iter().zip(&areas) {
-                draw_panel(a, p, &mut hover)?;
-            }
-        }
-        draw_legend(&below_area, &fig.legend, cols, col_w, &notes)?;
-        root.present()?;
-    }
-    Ok(hover.insert_into(svg))
-}
-
-/// Most points of a hover line: it is only where the pointer is caught.
-const HOVER_POINTS: usize = 400;
-
-/// Invisible shapes over the drawn lines and markers, each with a
-/// `<title>` that a browser shows on hover: the value can be read without
-/// the CSV. Markers come last, so a marker on a line shows its own text.
-#[derive(Default)]
-struct Hover {
-    lines: String,
-    marks: String,
-}
-
-impl Hover {
-    fn line(&mut self, pix: &[(i32, i32)], title: &str) {
-        if title.is_empty() || pix.is_empty() {
-            return;
-        }
-        let stride = pix.len().div_ceil(HOVER_POINTS);
-        let last = pix.len() - 1;
-        let pts: Vec<String> = pix
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| i % stride == 0 || *i == last)
-            .map(|(_, (x, y))| format!("{x},{y}"))
-            .collect();
-        let _ = std::fmt::Write::write_fmt(
-            &mut self.lines,
-            format_args!(
-                "<polyline points=\"{}\" fill=\"none\" stroke=\"transparent\" stroke-width=\"10\"><title>{}</title></polyline>\n",
-                pts.join(" "),
-                super::html::escape(title)
-            ),
-        );
-    }
-
-    fn mark(&mut self, at: (i32, i32), title: &str) {
-        if title.is_empty() {
-            return;
-        }
-        let _ = std::fmt::Write::write_fmt(
-            &mut self.marks,
-            format_args!(
-                "<circle cx=\"{}\" cy=\"{}\" r=\"8\" fill=\"transparent\"><title>{}</title></circle>\n",
-                at.0,
-                at.1,
-                super::html::escape(title)
-            ),
-        );
-    }
-
-    /// `svg` with the shapes as its last element.
-    fn insert_into(self, mut svg: String) -> String {
-        if self.lines.is_empty() && self.marks.is_empty() {
-            return svg;
-        }
-        let Some(end) = svg.rfind("</svg>") else {
-            return svg;
-        };
-        svg.insert_str(
-            end,
-            &format!("<g class=\"hover\">\n{}{}</g>\n", self.lines, self.marks),
-        );
-        svg
-    }
-}
-
-fn shape(style: LineStyle, width: u32) -> ShapeStyle {
-    if style.light {
-        // 60% white: pale, but its hue still matches the solid line's
-        let c = style.color;
-        let pale = |v: u8| ((u16::from(v) * 2 + 255 * 3) / 5) as u8;
-        return ShapeStyle {
-            color: RGBColor(pale(c.0), pale(c.1), pale(c.2)).to_rgba(),
-            filled: false,
-            stroke_width: 1,
-        };
-    }
-    ShapeStyle {
-        color: style.color.to_rgba(),
-        filled: false,
-        stroke_width: width,
-    }
-}
-
-fn draw_panel(area: &Area<'_>, p: &Panel, hover: &mut Hover) -> Result<()> {
-    let mut b = ChartBuilder::on(area);
-    b.margin_left(8)
-        .margin_right(22)
-        .margin_top(8)
-        .margin_bottom(4)
-        .x_label_area_size(52)
-        .y_label_area_size(78);
-    if !p.title.is_empty() {
-        b.caption(p.title.clone(), (FONT, 17));
-    }
-    let mut chart = b.build_cartesian_2d(Ticked::of(&p.x), Ticked::of(&p.y))?;
-    let xf = |v: &f64| p.x.label(*v);
-    let yf = |v: &f64| p.y.label(*v);
-    chart
-        .configure_mesh()
-        .x_desc(p.x.desc.clone())
-        .y_desc(p.y.desc.clone())
-        .x_label_formatter(&xf)
-        .y_label_formatter(&yf)
-        .axis_desc_style((FONT, 16))
-        .label_style((FONT, 14))
-        .bold_line_style(RGBColor(205, 205, 205).stroke_width(1))
-        .light_line_style(RGBColor(238, 238, 238).stroke_width(1))
-        .draw()?;
-    for h in &p.hlines {
-        if let Some(y) = p.y.map(h.y).filter(|y| (p.y.lo..=p.y.hi).contains(y)) {
-            chart.draw_series(DashedLineSeries::new(
-                [(p.x.lo, y), (p.x.hi, y)],
-                6,
-                5,
-                shape(h.style, 1),
-            ))?;
-        }
-    }
-    for s in &p.series {
-        let pts: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .filter_map(|&(x, y)| Some((p.x.map(x)?, p.y.map(y)?)))
-            .collect();
-        let pix: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
-        hover.line(&pix, &s.hover);
-        match s.styles.as_slice() {
-            _ if pts.is_empty() => {}
-            [] => {}
-            [one] if one.band => {
-                chart.draw_series(std::iter::once(Polygon::new(
-                    pts,
-                    one.color.mix(BAND_OPACITY).filled(),
-                )))?;
-            }
-            [one] if one.dashed => {
-                chart.draw_series(DashedLineSeries::new(pts, 9, 7, shape(*one, 2)))?;
-            }
-            [one] => {
-                chart.draw_series(LineSeries::new(pts, shape(*one, 2)))?;
-            }
-            many => {
-                let (bx, by) = area.get_base_pixel();
-                let pix: Vec<(f64, f64)> = pts
-                    .iter()
-                    .map(|p| {
-                        let (x, y) = chart.backend_coord(p);
-                        (f64::from(x - bx), f64::from(y - by))
-                    })
-                    .collect();
-                for (k, dashes) in stripes(&pix, STRIPE, many.len()).into_iter().enumerate() {
-                    for d in dashes {
-                        area.draw(&PathElement::new(d, shape(many[k], 2)))?;
-                    }
-                }
-            }
-        }
-    }
-    for m in &p.marks {
-        let (Some(x), Some(y)) = (p.x.map(m.x), p.y.map(m.y)) else {
-            continue;
-        };
-        let bar = ShapeStyle {
-            color: m.style.color.to_rgba(),
-            filled: false,
-            stroke_width: 2,
-        };
-        if let Some((lo, hi)) = m.x_span
-            && let (Some(a), Some(b)) = (p.x.map(lo), p.x.map(hi))
-            && b > a
-        {
-            chart.draw_series(std::iter::once(PathElement::new(vec![(a, y), (b, y)], bar)))?;
-            for end in [a, b] {
-                chart.draw_series(std::iter::once(
-                    EmptyElement::at((end, y)) + PathElement::new(vec![(0, -5), (0, 5)], bar),
-                ))?;
-            }
-        }
-        if let Some((lo, hi)) = m.y_span
-            && let (Some(a), Some(b)) = (p.y.map(lo), p.y.map(hi))
-            && b > a
-        {
-            chart.draw_series(std::iter::once(PathElement::new(vec![(x, a), (x, b)], bar)))?;
-            for end in [a, b] {
-                chart.draw_series(std::iter::once(
-                    EmptyElement::at((x, end)) + PathElement::new(vec![(-5, 0), (5, 0)], bar),
-                ))?;
-            }
-        }
-        let (px, py) = chart.backend_coord(&(x, y));
-        hover.mark((px, py), &m.hover);
-        let (bx, by) = area.get_base_pixel();
-        draw_marker(area, (px - bx, py - by), m.style)?;
-        if !m.tag.is_empty() {
-            area.draw(&Text::new(
-                m.tag.clone(),
-                (px - bx + 8, py - by - 12),
-                TextStyle::from((FONT, 13).into_font())
-                    .pos(Pos::new(HPos::Left, VPos::Center))
-                    .color(&BLACK),
-            ))?;
-        }
-    }
-    Ok(())
-}
-
-/// A marker centred on pixel `at` of `area`, outlined in white so
-/// overlapping markers stay apart.
-fn draw_marker(area: &Area<'_>, at: (i32, i32), style: MarkStyle) -> Result<()> {
-    let fill = ShapeStyle {
-        color: style.color.to_rgba(),
-        filled: true,
-        stroke_width: 1,
-    };
-    let edge = ShapeStyle {
-        color: WHITE.to_rgba(),
-        filled: false,
-        stroke_width: 1,
-    };
-    let (x, y) = at;
-    match style.shape {
-        Shape::Circle => {
-            area.draw(&Circle::new(at, 6, fill))?;
-            area.draw(&Circle::new(at, 6, edge))?;
-        }
-        Shape::Square => {
-            area.draw(&Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], fill))?;
-            area.draw(&Rectangle::new([(x - 5, y - 5), (x + 5, y + 5)], edge))?;
-        }
-        Shape::Triangle => {
-            let pts = vec![(x, y - 7), (x + 7, y + 5), (x - 7, y + 5)];
-            area.draw(&Polygon::new(pts.clone(), fill))?;
-            let mut closed = pts;
-            closed.push((x, y - 7));
-            area.draw(&PathElement::new(closed, edge))?;
-        }
-    }
-    Ok(())
-}
-
-/// Opacity of a band's shade: the lines over it and other bands through
-/// it stay visible.
-const BAND_OPACITY: f64 = 0.16;
-
-/// Length of one stripe of a shared curve, px.
-const STRIPE: f64 = 9.0;
-
 /// Cuts a pixel polyline into pieces of length `len` dealt in turn to
 /// `members` styles: piece `i` goes to member `i % members`. Returns the
 /// pieces of every member.
@@ -965,53 +627,6 @@ pub fn stripes(pix: &[(f64, f64)], len: f64, members: usize) -> Vec<Vec<Vec<(i32
         out[piece % members].push(current);
     }
     out
-}
-
-fn draw_legend(
-    area: &Area<'_>,
-    entries: &[LegendEntry],
-    cols: usize,
-    col_w: i32,
-    notes: &[String],
-) -> Result<()> {
-    let row_h = ROW_HEIGHT as i32;
-    fn text(color: &RGBColor) -> TextStyle<'_> {
-        TextStyle::from((FONT, 15).into_font())
-            .pos(Pos::new(HPos::Left, VPos::Center))
-            .color(color)
-    }
-    let rows = entries.len().div_ceil(cols.max(1));
-    for (i, e) in entries.iter().enumerate() {
-        // fill column by column, so the order reads top to bottom
-        let (col, row) = (i / rows.max(1), i % rows.max(1));
-        let x = 20 + col as i32 * col_w;
-        let y = 14 + row as i32 * row_h;
-        let style = shape(e.style, 3);
-        if let Some(m) = e.mark {
-            draw_marker(area, (x + 16, y), m)?;
-        } else if e.style.band {
-            area.draw(&Rectangle::new(
-                [(x, y - 6), (x + 32, y + 6)],
-                e.style.color.mix(BAND_OPACITY).filled(),
-            ))?;
-        } else if e.style.dashed {
-            area.draw(&PathElement::new(vec![(x, y), (x + 12, y)], style))?;
-            area.draw(&PathElement::new(vec![(x + 20, y), (x + 32, y)], style))?;
-        } else {
-            area.draw(&PathElement::new(vec![(x, y), (x + 32, y)], style))?;
-        }
-        area.draw(&Text::new(
-            e.label.clone(),
-            (x + SAMPLE_WIDTH, y),
-            text(&BLACK),
-        ))?;
-    }
-    let grey = RGBColor(70, 70, 70);
-    for (k, n) in notes.iter().enumerate() {
-        let y = 14 + (rows + k) as i32 * row_h;
-        area.draw(&Text::new(n.clone(), (20, y), text(&grey)))?;
-    }
-    Ok(())
 }
 
 /// A figure without panels: a title and lines of text.

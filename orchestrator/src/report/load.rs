@@ -5,10 +5,11 @@
 //! a failed experiment still has its row on the page.
 
 use super::hlog;
+use super::trace::parse_trace;
 use crate::summary::{Engine, ExperimentSummary, Summary};
 use anyhow::{Result, bail};
 use hdrhistogram::Histogram;
-use shared::metrics::{TRACE_HEADER, TraceRow};
+use shared::metrics::TraceRow;
 use std::path::Path;
 
 /// Everything the report draws.
@@ -37,7 +38,7 @@ pub struct Experiment {
     pub notes: Vec<String>,
     /// For a run over seeds, the smallest and largest seed's values of
     /// `trace`, which is then the median across the seeds.
-    pub spread: Option<super::seeds::TraceSpread>,
+    pub spread: Option<super::spread::TraceSpread>,
 }
 
 /// Latency histograms of one experiment, ns.
@@ -91,7 +92,7 @@ fn load_experiment(dir: &Path, e: &ExperimentSummary, processes: bool) -> Experi
             Vec::new()
         }
     };
-    let spread = super::seeds::load(&folder, e, &mut notes).map(|(median, spread)| {
+    let spread = super::spread::load(&folder, e, &mut notes).map(|(median, spread)| {
         trace = median;
         spread
     });
@@ -117,41 +118,6 @@ fn load_experiment(dir: &Path, e: &ExperimentSummary, processes: bool) -> Experi
         notes,
         spread,
     }
-}
-
-/// The rows of a `trace.csv`; a wrong header or a row that does not parse
-/// (a half-written last line of an interrupted run) is noted and skipped.
-/// A trace of an older version, whose header is the current one's first 8
-/// or 9 columns, reads too.
-pub fn parse_trace(text: &str, notes: &mut Vec<String>) -> Vec<TraceRow> {
-    let mut lines = text.lines();
-    let known = |h: &str| {
-        let h = h.trim_end();
-        let columns = h.split(',').count();
-        h == TRACE_HEADER
-            || ((8..=9).contains(&columns)
-                && TRACE_HEADER.starts_with(h)
-                && TRACE_HEADER.as_bytes()[h.len()] == b',')
-    };
-    match lines.next() {
-        Some(h) if known(h) => {}
-        _ => {
-            notes.push("trace.csv does not start with the trace header".to_string());
-            return Vec::new();
-        }
-    }
-    let mut rows = Vec::new();
-    let mut bad = 0usize;
-    for line in lines.filter(|l| !l.trim().is_empty()) {
-        match TraceRow::parse(line) {
-            Ok(r) => rows.push(r),
-            Err(_) => bad += 1,
-        }
-    }
-    if bad > 0 {
-        notes.push(format!("trace.csv: skipped {bad} rows that do not parse"));
-    }
-    rows
 }
 
 fn load_latency(folder: &Path) -> Result<Option<LatencyHistograms>> {

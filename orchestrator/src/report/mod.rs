@@ -7,6 +7,8 @@
 mod accuracy;
 mod budget;
 mod chart;
+mod escape;
+mod format;
 mod goal;
 mod hlog;
 mod html;
@@ -15,7 +17,11 @@ mod percentile_axis;
 mod phases;
 mod plots;
 mod seeds;
+mod spread;
+mod style;
+mod svg;
 pub mod sweep;
+mod trace;
 
 pub use load::{Run, load};
 

@@ -5,8 +5,8 @@
 use super::chart::{
     self, Axis, Figure, LegendEntry, LineStyle, Panel, Series, decimate, duplicates, truncate,
 };
+use super::format::sci;
 use super::goal;
-use super::html::sci;
 use super::load::{Experiment, Run};
 use super::percentile_axis;
 use anyhow::Result;
@@ -156,7 +156,7 @@ fn last_point(c: &Curve<'_>, what: &str, x: &str) -> String {
     match c.points.last() {
         Some(&(px, py)) => {
             let at = if px.fract() == 0.0 && (0.0..1e15).contains(&px) {
-                super::html::thousands(px as u64)
+                super::format::thousands(px as u64)
             } else {
                 sci(px)
             };

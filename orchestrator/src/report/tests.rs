@@ -395,8 +395,9 @@ fn process_runs_plot_percentile_distributions_from_hlogs() {
     let paths = render(&d.0).unwrap();
     check_files(&paths, &names);
     let latency = std::fs::read_to_string(&paths[6]).unwrap();
+    let labels = svg_texts(&latency, "text");
     for tick in ["0%", "90%", "99%", "99.9%", "99.99%", "max"] {
-        assert!(latency.contains(&format!("\n{tick}\n")), "tick {tick}");
+        assert!(labels.iter().any(|t| t == tick), "tick {tick}: {labels:?}");
     }
     assert!(latency.contains("round time, all agents"));
     assert!(latency.contains("message latency, all directed edges"));

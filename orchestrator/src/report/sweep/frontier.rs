@@ -6,7 +6,7 @@ use super::view::{PointView, SweepView, common_target, target_text};
 use crate::report::chart::{
     self, Axis, Figure, HLine, LegendEntry, LineStyle, Mark, MarkStyle, Panel, Series, Shape,
 };
-use crate::report::html::sci;
+use crate::report::format::sci;
 use anyhow::Result;
 use std::fmt::Write as _;
 
@@ -95,7 +95,7 @@ impl Cost {
     fn value(self, v: f64) -> String {
         match self {
             Cost::Seconds => format!("{v:.4} s"),
-            _ => crate::report::html::thousands(v.round() as u64),
+            _ => crate::report::format::thousands(v.round() as u64),
         }
     }
 }
@@ -301,7 +301,7 @@ fn family_style(f: usize) -> MarkStyle {
 /// The Pareto front's line.
 fn front_style() -> LineStyle {
     LineStyle {
-        color: plotters::style::RGBColor(40, 40, 40),
+        color: chart::Color(40, 40, 40),
         dashed: false,
         light: false,
         band: false,

@@ -3,7 +3,10 @@
 
 use super::frontier::{Cost, Spread, groups, missing};
 use super::view::{PointState, PointView, SweepView, target_text};
-use crate::report::html::{CSS, escape, fact, inline_svg, sci, status_class, thousands};
+use crate::report::escape::escape;
+use crate::report::format::{sci, thousands};
+use crate::report::html::{fact, inline_svg};
+use crate::report::style::{CSS, status_class};
 use std::fmt::Write as _;
 
 const SWEEP_CSS: &str = r#"
