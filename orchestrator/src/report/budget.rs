@@ -4,11 +4,10 @@
 //! answers "for the same traffic, who gets closer to x*?" where the
 //! rounds-to-target columns only say who crossed one line first.
 
-use super::escape::escape;
 use super::format::{sci, thousands};
 use super::load::Run;
+use maud::{Markup, html};
 use shared::metrics::TraceRow;
-use std::fmt::Write as _;
 
 /// What a budget counts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -123,7 +122,7 @@ pub fn budgets(spent: impl Iterator<Item = u64>) -> Vec<u64> {
 
 /// The section of the page: one table per kind of budget; empty when no
 /// finished experiment spent anything.
-pub fn section(run: &Run) -> String {
+pub fn section(run: &Run) -> Markup {
     let finished = || {
         run.experiments
             .iter()
@@ -136,55 +135,45 @@ pub fn section(run: &Run) -> String {
         .filter(|(_, b)| !b.is_empty())
         .collect();
     if plans.is_empty() {
-        return String::new();
+        return html! {};
     }
     let measure = if run.summary.has_test_accuracy() {
         Measure::TestAccuracy
     } else {
         Measure::Residual
     };
-    let (what, best) = match measure {
-        Measure::Residual => ("R<sub>K</sub> = min r<sub>k</sub>", "the lowest"),
-        Measure::TestAccuracy => ("The test accuracy at x̄", "the highest"),
+    let best = match measure {
+        Measure::Residual => "the lowest",
+        Measure::TestAccuracy => "the highest",
     };
-    let mut out = format!(
-        "<section id=\"budget\"><h2>At equal budgets</h2><p>{what} each experiment had \
-         reached once all agents together had sent the budget, at its last logged round within it (the round \
-         below); {best} of each column in bold. The budgets are 1/100, 1/10 and all of the least that any \
-         finished experiment sent, so every finished experiment has a value; — for one that stopped before.</p>",
-    );
-    for (spend, bs) in &plans {
-        table(&mut out, run, *spend, bs, measure);
+    html! {
+        section #budget {
+            h2 { "At equal budgets" }
+            p {
+                @match measure {
+                    Measure::Residual => { "R" sub { "K" } " = min r" sub { "k" } },
+                    Measure::TestAccuracy => "The test accuracy at x̄",
+                }
+                " each experiment had reached once all agents together had sent the budget, at its last \
+                 logged round within it (the round below); " (best) " of each column in bold. The budgets \
+                 are 1/100, 1/10 and all of the least that any finished experiment sent, so every finished \
+                 experiment has a value; — for one that stopped before."
+            }
+            @for (spend, bs) in &plans {
+                (table(run, *spend, bs, measure))
+            }
+        }
     }
-    out.push_str("</section>");
-    out
 }
 
-fn table(out: &mut String, run: &Run, spend: Spend, budgets: &[u64], measure: Measure) {
-    let _ = write!(
-        out,
-        "<div class=\"scroll\"><table><thead><tr><th>experiment</th>"
-    );
-    for b in budgets {
-        let _ = write!(
-            out,
-            "<th class=\"num\">{} {}</th>",
-            thousands(*b),
-            spend.words()
-        );
-    }
-    out.push_str("</tr></thead><tbody>");
-    let cells: Vec<Vec<Option<(f64, u64)>>> = run
-        .experiments
-        .iter()
-        .map(|e| {
-            budgets
-                .iter()
-                .map(|&b| at_budget_of(&e.trace, spend, b, measure))
-                .collect()
-        })
-        .collect();
-    let best: Vec<f64> = (0..budgets.len())
+/// The best value of every column of `cells` (`NaN` where none is
+/// finite).
+fn best_of_columns(
+    cells: &[Vec<Option<(f64, u64)>>],
+    columns: usize,
+    measure: Measure,
+) -> Vec<f64> {
+    (0..columns)
         .map(|c| {
             cells
                 .iter()
@@ -198,35 +187,49 @@ fn table(out: &mut String, run: &Run, spend: Spend, budgets: &[u64], measure: Me
                     }
                 })
         })
+        .collect()
+}
+
+fn table(run: &Run, spend: Spend, budgets: &[u64], measure: Measure) -> Markup {
+    let cells: Vec<Vec<Option<(f64, u64)>>> = run
+        .experiments
+        .iter()
+        .map(|e| {
+            budgets
+                .iter()
+                .map(|&b| at_budget_of(&e.trace, spend, b, measure))
+                .collect()
+        })
         .collect();
-    for (e, row) in run.experiments.iter().zip(&cells) {
-        let _ = write!(
-            out,
-            "<tr><td class=\"name\"><strong>{}</strong> <span class=\"err\">{}</span></td>",
-            escape(&e.summary.name),
-            escape(&e.summary.compressor.label())
-        );
-        for (c, cell) in row.iter().enumerate() {
-            match cell {
-                Some((r, round)) => {
-                    let v = measure.text(*r);
-                    let v = if r.to_bits() == best[c].to_bits() {
-                        format!("<strong>{v}</strong>")
-                    } else {
-                        v
-                    };
-                    let _ = write!(
-                        out,
-                        "<td class=\"num\">{v}<div class=\"err\">round {}</div></td>",
-                        thousands(*round)
-                    );
+    let best = best_of_columns(&cells, budgets.len(), measure);
+    html! {
+        div.scroll { table {
+            thead { tr {
+                th { "experiment" }
+                @for b in budgets { th.num { (thousands(*b)) " " (spend.words()) } }
+            } }
+            tbody {
+                @for (e, row) in run.experiments.iter().zip(&cells) {
+                    tr {
+                        td.name { strong { (e.summary.name) } " " span.err { (e.summary.compressor.label()) } }
+                        @for (c, cell) in row.iter().enumerate() {
+                            @match cell {
+                                Some((r, round)) => td.num {
+                                    @if r.to_bits() == best[c].to_bits() {
+                                        strong { (measure.text(*r)) }
+                                    } @else {
+                                        (measure.text(*r))
+                                    }
+                                    div.err { "round " (thousands(*round)) }
+                                },
+                                None => td.num { "—" },
+                            }
+                        }
+                    }
                 }
-                None => out.push_str("<td class=\"num\">—</td>"),
             }
-        }
-        out.push_str("</tr>");
+        } }
     }
-    out.push_str("</tbody></table></div>");
 }
 
 #[cfg(test)]

@@ -7,12 +7,12 @@
 mod accuracy;
 mod budget;
 mod chart;
-mod escape;
 mod format;
 mod goal;
 mod hlog;
 mod html;
 mod load;
+mod markup;
 mod percentile_axis;
 mod phases;
 mod plots;

@@ -3,10 +3,11 @@
 //! results table's mean ± sd from `summary.json`'s `stats`.
 
 use super::chart::decimate;
-use super::escape::escape;
 use super::format::{sci, thousands};
 use super::load::Experiment;
+use super::style::status_class;
 use crate::summary::{ExperimentSummary, Spread, Summary};
+use maud::{Markup, html};
 use shared::metrics::TraceRow;
 
 /// The outline of the band of column `y` of `e` (smallest to largest
@@ -62,16 +63,16 @@ pub fn caption(s: &Summary, caption: &str) -> String {
 }
 
 /// The results table's cells for a run over seeds, in its order: final
-/// `r_k`, `R_K`, rounds, bits and seconds to the target, as HTML: the mean,
-/// and under it, smaller, `± sd` and how many seeds reached the target
-/// (one line each would make the table wider than the page).
-pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
+/// `r_k`, `R_K`, rounds, bits and seconds to the target: the mean, and
+/// under it, smaller, `± sd` and how many seeds reached the target (one
+/// line each would make the table wider than the page).
+pub fn cells(e: &ExperimentSummary) -> Option<[Markup; 5]> {
     let st = e.stats.as_ref()?;
-    let under = |text: String| format!("<br><span class=\"spread\">{text}</span>");
+    let two = |main: String, under: String| html! { (main) br; span.spread { (under) } };
     let res = |s: &Spread| match (s.mean, s.sd) {
-        (Some(m), Some(sd)) => format!("{}{}", sci(m), under(format!("± {}", sci(sd)))),
-        (Some(m), None) => sci(m),
-        _ => "—".to_string(),
+        (Some(m), Some(sd)) => two(sci(m), format!("± {}", sci(sd))),
+        (Some(m), None) => html! { (sci(m)) },
+        _ => html! { "—" },
     };
     // counts as whole numbers with separators, seconds with four decimals
     let reach = |s: &Spread, decimals: usize| {
@@ -84,9 +85,9 @@ pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
         };
         let of = format!("{} of {}", s.n, st.seeds);
         match (s.mean, s.sd) {
-            (Some(m), Some(sd)) => format!("{}{}", num(m), under(format!("± {} ({of})", num(sd)))),
-            (Some(m), None) => format!("{}{}", num(m), under(format!("({of})"))),
-            _ => format!("never{}", under(format!("({of})"))),
+            (Some(m), Some(sd)) => two(num(m), format!("± {} ({of})", num(sd))),
+            (Some(m), None) => two(num(m), format!("({of})")),
+            _ => two("never".to_string(), format!("({of})")),
         }
     };
     Some([
@@ -100,47 +101,48 @@ pub fn cells(e: &ExperimentSummary) -> Option<[String; 5]> {
 
 /// A paragraph under the results table of a run over seeds: how to read
 /// the spread columns, and every seed's own `R_K` and round to the target.
-pub fn results_note(out: &mut String, s: &Summary) {
-    use std::fmt::Write as _;
+pub fn results_note(s: &Summary) -> Markup {
     if s.seeds.len() < 2 {
-        return;
+        return html! {};
     }
-    let _ = write!(
-        out,
-        "<p>Over {} seeds: final r<sub>k</sub> and R<sub>K</sub> are mean ± sample standard deviation \
-         over the seeds; the columns to the target are over the seeds that reached it (how many, of how many, \
-         in brackets; a seed that never reached it is left out, not counted as the last round); every seed's \
-         target is its own (a relative target follows its r<sub>0</sub>). Status is the worst seed's; the \
-         other columns are the first seed's.</p>",
-        s.seeds.len()
-    );
-    out.push_str(
-        "<details><summary>Each seed's figures</summary><div class=\"scroll\"><table><thead><tr><th>experiment</th><th>seed</th><th>status</th>\
-         <th class=\"num\">final r<sub>k</sub></th><th class=\"num\">R<sub>K</sub></th>\
-         <th class=\"num\">first round below target</th><th class=\"num\">target</th></tr></thead><tbody>",
-    );
-    for e in &s.experiments {
-        for f in &e.seeds {
-            let target = s
-                .seeds
-                .iter()
-                .find(|r| r.seed == f.seed)
-                .map_or(f64::NAN, |r| r.target_residual);
-            let _ = write!(
-                out,
-                "<tr><td class=\"name\">{}</td><td class=\"num\">{}</td><td><span class=\"{}\">{}</span></td>\
-                 <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
-                escape(&e.name),
-                f.seed,
-                super::style::status_class(f.status),
-                escape(f.status.name()),
-                sci(f.final_residual),
-                sci(f.min_residual),
-                f.rounds_to_target
-                    .map_or_else(|| "never".to_string(), |r| r.to_string()),
-                sci(target)
-            );
+    let target = |seed: u64| {
+        s.seeds
+            .iter()
+            .find(|r| r.seed == seed)
+            .map_or(f64::NAN, |r| r.target_residual)
+    };
+    html! {
+        p {
+            "Over " (s.seeds.len()) " seeds: final r" sub { "k" } " and R" sub { "K" } " are mean ± \
+             sample standard deviation over the seeds; the columns to the target are over the seeds that \
+             reached it (how many, of how many, in brackets; a seed that never reached it is left out, not \
+             counted as the last round); every seed's target is its own (a relative target follows its r"
+            sub { "0" } "). Status is the worst seed's; the other columns are the first seed's."
+        }
+        details {
+            summary { "Each seed's figures" }
+            div.scroll { table {
+                thead { tr {
+                    th { "experiment" } th { "seed" } th { "status" }
+                    th.num { "final r" sub { "k" } } th.num { "R" sub { "K" } }
+                    th.num { "first round below target" } th.num { "target" }
+                } }
+                tbody {
+                    @for e in &s.experiments {
+                        @for f in &e.seeds {
+                            tr {
+                                td.name { (e.name) }
+                                td.num { (f.seed) }
+                                td { span class=(status_class(f.status)) { (f.status.name()) } }
+                                td.num { (sci(f.final_residual)) }
+                                td.num { (sci(f.min_residual)) }
+                                td.num { (f.rounds_to_target.map_or_else(|| "never".to_string(), |r| r.to_string())) }
+                                td.num { (sci(target(f.seed))) }
+                            }
+                        }
+                    }
+                }
+            } }
         }
     }
-    out.push_str("</tbody></table></div></details>");
 }
