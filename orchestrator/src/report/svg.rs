@@ -300,28 +300,9 @@ impl Svg {
         }
     }
 
-    /// Opens a viewport at `at`, `size` wide and high, whose own origin is
-    /// its corner: what is drawn in it until [`Svg::close_viewport`] is
-    /// clipped to it.
-    pub fn viewport(&mut self, at: (f64, f64), size: (f64, f64)) {
-        let _ = writeln!(
-            self.out,
-            "<svg x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\">",
-            px(at.0),
-            px(at.1),
-            px(size.0),
-            px(size.1)
-        );
-    }
-
     /// Closes the last group.
     pub fn close(&mut self) {
         self.out.push_str("</g>\n");
-    }
-
-    /// Closes the last viewport.
-    pub fn close_viewport(&mut self) {
-        self.out.push_str("</svg>\n");
     }
 
     /// The document's text.

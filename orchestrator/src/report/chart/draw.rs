@@ -1,5 +1,5 @@
 //! A [`Figure`] drawn as SVG through [`Svg`]: the title, the panels side
-//! by side (grid, axes, curves clipped to the plot, markers), the legend
+//! by side (grid, axes, curves cut to the plot, markers), the legend
 //! and notes below, and the hover shapes last.
 
 use super::super::svg::{Anchor, Color, Fill, Font, Stroke, Svg};
@@ -90,7 +90,7 @@ struct Frame<'a> {
 
 impl Frame<'_> {
     /// A value of the x axis (drawing units) as a pixel column inside the
-    /// plot; far outside values are held at a bound the viewport clips.
+    /// plot; far outside values are held at a bound, and cut by [`clip`].
     fn col(&self, v: f64) -> f64 {
         let span = self.x.hi - self.x.lo;
         let t = if span > 0.0 {
@@ -141,7 +141,6 @@ fn draw_panel(svg: &mut Svg, area: (f64, f64, f64, f64), p: &Panel, hover: &mut 
         0.0,
     );
     draw_mesh(svg, &f);
-    svg.viewport((f.left, f.top), (f.w, f.h));
     for h in &p.hlines {
         if let Some(y) = p.y.map(h.y).filter(|y| (p.y.lo..=p.y.hi).contains(y)) {
             let y = f.row(y);
@@ -149,7 +148,7 @@ fn draw_panel(svg: &mut Svg, area: (f64, f64, f64, f64), p: &Panel, hover: &mut 
                 dash: Some((6, 5)),
                 ..stroke(h.style, 1.0)
             };
-            svg.line((0.0, y), (f.w, y), dashed, "");
+            svg.line(f.global((0.0, y)), f.global((f.w, y)), dashed, "");
         }
     }
     for s in &p.series {
@@ -159,7 +158,19 @@ fn draw_panel(svg: &mut Svg, area: (f64, f64, f64, f64), p: &Panel, hover: &mut 
             .filter_map(|&(x, y)| Some(f.local((p.x.map(x)?, p.y.map(y)?))))
             .collect();
         hover.line(pts.iter().map(|&q| f.global(q)).collect(), &s.hover);
-        draw_series(svg, &pts, &s.styles);
+        if s.styles.len() == 1 && s.styles[0].band {
+            // an outline: held inside the plot, point by point
+            let inside: Vec<(f64, f64)> = pts
+                .iter()
+                .map(|&(x, y)| f.global((x.clamp(0.0, f.w), y.clamp(0.0, f.h))))
+                .collect();
+            draw_series(svg, &inside, &s.styles);
+            continue;
+        }
+        for run in clip(&pts, f.w, f.h) {
+            let run: Vec<(f64, f64)> = run.into_iter().map(|q| f.global(q)).collect();
+            draw_series(svg, &run, &s.styles);
+        }
     }
     for m in &p.marks {
         let (Some(x), Some(y)) = (p.x.map(m.x), p.y.map(m.y)) else {
@@ -172,9 +183,9 @@ fn draw_panel(svg: &mut Svg, area: (f64, f64, f64, f64), p: &Panel, hover: &mut 
             && b > a
         {
             let (a, b) = (f.col(a), f.col(b));
-            svg.line((a, at.1), (b, at.1), bar, "");
+            bar_line(svg, &f, ((a, at.1), (b, at.1)), bar);
             for end in [a, b] {
-                svg.line((end, at.1 - 5.0), (end, at.1 + 5.0), bar, "");
+                bar_line(svg, &f, ((end, at.1 - 5.0), (end, at.1 + 5.0)), bar);
             }
         }
         if let Some((lo, hi)) = m.y_span
@@ -182,13 +193,12 @@ fn draw_panel(svg: &mut Svg, area: (f64, f64, f64, f64), p: &Panel, hover: &mut 
             && b > a
         {
             let (a, b) = (f.row(a), f.row(b));
-            svg.line((at.0, a), (at.0, b), bar, "");
+            bar_line(svg, &f, ((at.0, a), (at.0, b)), bar);
             for end in [a, b] {
-                svg.line((at.0 - 5.0, end), (at.0 + 5.0, end), bar, "");
+                bar_line(svg, &f, ((at.0 - 5.0, end), (at.0 + 5.0, end)), bar);
             }
         }
     }
-    svg.close_viewport();
     // markers over the frame, not clipped by it
     for m in &p.marks {
         let (Some(x), Some(y)) = (p.x.map(m.x), p.y.map(m.y)) else {
@@ -204,6 +214,57 @@ fn draw_panel(svg: &mut Svg, area: (f64, f64, f64, f64), p: &Panel, hover: &mut 
             0.0,
         );
     }
+}
+
+/// A segment of an error bar, in the plot's pixels, the part inside it.
+fn bar_line(svg: &mut Svg, f: &Frame<'_>, (a, b): ((f64, f64), (f64, f64)), stroke: Stroke) {
+    if let Some((a, b)) = clip_segment(a, b, f.w, f.h) {
+        svg.line(f.global(a), f.global(b), stroke, "");
+    }
+}
+
+/// The part of the segment from `a` to `b` inside `[0, w] × [0, h]`
+/// (Liang–Barsky); `None` when none is.
+fn clip_segment(a: (f64, f64), b: (f64, f64), w: f64, h: f64) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [(-dx, a.0), (dx, w - a.0), (-dy, a.1), (dy, h - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    let at = |t: f64| (a.0 + t * dx, a.1 + t * dy);
+    (t0 <= t1).then(|| (at(t0), at(t1)))
+}
+
+/// The runs of the line through `pts` inside `[0, w] × [0, h]`: what the
+/// plot's frame shows of it.
+fn clip(pts: &[(f64, f64)], w: f64, h: f64) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = Vec::new();
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    for seg in pts.windows(2) {
+        let Some((a, b)) = clip_segment(seg[0], seg[1], w, h) else {
+            runs.push(std::mem::take(&mut run));
+            continue;
+        };
+        // a segment that does not start where the run ended starts a new run
+        if run.last() != Some(&a) {
+            runs.push(std::mem::replace(&mut run, vec![a]));
+        }
+        run.push(b);
+    }
+    runs.push(run);
+    runs.retain(|r| r.len() > 1);
+    runs
 }
 
 /// The grid, the axes with their ticks and labels, and the axes' names.
@@ -412,5 +473,27 @@ impl Hover {
             svg.hover(&[*at], title);
         }
         svg.close();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_are_cut_to_the_plot() {
+        // in, out over the right edge, back in: two runs
+        let pts = [(1.0, 1.0), (5.0, 1.0), (15.0, 1.0), (5.0, 5.0), (6.0, 6.0)];
+        let runs = clip(&pts, 10.0, 10.0);
+        assert_eq!(runs.len(), 2, "{runs:?}");
+        assert_eq!(runs[0], [(1.0, 1.0), (5.0, 1.0), (10.0, 1.0)]);
+        assert_eq!(runs[1][0].0, 10.0);
+        assert_eq!(runs[1].last(), Some(&(6.0, 6.0)));
+        assert!(clip(&[(20.0, 20.0), (30.0, 30.0)], 10.0, 10.0).is_empty());
+        assert!(clip(&[(1.0, 1.0)], 10.0, 10.0).is_empty());
+        assert_eq!(
+            clip_segment((-5.0, 5.0), (15.0, 5.0), 10.0, 10.0),
+            Some(((0.0, 5.0), (10.0, 5.0)))
+        );
     }
 }

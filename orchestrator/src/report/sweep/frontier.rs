@@ -308,22 +308,19 @@ fn front_style() -> LineStyle {
     }
 }
 
-/// A frontier figure: one marker per group that reached the target, at
-/// the mean over seeds of `cost` and of `R_K`, with min–max bars, shaped
-/// and coloured by compressor family; each family joined in order of its
-/// parameter; the Pareto front drawn as a staircase. The groups without
-/// a marker are named in the notes.
-pub fn frontier(view: &SweepView, cost: Cost) -> Result<String> {
-    let (gs, fams) = groups_and_families(view);
-    let target = common_target(view);
-    let tt = target_text(view);
-    let title = format!(
-        "Frontier: {} to reach R_k < {tt} against the R_K reached",
-        cost.words()
-    );
+/// What [`markers`] places: the markers, where each group's is (`None`
+/// for a group not drawn), and a note naming every group without one and
+/// why.
+struct Placed {
+    marks: Vec<Mark>,
+    at: Vec<Option<(f64, f64)>>,
+    notes: Vec<String>,
+}
+
+/// The markers of the groups that have both figures.
+fn markers(gs: &[Group], cost: Cost) -> Placed {
     let mut notes = Vec::new();
     let mut marks = Vec::new();
-    // marker of every group drawn
     let mut at: Vec<Option<(f64, f64)>> = vec![None; gs.len()];
     for (i, g) in gs.iter().enumerate() {
         let n = i + 1;
@@ -357,28 +354,33 @@ pub fn frontier(view: &SweepView, cost: Cost) -> Result<String> {
             ),
         });
     }
-    if marks.is_empty() {
-        let mut lines = vec![
-            match cost {
-                Cost::Seconds if gs.iter().any(|g| g.reached > 0) => {
-                    format!("No run that reached R_k < {tt} recorded its seconds to the target.")
-                }
-                _ => format!(
-                    "No configuration reached R_k < {tt}, so there is nothing to place on the frontier."
-                ),
-            },
-            String::new(),
-        ];
-        if gs.is_empty() {
-            lines.push("The sweep has no runs.".to_string());
+    Placed { marks, at, notes }
+}
+
+/// The lines of a figure with no marker: why, then the notes.
+fn nothing_to_place(gs: &[Group], cost: Cost, tt: &str, notes: Vec<String>) -> Vec<String> {
+    let why = match cost {
+        Cost::Seconds if gs.iter().any(|g| g.reached > 0) => {
+            format!("No run that reached R_k < {tt} recorded its seconds to the target.")
         }
-        lines.extend(notes);
-        return chart::message(&title, lines);
+        _ => format!(
+            "No configuration reached R_k < {tt}, so there is nothing to place on the frontier."
+        ),
+    };
+    let mut lines = vec![why, String::new()];
+    if gs.is_empty() {
+        lines.push("The sweep has no runs.".to_string());
     }
-    notes.insert(
-        0,
-        "Each marker: the mean over the seeds of one configuration, numbered as in the table; bars: smallest to largest over the seeds.".to_string(),
-    );
+    lines.extend(notes);
+    lines
+}
+
+/// Each family's line through its drawn markers, and its legend entry.
+fn family_lines(
+    gs: &[Group],
+    fams: &[Family],
+    at: &[Option<(f64, f64)>],
+) -> (Vec<Series>, Vec<LegendEntry>) {
     let mut series = Vec::new();
     let mut legend = Vec::new();
     for (fi, f) in fams.iter().enumerate() {
@@ -408,42 +410,49 @@ pub fn frontier(view: &SweepView, cost: Cost) -> Result<String> {
             mark: Some(family_style(fi)),
         });
     }
-    let drawn: Vec<(usize, (f64, f64))> = (0..gs.len()).filter_map(|g| Some((g, at[g]?))).collect();
+    (series, legend)
+}
+
+/// The Pareto front over the drawn markers: its staircase (with two
+/// points or more) and its legend entry.
+fn pareto_front(at: &[Option<(f64, f64)>], cost: Cost) -> (Option<Series>, LegendEntry) {
+    let drawn: Vec<(usize, (f64, f64))> = (0..at.len()).filter_map(|g| Some((g, at[g]?))).collect();
     let pts: Vec<(f64, f64)> = drawn.iter().map(|d| d.1).collect();
     let front = super::pareto::non_dominated(&pts);
     let front_pts: Vec<(f64, f64)> = front.iter().map(|&k| pts[k]).collect();
-    let front_names: Vec<String> = front
+    let names: Vec<String> = front
         .iter()
         .map(|&k| (drawn[k].0 + 1).to_string())
         .collect();
-    if front_pts.len() > 1 {
-        series.insert(
-            0,
-            Series {
-                points: super::pareto::staircase(&front_pts),
-                styles: vec![front_style()],
-                hover: format!("Pareto front: {}", front_names.join(", ")),
-            },
-        );
-    }
-    legend.push(LegendEntry {
+    let line = (front_pts.len() > 1).then(|| Series {
+        points: super::pareto::staircase(&front_pts),
+        styles: vec![front_style()],
+        hover: format!("Pareto front: {}", names.join(", ")),
+    });
+    let entry = LegendEntry {
         label: chart::truncate(
             &format!(
                 "Pareto front ({}): nothing else needs fewer {} and reaches a lower R_K",
-                front_names.join(", "),
+                names.join(", "),
                 cost.words()
             ),
             110,
         ),
         style: front_style(),
         mark: None,
-    });
+    };
+    (line, entry)
+}
+
+/// The axes holding every marker and its bars: the cost across, `R_K`
+/// up, reaching the target; `None` when nothing can be shown.
+fn axes(marks: &[Mark], cost: Cost, tt: &str, target: Option<f64>) -> Option<(Axis, Axis)> {
     let spans = |m: &Mark, x: bool| {
         let (v, s) = if x { (m.x, m.x_span) } else { (m.y, m.y_span) };
         [v, s.map_or(v, |s| s.0), s.map_or(v, |s| s.1)]
     };
     let x = Axis::log_narrow(
-        &cost.axis(&tt),
+        &cost.axis(tt),
         marks.iter().flat_map(|m| spans(m, true)),
         0.08,
     );
@@ -458,7 +467,41 @@ pub fn frontier(view: &SweepView, cost: Cost) -> Result<String> {
         Some(t) => a.reaching(t),
         None => a,
     });
-    let (Some(x), Some(y)) = (x, y) else {
+    Some((x?, y?))
+}
+
+/// A frontier figure: one marker per group that reached the target, at
+/// the mean over seeds of `cost` and of `R_K`, with min–max bars, shaped
+/// and coloured by compressor family; each family joined in order of its
+/// parameter; the Pareto front drawn as a staircase. The groups without
+/// a marker are named in the notes.
+pub fn frontier(view: &SweepView, cost: Cost) -> Result<String> {
+    let (gs, fams) = groups_and_families(view);
+    let target = common_target(view);
+    let tt = target_text(view);
+    let title = format!(
+        "Frontier: {} to reach R_k < {tt} against the R_K reached",
+        cost.words()
+    );
+    let Placed {
+        marks,
+        at,
+        mut notes,
+    } = markers(&gs, cost);
+    if marks.is_empty() {
+        return chart::message(&title, nothing_to_place(&gs, cost, &tt, notes));
+    }
+    notes.insert(
+        0,
+        "Each marker: the mean over the seeds of one configuration, numbered as in the table; bars: smallest to largest over the seeds.".to_string(),
+    );
+    let (mut series, mut legend) = family_lines(&gs, &fams, &at);
+    let (front, front_entry) = pareto_front(&at, cost);
+    if let Some(front) = front {
+        series.insert(0, front);
+    }
+    legend.push(front_entry);
+    let Some((x, y)) = axes(&marks, cost, &tt, target) else {
         return chart::message(&title, notes);
     };
     let mut hlines = Vec::new();
