@@ -7,15 +7,21 @@
 mod accuracy;
 mod budget;
 mod chart;
+mod format;
 mod goal;
 mod hlog;
 mod html;
 mod load;
+mod markup;
 mod percentile_axis;
 mod phases;
 mod plots;
 mod seeds;
+mod spread;
+mod style;
+mod svg;
 pub mod sweep;
+mod trace;
 
 pub use load::{Run, load};
 
