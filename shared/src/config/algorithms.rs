@@ -2,8 +2,8 @@
 //! each key is checked, read into its typed [`Algorithm`]. The rule each
 //! variant builds is the other half (`algorithm::build_rule`).
 
+use super::error::{ConfigError, invalid};
 use super::schema::{ExperimentConfig, Param};
-use super::{ConfigError, invalid};
 use crate::algorithm::{Algorithm, AlgorithmKind, Params};
 use crate::compress::CompressorSpec;
 use crate::schedule::Schedule;

@@ -3,7 +3,7 @@
 //! section V). A claim names its rows; nothing is found by a name's
 //! prefix, so a user's row is judged only by a claim that names it.
 
-use super::{ConfigError, invalid};
+use super::error::{ConfigError, invalid};
 use serde::{Deserialize, Serialize};
 
 /// What a claim says of its subject.

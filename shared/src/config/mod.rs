@@ -5,77 +5,36 @@
 //! input file before anything runs; each error names the key or file.
 //!
 //! `schema` is the file format, `syntax` turns a TOML or type error into
-//! one line naming its key, `resolve` validates a config into a [`Plan`].
+//! one line naming its key, `plan` is the resolved [`Plan`] and what it
+//! answers, `resolve` validates a config into it, section by section
+//! (the sections' own keys in `algorithms`, `claims`, `dynamics`,
+//! `learning`, `network`, `optimum`); `error` and `checks` are what they
+//! all share. The modules point one way: nothing a module uses uses it.
 
 mod algorithms;
+mod checks;
 mod claims;
 mod dynamics;
+mod error;
 mod learning;
 mod network;
 mod optimum;
+mod plan;
 mod resolve;
 mod schema;
 mod syntax;
 
 pub use claims::{ClaimConfig, ClaimKind, retain_claims};
+pub use error::ConfigError;
 pub use learning::{GoalConfig, SplitConfig, SplitName};
 pub use optimum::{DEFAULT_TOLERANCE, GivenOptimum, OptimumConfig, OptimumSpec};
-
-pub use resolve::{
-    AgentInputs, AgentShare, DataSource, InitialPoints, MAX_SEEDS, Plan, ProblemSpec,
-};
+pub use plan::{AgentInputs, AgentShare, DataSource, InitialPoints, MAX_SEEDS, Plan, ProblemSpec};
 pub use schema::{
     ComputeName, Config, DelayConfig, DynamicsConfig, ExperimentConfig, GraphConfig, GraphKind,
     LinkConfig, LinkDownConfig, NetworkConfig, OracleName, PAPER_CONFIG, Param, ProblemConfig,
     ProblemKind, ReportConfig, RuntimeConfig, StragglerConfig, Target, TimeVaryingConfig,
     TimeVaryingName, WaitKind,
 };
-
-use crate::graph::GraphError;
-use crate::problem::DataError;
-use thiserror::Error;
-
-/// A config that cannot be used. Each message names the key or file.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum ConfigError {
-    /// Not valid TOML, an unknown key, or a value of the wrong type; the
-    /// message carries the line and the key.
-    #[error("{0}")]
-    Syntax(String),
-    /// A value out of range or inconsistent with another.
-    #[error("{key}: {message}")]
-    Invalid { key: String, message: String },
-    /// The graph cannot be used.
-    // Not `#[from]`: that would also make the inner error the `source`, and
-    // a report of the whole chain (`{:#}`) would print its message twice.
-    #[error("graph: {0}")]
-    Graph(GraphError),
-    /// An input file's content is wrong.
-    #[error("{0}")]
-    Data(DataError),
-    /// An input file cannot be read.
-    #[error("{path}: {message}")]
-    Io { path: String, message: String },
-}
-
-impl From<GraphError> for ConfigError {
-    fn from(e: GraphError) -> Self {
-        ConfigError::Graph(e)
-    }
-}
-
-impl From<DataError> for ConfigError {
-    fn from(e: DataError) -> Self {
-        ConfigError::Data(e)
-    }
-}
-
-pub(super) fn invalid(key: impl Into<String>, message: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid {
-        key: key.into(),
-        message: message.into(),
-    }
-}
 
 #[cfg(test)]
 mod tests;

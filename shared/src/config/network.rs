@@ -1,7 +1,7 @@
 //! `[network]` resolved into the link model's [`Network`].
 
+use super::error::{ConfigError, invalid};
 use super::schema::{ComputeName, NetworkConfig};
-use super::{ConfigError, invalid};
 use crate::graph::Graph;
 use crate::links::{Compute, Link, Network};
 use std::collections::BTreeMap;

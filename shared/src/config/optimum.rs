@@ -2,8 +2,8 @@
 //! { tolerance, starts, patience, time_budget_s }` for the search, or
 //! `x_star_file` for an `x*` given instead.
 
-use super::resolve::{positive, read};
-use super::{ConfigError, invalid};
+use super::checks::{positive, read};
+use super::error::{ConfigError, invalid};
 use crate::problem::{
     DEFAULT_PATIENCE, DEFAULT_TIME_BUDGET_S, MAX_STARTS, SearchRule, parse_x_star_csv,
 };

@@ -1,6 +1,6 @@
 //! The config file's schema: what a config may say, with its defaults.
 
-use super::ConfigError;
+use super::error::ConfigError;
 use super::syntax;
 use crate::algorithm::AlgorithmKind;
 use crate::compress::{CompressorSpec, WireFloat};
@@ -97,16 +97,16 @@ pub struct Config {
     pub experiments: Vec<ExperimentConfig>,
     /// Claims about the experiments, judged on every run.
     #[serde(rename = "claim", default, skip_serializing_if = "Vec::is_empty")]
-    pub claims: Vec<super::ClaimConfig>,
+    pub claims: Vec<super::claims::ClaimConfig>,
 }
 
 impl Config {
     /// Keeps the experiments `keep` accepts, and the claims about them
-    /// ([`super::retain_claims`]).
+    /// ([`super::claims::retain_claims`]).
     pub fn retain_experiments(&mut self, keep: impl FnMut(&ExperimentConfig) -> bool) {
         self.experiments.retain(keep);
         let names: Vec<&str> = self.experiments.iter().map(|e| e.name.as_str()).collect();
-        super::retain_claims(&mut self.claims, &names);
+        super::claims::retain_claims(&mut self.claims, &names);
     }
 }
 
@@ -155,7 +155,7 @@ pub struct ProblemConfig {
     pub x_star_file: Option<String>,
     /// The optimum search: `{ tolerance, starts }`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub optimum: Option<super::OptimumConfig>,
+    pub optimum: Option<super::optimum::OptimumConfig>,
     /// `mlp`: the widths of its tanh layers (default `[32]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hidden: Option<Vec<u64>>,

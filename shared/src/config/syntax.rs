@@ -5,7 +5,7 @@
 //! the TOML parser gives the line and column. A missing required key is
 //! named itself, with the table it is missing from.
 
-use super::ConfigError;
+use super::error::ConfigError;
 use serde::de::DeserializeOwned;
 
 /// Parses TOML text into `T`.

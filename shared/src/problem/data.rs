@@ -76,120 +76,123 @@ pub fn parse_libsvm_within(
     bound: Option<(usize, &str)>,
     loss: Loss,
 ) -> Result<LibsvmData, DataError> {
-    let dim = bound.map(|b| b.0);
     let mut lines = Vec::new();
     let mut rows: Vec<Vec<(usize, f64)>> = Vec::new();
     let mut targets = Vec::new();
     let mut max_index = 0usize;
     for (no, raw) in text.lines().enumerate() {
-        let line_no = no + 1;
+        let at = Line { file, no: no + 1 };
         let line = raw.split('#').next().unwrap_or("").trim();
         if line.is_empty() {
             continue;
         }
         let mut tokens = line.split_whitespace();
-        let label_s = tokens.next().unwrap_or("");
-        let label: f64 = label_s
-            .parse()
-            .map_err(|_| line_err(file, line_no, format!("label {label_s:?} is not a number")))?;
-        if !label.is_finite() {
-            return Err(line_err(
-                file,
-                line_no,
-                format!("label {label_s:?} is not finite"),
-            ));
-        }
-        let target = match loss {
-            Loss::Logistic => {
-                if label == 1.0 {
-                    1.0
-                } else if label == -1.0 || label == 0.0 {
-                    -1.0
-                } else {
-                    return Err(line_err(
-                        file,
-                        line_no,
-                        format!("label {label_s:?} is not ±1 or 0/1"),
-                    ));
-                }
-            }
-            Loss::Softmax | Loss::Mlp => {
-                if label.fract() != 0.0 || !(0.0..=MAX_CLASS).contains(&label) {
-                    return Err(line_err(
-                        file,
-                        line_no,
-                        format!(
-                            "label {label_s:?} is not a class: classes are the integers 0..C-1 or 1..C, C at most {MAX_CLASS}"
-                        ),
-                    ));
-                }
-                label
-            }
-            Loss::Squared | Loss::Quadratic => label,
-        };
-        let mut row = Vec::new();
-        let mut prev = 0usize;
-        for tok in tokens {
-            let (i_s, v_s) = tok
-                .split_once(':')
-                .ok_or_else(|| line_err(file, line_no, format!("{tok:?} is not index:value")))?;
-            let i: usize = i_s.parse().map_err(|_| {
-                line_err(
-                    file,
-                    line_no,
-                    format!("index {i_s:?} is not a positive integer"),
-                )
-            })?;
-            if i == 0 {
-                return Err(line_err(file, line_no, "feature indices start at 1"));
-            }
-            if i <= prev {
-                return Err(line_err(
-                    file,
-                    line_no,
-                    format!("index {i} after {prev}: indices must increase"),
-                ));
-            }
-            if let Some((d, name)) = bound
-                && i > d
-            {
-                return Err(line_err(
-                    file,
-                    line_no,
-                    format!("feature index {i} exceeds {name} = {d}"),
-                ));
-            }
-            if i > MAX_DIM {
-                return Err(line_err(
-                    file,
-                    line_no,
-                    format!("feature index {i} exceeds the largest dimension, {MAX_DIM}"),
-                ));
-            }
-            let v: f64 = v_s
-                .parse()
-                .map_err(|_| line_err(file, line_no, format!("value {v_s:?} is not a number")))?;
-            if !v.is_finite() {
-                return Err(line_err(
-                    file,
-                    line_no,
-                    format!("value {v_s:?} is not finite"),
-                ));
-            }
-            prev = i;
-            row.push((i, v));
-        }
-        max_index = max_index.max(prev);
-        lines.push(line_no);
+        let target = parse_target(tokens.next().unwrap_or(""), loss, at)?;
+        let row = parse_features(tokens, bound, at)?;
+        max_index = max_index.max(row.last().map_or(0, |&(i, _)| i));
+        lines.push(at.no);
         rows.push(row);
         targets.push(target);
     }
+    let d = bound.map_or(max_index, |b| b.0);
+    Ok(LibsvmData {
+        features: dense(&rows, d, file)?,
+        targets,
+        max_index,
+        lines,
+    })
+}
+
+/// Where in a file a sample is: its errors name the file and line.
+#[derive(Clone, Copy)]
+struct Line<'a> {
+    file: &'a str,
+    no: usize,
+}
+
+impl Line<'_> {
+    fn err(self, reason: impl Into<String>) -> DataError {
+        line_err(self.file, self.no, reason)
+    }
+}
+
+/// A sample's label as `loss` reads it: ±1 for the logistic loss, a
+/// class for a classifier, the number itself otherwise.
+fn parse_target(label_s: &str, loss: Loss, at: Line<'_>) -> Result<f64, DataError> {
+    let label: f64 = label_s
+        .parse()
+        .map_err(|_| at.err(format!("label {label_s:?} is not a number")))?;
+    if !label.is_finite() {
+        return Err(at.err(format!("label {label_s:?} is not finite")));
+    }
+    match loss {
+        Loss::Logistic if label == 1.0 => Ok(1.0),
+        Loss::Logistic if label == -1.0 || label == 0.0 => Ok(-1.0),
+        Loss::Logistic => Err(at.err(format!("label {label_s:?} is not ±1 or 0/1"))),
+        Loss::Softmax | Loss::Mlp => {
+            if label.fract() != 0.0 || !(0.0..=MAX_CLASS).contains(&label) {
+                return Err(at.err(format!(
+                    "label {label_s:?} is not a class: classes are the integers 0..C-1 or 1..C, C at most {MAX_CLASS}"
+                )));
+            }
+            Ok(label)
+        }
+        Loss::Squared | Loss::Quadratic => Ok(label),
+    }
+}
+
+/// A sample's `index:value` pairs: indices from 1, increasing, within
+/// `bound` and [`MAX_DIM`]; values finite.
+fn parse_features<'t>(
+    tokens: impl Iterator<Item = &'t str>,
+    bound: Option<(usize, &str)>,
+    at: Line<'_>,
+) -> Result<Vec<(usize, f64)>, DataError> {
+    let mut row = Vec::new();
+    let mut prev = 0usize;
+    for tok in tokens {
+        let (i_s, v_s) = tok
+            .split_once(':')
+            .ok_or_else(|| at.err(format!("{tok:?} is not index:value")))?;
+        let i: usize = i_s
+            .parse()
+            .map_err(|_| at.err(format!("index {i_s:?} is not a positive integer")))?;
+        if i == 0 {
+            return Err(at.err("feature indices start at 1"));
+        }
+        if i <= prev {
+            return Err(at.err(format!("index {i} after {prev}: indices must increase")));
+        }
+        if let Some((d, name)) = bound
+            && i > d
+        {
+            return Err(at.err(format!("feature index {i} exceeds {name} = {d}")));
+        }
+        if i > MAX_DIM {
+            return Err(at.err(format!(
+                "feature index {i} exceeds the largest dimension, {MAX_DIM}"
+            )));
+        }
+        let v: f64 = v_s
+            .parse()
+            .map_err(|_| at.err(format!("value {v_s:?} is not a number")))?;
+        if !v.is_finite() {
+            return Err(at.err(format!("value {v_s:?} is not finite")));
+        }
+        prev = i;
+        row.push((i, v));
+    }
+    Ok(row)
+}
+
+/// The sparse rows as one row-major `m × d` block, after checking that
+/// there are samples, features, and not too many values.
+fn dense(rows: &[Vec<(usize, f64)>], d: usize, file: &str) -> Result<Vec<f64>, DataError> {
     if rows.is_empty() {
         return Err(DataError::Empty {
             file: file.to_string(),
         });
     }
-    let d = dim.unwrap_or(max_index);
     if d == 0 {
         return Err(DataError::Shape {
             file: file.to_string(),
@@ -211,12 +214,7 @@ pub fn parse_libsvm_within(
             features[j * d + i - 1] = v;
         }
     }
-    Ok(LibsvmData {
-        features,
-        targets,
-        max_index,
-        lines,
-    })
+    Ok(features)
 }
 
 /// The comma-separated numbers of CSV line `no` (1-based), each finite.
