@@ -21,18 +21,16 @@
 //! its message then travels on. Each edge's term is antisymmetric, so the
 //! mean of `v` stays the mean of the gradients, which tracking needs.
 
-use super::edges::{Mixing, OwnCopies, RoundView, Side, mixing_row};
+use super::edges::{Copies, Mixing, RoundView, Shape, Side, Whose};
 use super::tracking::Tracker;
-use super::{Rule, add, all_finite};
+use super::{Rule, Step, all_finite};
 use crate::schedule::Schedule;
 
 #[derive(Debug)]
 pub(super) struct Beer {
     tracker: Tracker,
-    h_own: OwnCopies,
-    h: Vec<Vec<f64>>,
-    s_own: OwnCopies,
-    s: Vec<Vec<f64>>,
+    h: Copies,
+    s: Copies,
     mix: Vec<f64>,
     w: Vec<f64>,
     eta: Schedule,
@@ -40,21 +38,12 @@ pub(super) struct Beer {
 }
 
 impl Beer {
-    pub(super) fn new(
-        d: usize,
-        w: Vec<f64>,
-        changing: bool,
-        eta: Schedule,
-        gamma: Schedule,
-    ) -> Self {
-        let n = w.len();
+    pub(super) fn new(at: Shape, w: Vec<f64>, eta: Schedule, gamma: Schedule) -> Self {
         Self {
-            tracker: Tracker::new(d),
-            h_own: OwnCopies::new(d, n, changing),
-            h: super::vecs(n, d),
-            s_own: OwnCopies::new(d, n, changing),
-            s: super::vecs(n, d),
-            mix: vec![0.0; d],
+            tracker: Tracker::new(at.d),
+            h: Copies::new(at),
+            s: Copies::new(at),
+            mix: vec![0.0; at.d],
             w,
             eta,
             gamma,
@@ -64,8 +53,8 @@ impl Beer {
     /// The message on `side`: `x − h`, then `v − s`.
     fn message_on(&self, side: Side, x: &[f64], out: &mut [f64]) {
         let (to_h, to_s) = out.split_at_mut(x.len());
-        super::sub(to_h, x, self.h_own.get(side));
-        super::sub(to_s, &self.tracker.v, self.s_own.get(side));
+        super::sub(to_h, x, self.h.own.get(side));
+        super::sub(to_s, &self.tracker.v, self.s.own.get(side));
     }
 }
 
@@ -80,14 +69,14 @@ impl Rule for Beer {
 
     fn before_gradient(&mut self, t: u64, x: &mut [f64], round: Option<&RoundView>) {
         let by = Mixing::of(&self.w, round);
-        mixing_row(&mut self.mix, &self.h_own, &self.h, by);
+        self.h.mixing_row(&mut self.mix, by);
         let (gamma, eta) = (self.gamma.at(t), self.eta.at(t));
         self.tracker.descend(x, &self.mix, gamma, eta);
     }
 
     fn gradient_taken(&mut self, t: u64, g: &[f64], round: Option<&RoundView>) {
         let by = Mixing::of(&self.w, round);
-        mixing_row(&mut self.mix, &self.s_own, &self.s, by);
+        self.s.mixing_row(&mut self.mix, by);
         self.tracker.update(&self.mix, self.gamma.at(t), g);
     }
 
@@ -95,25 +84,13 @@ impl Rule for Beer {
         self.message_on(Side::Shared, x, out);
     }
 
-    fn absorb_own(&mut self, _t: u64, side: Side, q: &[f64]) {
+    fn absorb(&mut self, _t: u64, whose: Whose, q: &[f64]) {
         let (qh, qs) = q.split_at(q.len() / 2);
-        add(self.h_own.get_mut(side), qh);
-        add(self.s_own.get_mut(side), qs);
+        self.h.add(whose, qh);
+        self.s.add(whose, qs);
     }
 
-    fn absorb(&mut self, _t: u64, slot: usize, q: &[f64]) {
-        let (qh, qs) = q.split_at(q.len() / 2);
-        add(&mut self.h[slot], qh);
-        add(&mut self.s[slot], qs);
-    }
-
-    fn step(
-        &mut self,
-        _t: u64,
-        _x: &mut [f64],
-        _g: &[f64],
-        _round: Option<&RoundView>,
-    ) -> Option<&'static str> {
+    fn step(&mut self, _: Step<'_>) -> Option<&'static str> {
         (!all_finite(&self.tracker.v)).then_some("the tracker v")
     }
 
@@ -122,8 +99,8 @@ impl Rule for Beer {
     }
 
     fn split(&mut self, slot: usize) {
-        self.h_own.split(slot);
-        self.s_own.split(slot);
+        self.h.split(slot);
+        self.s.split(slot);
     }
 
     fn edge_message(&mut self, _t: u64, slot: usize, x: &[f64], out: &mut [f64]) {

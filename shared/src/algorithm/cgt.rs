@@ -25,9 +25,9 @@
 //! edges, each edge's term antisymmetric, so the mean of `y` stays the
 //! mean of the gradients.
 
-use super::edges::{Mixing, OwnCopies, RoundView, Side, mixing_row};
+use super::edges::{Mixing, RoundView, Shape, Side, Tracked, Whose};
 use super::tracking::Tracker;
-use super::{Rule, all_finite, reconstruct_and_track};
+use super::{Rule, Step, all_finite};
 use crate::schedule::Schedule;
 
 /// C-GT's parameters.
@@ -44,14 +44,10 @@ pub(super) struct Gains {
 pub(super) struct CGt {
     /// The tracker `y`.
     tracker: Tracker,
-    hx_own: OwnCopies,
-    hx: Vec<Vec<f64>>,
-    hy_own: OwnCopies,
-    hy: Vec<Vec<f64>>,
-    xhat_own: OwnCopies,
-    xhat: Vec<Vec<f64>>,
-    yhat_own: OwnCopies,
-    yhat: Vec<Vec<f64>>,
+    /// `h^x` and `x̂`.
+    hx: Tracked,
+    /// `h^y` and `ŷ`.
+    hy: Tracked,
     mix: Vec<f64>,
     /// The last round's mixing row of `ŷ`, for its `y` update.
     mix_y: Vec<f64>,
@@ -60,21 +56,13 @@ pub(super) struct CGt {
 }
 
 impl CGt {
-    pub(super) fn new(d: usize, w: Vec<f64>, changing: bool, p: Gains) -> Self {
-        let n = w.len();
-        let own = || OwnCopies::new(d, n, changing);
+    pub(super) fn new(at: Shape, w: Vec<f64>, p: Gains) -> Self {
         Self {
-            tracker: Tracker::new(d),
-            hx_own: own(),
-            hx: super::vecs(n, d),
-            hy_own: own(),
-            hy: super::vecs(n, d),
-            xhat_own: own(),
-            xhat: super::vecs(n, d),
-            yhat_own: own(),
-            yhat: super::vecs(n, d),
-            mix: vec![0.0; d],
-            mix_y: vec![0.0; d],
+            tracker: Tracker::new(at.d),
+            hx: Tracked::new(at),
+            hy: Tracked::new(at),
+            mix: vec![0.0; at.d],
+            mix_y: vec![0.0; at.d],
             w,
             p,
         }
@@ -83,8 +71,8 @@ impl CGt {
     /// The message on `side`: `x − h^x`, then `y − h^y`.
     fn message_on(&self, side: Side, x: &[f64], out: &mut [f64]) {
         let (to_x, to_y) = out.split_at_mut(x.len());
-        super::sub(to_x, x, self.hx_own.get(side));
-        super::sub(to_y, &self.tracker.v, self.hy_own.get(side));
+        super::sub(to_x, x, self.hx.h.own.get(side));
+        super::sub(to_y, &self.tracker.v, self.hy.h.own.get(side));
     }
 }
 
@@ -103,33 +91,18 @@ impl Rule for CGt {
         self.message_on(Side::Shared, x, out);
     }
 
-    fn absorb_own(&mut self, t: u64, side: Side, q: &[f64]) {
+    fn absorb(&mut self, t: u64, whose: Whose, q: &[f64]) {
         let (qx, qy) = q.split_at(q.len() / 2);
-        let (ax, ay) = (self.p.alpha_x.at(t), self.p.alpha_y.at(t));
-        let (xhat, hx) = (self.xhat_own.get_mut(side), self.hx_own.get_mut(side));
-        reconstruct_and_track(xhat, hx, qx, ax);
-        let (yhat, hy) = (self.yhat_own.get_mut(side), self.hy_own.get_mut(side));
-        reconstruct_and_track(yhat, hy, qy, ay);
+        self.hx.absorb(whose, qx, self.p.alpha_x.at(t));
+        self.hy.absorb(whose, qy, self.p.alpha_y.at(t));
     }
 
-    fn absorb(&mut self, t: u64, slot: usize, q: &[f64]) {
-        let (qx, qy) = q.split_at(q.len() / 2);
-        let (ax, ay) = (self.p.alpha_x.at(t), self.p.alpha_y.at(t));
-        reconstruct_and_track(&mut self.xhat[slot], &mut self.hx[slot], qx, ax);
-        reconstruct_and_track(&mut self.yhat[slot], &mut self.hy[slot], qy, ay);
-    }
-
-    fn step(
-        &mut self,
-        t: u64,
-        x: &mut [f64],
-        _g: &[f64],
-        round: Option<&RoundView>,
-    ) -> Option<&'static str> {
+    fn step(&mut self, s: Step<'_>) -> Option<&'static str> {
+        let Step { t, x, round, .. } = s;
         // x − γ_x (I − W) x̂ − η y = x + γ_x mix − η y
         let by = Mixing::of(&self.w, round);
-        mixing_row(&mut self.mix, &self.xhat_own, &self.xhat, by);
-        mixing_row(&mut self.mix_y, &self.yhat_own, &self.yhat, by);
+        self.hx.hat.mixing_row(&mut self.mix, by);
+        self.hy.hat.mixing_row(&mut self.mix_y, by);
         let (gamma, eta) = (self.p.gamma_x.at(t), self.p.eta.at(t));
         self.tracker.descend(x, &self.mix, gamma, eta);
         (!all_finite(&self.tracker.v)).then_some("the tracker y")
@@ -140,8 +113,8 @@ impl Rule for CGt {
     }
 
     fn split(&mut self, slot: usize) {
-        self.hx_own.split(slot);
-        self.hy_own.split(slot);
+        self.hx.split(slot);
+        self.hy.split(slot);
     }
 
     fn edge_message(&mut self, _t: u64, slot: usize, x: &[f64], out: &mut [f64]) {

@@ -12,14 +12,13 @@
 //! agent's trigger with `c_k = c_t η_t²`. With `H = 1` it is Choco-SGD to
 //! the bit.
 
-use super::edges::{OwnCopies, RoundView, Side};
-use super::{Rule, add};
+use super::edges::{Copies, Shape, Side, Whose};
+use super::{Rule, Step};
 use crate::schedule::Schedule;
 
 #[derive(Debug)]
 pub(super) struct Choco {
-    xhat_own: OwnCopies,
-    xhat: Vec<Vec<f64>>,
+    xhat: Copies,
     x_half: Vec<f64>,
     w: Vec<f64>,
     eta: Schedule,
@@ -27,17 +26,10 @@ pub(super) struct Choco {
 }
 
 impl Choco {
-    pub(super) fn new(
-        d: usize,
-        w: Vec<f64>,
-        changing: bool,
-        eta: Schedule,
-        gamma: Schedule,
-    ) -> Self {
+    pub(super) fn new(at: Shape, w: Vec<f64>, eta: Schedule, gamma: Schedule) -> Self {
         Self {
-            xhat_own: OwnCopies::new(d, w.len(), changing),
-            xhat: super::vecs(w.len(), d),
-            x_half: vec![0.0; d],
+            xhat: Copies::new(at),
+            x_half: vec![0.0; at.d],
             w,
             eta,
             gamma,
@@ -58,36 +50,27 @@ impl Rule for Choco {
         for ((h, xs), gs) in self.x_half.iter_mut().zip(x).zip(g) {
             *h = xs - eta * gs;
         }
-        super::sub(out, &self.x_half, self.xhat_own.shared());
+        super::sub(out, &self.x_half, self.xhat.own.shared());
     }
 
-    fn absorb_own(&mut self, _t: u64, side: Side, q: &[f64]) {
-        add(self.xhat_own.get_mut(side), q);
+    fn absorb(&mut self, _t: u64, whose: Whose, q: &[f64]) {
+        self.xhat.add(whose, q);
     }
 
-    fn absorb(&mut self, _t: u64, slot: usize, q: &[f64]) {
-        add(&mut self.xhat[slot], q);
-    }
-
-    fn step(
-        &mut self,
-        t: u64,
-        x: &mut [f64],
-        _g: &[f64],
-        round: Option<&RoundView>,
-    ) -> Option<&'static str> {
+    fn step(&mut self, s: Step<'_>) -> Option<&'static str> {
+        let Step { t, x, round, .. } = s;
         let gamma = self.gamma.at(t);
         x.copy_from_slice(&self.x_half);
         match round {
             None => {
-                for (y, w) in self.xhat.iter().zip(&self.w) {
-                    Self::mix_in(x, gamma * w, y, self.xhat_own.shared());
+                for (y, w) in self.xhat.nb.iter().zip(&self.w) {
+                    Self::mix_in(x, gamma * w, y, self.xhat.own.shared());
                 }
             }
             Some(r) => {
                 for s in r.up_slots() {
                     let c = gamma * r.weights[s];
-                    Self::mix_in(x, c, &self.xhat[s], self.xhat_own.on(r, s));
+                    Self::mix_in(x, c, &self.xhat.nb[s], self.xhat.own.on(r, s));
                 }
             }
         }
@@ -99,10 +82,10 @@ impl Rule for Choco {
     }
 
     fn split(&mut self, slot: usize) {
-        self.xhat_own.split(slot);
+        self.xhat.split(slot);
     }
 
     fn edge_message(&mut self, _t: u64, slot: usize, _x: &[f64], out: &mut [f64]) {
-        super::sub(out, &self.x_half, self.xhat_own.get(Side::Edge(slot)));
+        super::sub(out, &self.x_half, self.xhat.own.get(Side::Edge(slot)));
     }
 }

@@ -7,92 +7,40 @@
 //! changing graph an edge that misses a round keeps its own `x^c_{i→j}`
 //! ([`super::edges`]).
 
-use super::edges::{OwnCopies, RoundView, Side};
-use super::{Rule, all_finite, laplacian_row, primal_dual_update, reconstruct_and_track, sub};
+use super::edges::{Shape, Side, Tracked, Whose};
+use super::primal_dual::{Gains, PrimalDual};
+use super::{Rule, Step, sub};
 use crate::schedule::Schedule;
 
 #[derive(Debug)]
 pub(super) struct CpSgd {
-    v: Vec<f64>,
-    xc_own: OwnCopies,
-    xhat_own: OwnCopies,
-    xc: Vec<Vec<f64>>,
-    xhat: Vec<Vec<f64>>,
-    lap: Vec<f64>,
-    eta: Schedule,
-    gamma: Schedule,
-    omega: Schedule,
+    /// `x^c` and `x̂`.
+    xc: Tracked,
+    pd: PrimalDual,
     alpha_x: Schedule,
 }
 
 impl CpSgd {
-    pub(super) fn new(
-        d: usize,
-        degree: usize,
-        changing: bool,
-        eta: Schedule,
-        gamma: Schedule,
-        omega: Schedule,
-        alpha_x: Schedule,
-    ) -> Self {
+    pub(super) fn new(at: Shape, p: Gains, alpha_x: Schedule) -> Self {
         Self {
-            v: vec![0.0; d],
-            xc_own: OwnCopies::new(d, degree, changing),
-            xhat_own: OwnCopies::new(d, degree, changing),
-            xc: super::vecs(degree, d),
-            xhat: super::vecs(degree, d),
-            lap: vec![0.0; d],
-            eta,
-            gamma,
-            omega,
+            xc: Tracked::new(at),
+            pd: PrimalDual::new(at.d, p),
             alpha_x,
         }
-    }
-
-    /// The update from this round's Laplacian term `lap`.
-    fn update(&mut self, t: u64, x: &mut [f64], g: &[f64]) -> Option<&'static str> {
-        let (eta, gamma, omega) = (self.eta.at(t), self.gamma.at(t), self.omega.at(t));
-        primal_dual_update(x, &mut self.v, &self.lap, g, eta, gamma, omega);
-        (!all_finite(&self.v)).then_some("the dual variable v")
     }
 }
 
 impl Rule for CpSgd {
     fn message(&mut self, _t: u64, x: &[f64], _g: &[f64], out: &mut [f64]) {
-        sub(out, x, self.xc_own.shared());
+        sub(out, x, self.xc.h.own.shared());
     }
 
-    fn absorb_own(&mut self, t: u64, side: Side, q: &[f64]) {
-        let (xhat, xc) = (self.xhat_own.get_mut(side), self.xc_own.get_mut(side));
-        reconstruct_and_track(xhat, xc, q, self.alpha_x.at(t));
+    fn absorb(&mut self, t: u64, whose: Whose, q: &[f64]) {
+        self.xc.absorb(whose, q, self.alpha_x.at(t));
     }
 
-    fn absorb(&mut self, t: u64, slot: usize, q: &[f64]) {
-        let (xhat, xc) = (&mut self.xhat[slot], &mut self.xc[slot]);
-        reconstruct_and_track(xhat, xc, q, self.alpha_x.at(t));
-    }
-
-    fn step(
-        &mut self,
-        t: u64,
-        x: &mut [f64],
-        g: &[f64],
-        round: Option<&RoundView>,
-    ) -> Option<&'static str> {
-        match round {
-            None => laplacian_row(&mut self.lap, self.xhat_own.shared(), &self.xhat),
-            Some(r) => {
-                // edge-wise, antisymmetric over each edge: Σ_i lap_i = 0
-                self.lap.fill(0.0);
-                for s in r.up_slots() {
-                    let own = self.xhat_own.on(r, s);
-                    for ((l, o), y) in self.lap.iter_mut().zip(own).zip(&self.xhat[s]) {
-                        *l += o - y;
-                    }
-                }
-            }
-        }
-        self.update(t, x, g)
+    fn step(&mut self, s: Step<'_>) -> Option<&'static str> {
+        self.pd.update(s, &self.xc.hat)
     }
 
     fn per_edge(&self) -> bool {
@@ -100,10 +48,10 @@ impl Rule for CpSgd {
     }
 
     fn split(&mut self, slot: usize) {
-        self.xc_own.split(slot);
+        self.xc.split(slot);
     }
 
     fn edge_message(&mut self, _t: u64, slot: usize, x: &[f64], out: &mut [f64]) {
-        sub(out, x, self.xc_own.get(Side::Edge(slot)));
+        sub(out, x, self.xc.h.own.get(Side::Edge(slot)));
     }
 }

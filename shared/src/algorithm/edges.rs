@@ -9,7 +9,7 @@
 //!
 //! Every rule with references sends increments against references that
 //! both ends track (CP-SGD's `x^c`, Choco's `x̂`, LEAD's `h`, BEER's `h`
-//! and `s`, C-GT's `h^x` and `h^y`; `copies::OwnCopies`). If the receiver simply
+//! and `s`, C-GT's `h^x` and `h^y`; `copies::Copies`). If the receiver simply
 //! missed an increment, its copy would drift from the sender's for good and
 //! the dual sums (CP-SGD, LEAD) or the trackers' means (BEER, C-GT) would
 //! be lost. So every edge has its own references: while the edge has been up in every round they coincide with
@@ -20,13 +20,13 @@
 //! edge's messages are its own: `C(x_i − x^c_{i→j})`, encoded for that
 //! neighbour alone. Both ends therefore always hold the same copies, and
 //! every mixing term is written edge-wise (CP-SGD's Laplacian
-//! `Σ_{j up} (x̂_{i→j} − x̂_{j→i})`, the others' `copies::mixing_row`), which is
+//! `Σ_{j up} (x̂_{i→j} − x̂_{j→i})`, the others' `copies::Copies::mixing_row`), which is
 //! antisymmetric over each edge: the dual sums stay exactly zero.
 
 use crate::dynamics::RoundGraph;
 
 mod copies;
-pub(super) use copies::{Mixing, OwnCopies, Side, mixing_row};
+pub(super) use copies::{Copies, Mixing, Shape, Side, Tracked, Whose};
 
 /// Round `t` as the step sees it.
 #[derive(Debug, Clone, Copy)]

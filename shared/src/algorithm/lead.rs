@@ -20,8 +20,8 @@
 //! edges with the round's weights, edge-wise antisymmetric, so `Σ_i d_i`
 //! stays zero, as the fixed point `x*` needs.
 
-use super::edges::{Mixing, OwnCopies, RoundView, Side, mixing_row};
-use super::{Rule, all_finite, reconstruct_and_track};
+use super::edges::{Mixing, Shape, Side, Tracked, Whose};
+use super::{Rule, Step, all_finite};
 use crate::schedule::Schedule;
 
 #[derive(Debug)]
@@ -29,10 +29,8 @@ pub(super) struct Lead {
     dual: Vec<f64>,
     /// This round's `y = x − η g − η d`, which every message is taken from.
     y: Vec<f64>,
-    h_own: OwnCopies,
-    h: Vec<Vec<f64>>,
-    yhat_own: OwnCopies,
-    yhat: Vec<Vec<f64>>,
+    /// `h` and `ŷ`.
+    tracked: Tracked,
     mix: Vec<f64>,
     w: Vec<f64>,
     eta: Schedule,
@@ -42,22 +40,17 @@ pub(super) struct Lead {
 
 impl Lead {
     pub(super) fn new(
-        d: usize,
+        at: Shape,
         w: Vec<f64>,
-        changing: bool,
         eta: Schedule,
         gamma: Schedule,
         alpha: Schedule,
     ) -> Self {
-        let n = w.len();
         Self {
-            dual: vec![0.0; d],
-            y: vec![0.0; d],
-            h_own: OwnCopies::new(d, n, changing),
-            h: super::vecs(n, d),
-            yhat_own: OwnCopies::new(d, n, changing),
-            yhat: super::vecs(n, d),
-            mix: vec![0.0; d],
+            dual: vec![0.0; at.d],
+            y: vec![0.0; at.d],
+            tracked: Tracked::new(at),
+            mix: vec![0.0; at.d],
             w,
             eta,
             gamma,
@@ -72,29 +65,19 @@ impl Rule for Lead {
         for (((ys, xs), gs), ds) in self.y.iter_mut().zip(x).zip(g).zip(&self.dual) {
             *ys = xs - eta * gs - eta * ds;
         }
-        super::sub(out, &self.y, self.h_own.shared());
+        super::sub(out, &self.y, self.tracked.h.own.shared());
     }
 
-    fn absorb_own(&mut self, t: u64, side: Side, q: &[f64]) {
-        let (yhat, h) = (self.yhat_own.get_mut(side), self.h_own.get_mut(side));
-        reconstruct_and_track(yhat, h, q, self.alpha.at(t));
+    fn absorb(&mut self, t: u64, whose: Whose, q: &[f64]) {
+        self.tracked.absorb(whose, q, self.alpha.at(t));
     }
 
-    fn absorb(&mut self, t: u64, slot: usize, q: &[f64]) {
-        reconstruct_and_track(&mut self.yhat[slot], &mut self.h[slot], q, self.alpha.at(t));
-    }
-
-    fn step(
-        &mut self,
-        t: u64,
-        x: &mut [f64],
-        g: &[f64],
-        round: Option<&RoundView>,
-    ) -> Option<&'static str> {
+    fn step(&mut self, s: Step<'_>) -> Option<&'static str> {
+        let Step { t, x, g, round } = s;
         let eta = self.eta.at(t);
         // d + γ/(2η) (I − W) ŷ = d − γ/(2η) mix
         let by = Mixing::of(&self.w, round);
-        mixing_row(&mut self.mix, &self.yhat_own, &self.yhat, by);
+        self.tracked.hat.mixing_row(&mut self.mix, by);
         let c = self.gamma.at(t) / (2.0 * eta);
         for (ds, m) in self.dual.iter_mut().zip(&self.mix) {
             *ds -= c * m;
@@ -110,10 +93,10 @@ impl Rule for Lead {
     }
 
     fn split(&mut self, slot: usize) {
-        self.h_own.split(slot);
+        self.tracked.split(slot);
     }
 
     fn edge_message(&mut self, _t: u64, slot: usize, _x: &[f64], out: &mut [f64]) {
-        super::sub(out, &self.y, self.h_own.get(Side::Edge(slot)));
+        super::sub(out, &self.y, self.tracked.h.own.get(Side::Edge(slot)));
     }
 }

@@ -3,20 +3,16 @@
 //! communicates, every neighbour's absorb, the step): what they send,
 //! what a silent round counts, and that each converges as its paper says.
 
-use crate::config::{Config, Plan};
+use super::test_support::{F64, exact};
 use crate::engine::{Instance, run_experiment};
 use crate::metrics::TraceRow;
 use crate::wire::HEADER_LEN;
 use std::ops::ControlFlow;
 
-/// The paper problem with exact gradients and `experiments`.
+/// The paper problem with exact gradients, f64 on the wire, and
+/// `experiments`.
 fn instance(rounds: u64, experiments: &str) -> Instance {
-    let c = Config::parse(&format!(
-        "rounds = {rounds}\nseed = 1\nwire_float = \"f64\"\n\n[problem]\nkind = \"logistic-nonconvex\"\n\
-         dim = 10\nsamples_per_agent = 200\nnoise_variance = 0.0\n\n[graph]\nkind = \"paper\"\n\n{experiments}"
-    ))
-    .unwrap();
-    Instance::new(Plan::resolve(c).unwrap()).unwrap()
+    exact(F64, rounds, "kind = \"paper\"", experiments)
 }
 
 /// One round's figures of the loop.

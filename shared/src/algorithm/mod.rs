@@ -37,9 +37,11 @@ mod choco;
 mod cpsgd;
 mod dsgd;
 pub mod edges;
+mod iterate;
 mod lead;
 mod params;
 mod pdsgd;
+mod primal_dual;
 pub mod theory;
 mod tracking;
 
@@ -51,7 +53,7 @@ use crate::graph::Graph;
 use crate::problem::{LocalProblem, Oracle, OracleKind};
 use crate::rng::{self, Purpose, Rng};
 use crate::schedule::Schedule;
-use edges::{RoundView, Side};
+use edges::{RoundView, Side, Whose};
 use std::sync::Arc;
 use thiserror::Error;
 
@@ -88,18 +90,11 @@ pub enum StepError {
 trait Rule: Send + std::fmt::Debug {
     /// The vector to compress and send at iteration `t` into `out`.
     fn message(&mut self, t: u64, x: &[f64], g: &[f64], out: &mut [f64]);
-    /// Fold in the agent's own decoded message, sent on `side`.
-    fn absorb_own(&mut self, t: u64, side: Side, q: &[f64]);
-    /// Fold in neighbour `slot`'s decoded message.
-    fn absorb(&mut self, t: u64, slot: usize, q: &[f64]);
+    /// Fold in a decoded message: the agent's own, sent on a side, or a
+    /// neighbour's; both ends fold it in alike.
+    fn absorb(&mut self, t: u64, whose: Whose, q: &[f64]);
     /// `x_t → x_{t+1}`; returns the name of a non-finite state, if any.
-    fn step(
-        &mut self,
-        t: u64,
-        x: &mut [f64],
-        g: &[f64],
-        round: Option<&RoundView>,
-    ) -> Option<&'static str>;
+    fn step(&mut self, s: Step<'_>) -> Option<&'static str>;
 
     /// Whether it takes one gradient at `x_0` before round 0.
     fn needs_initial_gradient(&self) -> bool {
@@ -125,6 +120,16 @@ trait Rule: Send + std::fmt::Debug {
     /// The vector to compress for split edge `slot`, after
     /// [`Rule::message`] of the same round.
     fn edge_message(&mut self, _t: u64, _slot: usize, _x: &[f64], _out: &mut [f64]) {}
+}
+
+/// Round `t`'s update as a rule makes it: the iterate `x_t` to move to
+/// `x_{t+1}`, the round's gradient `g`, and `round`, `Some` on a graph
+/// that changes.
+struct Step<'a> {
+    t: u64,
+    x: &'a mut [f64],
+    g: &'a [f64],
+    round: Option<&'a RoundView<'a>>,
 }
 
 /// One agent of one experiment.
@@ -199,41 +204,39 @@ fn build_rule(s: &AgentSetup<'_>, d: usize) -> Box<dyn Rule> {
             .map(|&j| s.graph.metropolis_weight(s.id, j))
             .collect()
     };
-    let changing = s.changing_graph;
+    let at = edges::Shape {
+        d,
+        degree: nb.len(),
+        changing: s.changing_graph,
+    };
     match s.spec.params.algorithm {
         Algorithm::CpSgd {
             eta,
             gamma,
             omega,
             alpha_x,
-        } => Box::new(cpsgd::CpSgd::new(
-            d,
-            nb.len(),
-            changing,
-            eta,
-            gamma,
-            omega,
-            alpha_x,
-        )),
-        Algorithm::PdSgd { eta, gamma, omega } => {
-            Box::new(pdsgd::PdSgd::new(d, nb.len(), eta, gamma, omega))
+        } => {
+            let p = primal_dual::Gains { eta, gamma, omega };
+            Box::new(cpsgd::CpSgd::new(at, p, alpha_x))
         }
-        Algorithm::Dsgd { eta } => Box::new(dsgd::Dsgd::new(
-            d,
-            weights(),
-            s.graph.metropolis_self_weight(s.id),
-            eta,
-        )),
+        Algorithm::PdSgd { eta, gamma, omega } => {
+            let p = primal_dual::Gains { eta, gamma, omega };
+            let step = primal_dual::PrimalDual::new(d, p);
+            Box::new(iterate::SendsIterate::new(at, step))
+        }
+        Algorithm::Dsgd { eta } => {
+            let w_self = s.graph.metropolis_self_weight(s.id);
+            let step = dsgd::Dsgd::new(weights(), w_self, eta);
+            Box::new(iterate::SendsIterate::new(at, step))
+        }
         // SPARQ-SGD's rounds without messages are the agent's
         Algorithm::ChocoSgd { eta, gamma } | Algorithm::SparqSgd { eta, gamma, .. } => {
-            Box::new(choco::Choco::new(d, weights(), changing, eta, gamma))
+            Box::new(choco::Choco::new(at, weights(), eta, gamma))
         }
         Algorithm::Lead { eta, gamma, alpha } => {
-            Box::new(lead::Lead::new(d, weights(), changing, eta, gamma, alpha))
+            Box::new(lead::Lead::new(at, weights(), eta, gamma, alpha))
         }
-        Algorithm::Beer { eta, gamma } => {
-            Box::new(beer::Beer::new(d, weights(), changing, eta, gamma))
-        }
+        Algorithm::Beer { eta, gamma } => Box::new(beer::Beer::new(at, weights(), eta, gamma)),
         Algorithm::CGt {
             eta,
             gamma_x,
@@ -241,9 +244,8 @@ fn build_rule(s: &AgentSetup<'_>, d: usize) -> Box<dyn Rule> {
             alpha_x,
             alpha_y,
         } => Box::new(cgt::CGt::new(
-            d,
+            at,
             weights(),
-            changing,
             cgt::Gains {
                 eta,
                 gamma_x,
@@ -439,7 +441,7 @@ impl Agent {
             self.prepare_message();
         }
         self.encode_work(out)?;
-        self.rule.absorb_own(self.t, Side::Shared, &self.q);
+        self.rule.absorb(self.t, Whose::Own(Side::Shared), &self.q);
         Ok(())
     }
 
@@ -453,7 +455,8 @@ impl Agent {
                 .edge_message(self.t, slot, &self.x, &mut self.work);
         }
         self.encode_work(out)?;
-        self.rule.absorb_own(self.t, Side::Edge(slot), &self.q);
+        self.rule
+            .absorb(self.t, Whose::Own(Side::Edge(slot)), &self.q);
         Ok(())
     }
 
@@ -525,7 +528,7 @@ impl Agent {
     /// neighbour stays as it is, as the sender's own copy does.
     pub fn absorb(&mut self, slot: usize, payload: &[u8]) -> Result<(), DecodeError> {
         self.decode_into_q(payload)?;
-        self.rule.absorb(self.t, slot, &self.q);
+        self.rule.absorb(self.t, Whose::Neighbour(slot), &self.q);
         Ok(())
     }
 
@@ -545,7 +548,12 @@ impl Agent {
                 r.prepared = false;
                 r.view()
             });
-            self.rule.step(self.t, &mut self.x, &self.g, round.as_ref())
+            self.rule.step(Step {
+                t: self.t,
+                x: &mut self.x,
+                g: &self.g,
+                round: round.as_ref(),
+            })
         };
         if let Some(what) = bad {
             return Err(StepError::Diverged {
@@ -594,51 +602,10 @@ fn add(h: &mut [f64], q: &[f64]) {
     }
 }
 
-/// `hat = h + q`, `h += α q`: a reference `h` both ends track, and the
-/// vector `hat` the message reconstructs (LEAD's `COMM`, C-GT's).
-#[inline]
-fn reconstruct_and_track(hat: &mut [f64], h: &mut [f64], q: &[f64], alpha: f64) {
-    for ((r, c), qs) in hat.iter_mut().zip(h.iter_mut()).zip(q) {
-        *r = *c + qs;
-        *c += alpha * qs;
-    }
-}
-
-/// `lap = deg · own − Σ_slots nb[slot]`, slots in order: `Σ_j L_ij y_j`.
-#[inline]
-fn laplacian_row(lap: &mut [f64], own: &[f64], nb: &[Vec<f64>]) {
-    let deg = nb.len() as f64;
-    for (l, o) in lap.iter_mut().zip(own) {
-        *l = deg * o;
-    }
-    for y in nb {
-        for (l, v) in lap.iter_mut().zip(y) {
-            *l -= v;
-        }
-    }
-}
-
-/// The primal–dual update shared by CP-SGD and PD-SGD:
-/// `x ← x − η(γ lap + ω v + g)`, `v ← v + ηω lap`.
-#[inline]
-fn primal_dual_update(
-    x: &mut [f64],
-    v: &mut [f64],
-    lap: &[f64],
-    g: &[f64],
-    eta: f64,
-    gamma: f64,
-    omega: f64,
-) {
-    let eo = eta * omega;
-    for (((xs, vs), l), gs) in x.iter_mut().zip(v.iter_mut()).zip(lap).zip(g) {
-        *xs -= eta * (gamma * l + omega * *vs + gs);
-        *vs += eo * l;
-    }
-}
-
 #[cfg(test)]
 mod method_tests;
+#[cfg(test)]
+mod test_support;
 #[cfg(test)]
 mod tests;
 #[cfg(test)]

@@ -1,11 +1,10 @@
 //! Event-triggered sending: a suppressed message is its header alone and
 //! moves no copy at either end; a trigger of scale 0 is no trigger.
 
-use crate::config::{Config, Plan};
-use crate::engine::{Instance, run_experiment};
+use super::test_support::{each_trace, exact};
+use crate::engine::Instance;
 use crate::metrics::TraceRow;
 use crate::wire::HEADER_LEN;
-use std::ops::ControlFlow;
 
 /// CP-SGD (Top-2) and Choco-SGD (Top-2) with `trigger` (TOML, or empty).
 fn experiments(trigger: &str) -> String {
@@ -23,27 +22,12 @@ fn experiments(trigger: &str) -> String {
     )
 }
 
-/// The paper's problem with exact gradients on `graph` (with `extra`).
+/// The paper's problem with exact gradients on `graph` (with `extra`):
+/// the instance and every experiment's rows.
 fn run(rounds: u64, graph: &str, extra: &str, trigger: &str) -> (Instance, Vec<Vec<TraceRow>>) {
-    let c = Config::parse(&format!(
-        "rounds = {rounds}\nseed = 1\n\n[problem]\nkind = \"logistic-nonconvex\"\n\
-         dim = 10\nsamples_per_agent = 200\nnoise_variance = 0.0\n\n[graph]\n{graph}\n\
-         {extra}\n{}",
-        experiments(trigger)
-    ))
-    .unwrap();
-    let inst = Instance::new(Plan::resolve(c).unwrap()).unwrap();
-    let traces = (0..inst.plan.experiments.len())
-        .map(|e| {
-            let mut rows = Vec::new();
-            run_experiment(&inst, e, &mut |r| {
-                rows.push(*r);
-                ControlFlow::Continue(())
-            })
-            .unwrap();
-            rows
-        })
-        .collect();
+    let rest = format!("{extra}\n{}", experiments(trigger));
+    let inst = exact("", rounds, graph, &rest);
+    let traces = each_trace(&inst, |r| *r);
     (inst, traces)
 }
 

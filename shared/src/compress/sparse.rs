@@ -102,6 +102,35 @@ impl SparseFormat {
     }
 }
 
+/// The [`Compressor`] methods both sparsifiers answer from their format
+/// `self.fmt`: its shape, `(r, φ) = (1, k/d)`, and decoding.
+macro_rules! sparse_format_answers {
+    () => {
+        fn dim(&self) -> usize {
+            self.fmt.d
+        }
+        fn wire_float(&self) -> WireFloat {
+            self.fmt.wire
+        }
+        fn payload_len(&self) -> usize {
+            self.fmt.payload_len()
+        }
+        fn nominal_bits(&self) -> u64 {
+            self.fmt.nominal_bits()
+        }
+        fn contraction(&self) -> Contraction {
+            Contraction {
+                r: 1.0,
+                phi: self.fmt.k as f64 / self.fmt.d as f64,
+            }
+        }
+        fn decode(&self, bytes: &[u8], out: &mut [f64]) -> Result<(), DecodeError> {
+            check_decode_args(self, bytes, out)?;
+            self.fmt.read(bytes, out)
+        }
+    };
+}
+
 /// Top-k: keeps the `k` coordinates of largest magnitude; ties go to the
 /// lower index. `(r, φ) = (1, k/d)`.
 ///
@@ -310,24 +339,7 @@ impl Compressor for TopK {
     fn id(&self) -> CodecId {
         CodecId::TopK
     }
-    fn dim(&self) -> usize {
-        self.fmt.d
-    }
-    fn wire_float(&self) -> WireFloat {
-        self.fmt.wire
-    }
-    fn payload_len(&self) -> usize {
-        self.fmt.payload_len()
-    }
-    fn nominal_bits(&self) -> u64 {
-        self.fmt.nominal_bits()
-    }
-    fn contraction(&self) -> Contraction {
-        Contraction {
-            r: 1.0,
-            phi: self.fmt.k as f64 / self.fmt.d as f64,
-        }
-    }
+    sparse_format_answers!();
 
     fn encode(&mut self, x: &[f64], _rng: &mut Rng, out: &mut [u8]) -> Result<(), EncodeError> {
         check_encode_args(self, x, out)?;
@@ -341,15 +353,7 @@ impl Compressor for TopK {
             // the one-pass selection saw it; nothing was written
             return super::check_finite(x);
         }
-        let idx = std::mem::take(&mut self.idx);
-        let r = self.fmt.write(x, &idx, out);
-        self.idx = idx;
-        r
-    }
-
-    fn decode(&self, bytes: &[u8], out: &mut [f64]) -> Result<(), DecodeError> {
-        check_decode_args(self, bytes, out)?;
-        self.fmt.read(bytes, out)
+        self.fmt.write(x, &self.idx, out)
     }
 }
 
@@ -377,24 +381,7 @@ impl Compressor for RandK {
     fn id(&self) -> CodecId {
         CodecId::RandK
     }
-    fn dim(&self) -> usize {
-        self.fmt.d
-    }
-    fn wire_float(&self) -> WireFloat {
-        self.fmt.wire
-    }
-    fn payload_len(&self) -> usize {
-        self.fmt.payload_len()
-    }
-    fn nominal_bits(&self) -> u64 {
-        self.fmt.nominal_bits()
-    }
-    fn contraction(&self) -> Contraction {
-        Contraction {
-            r: 1.0,
-            phi: self.fmt.k as f64 / self.fmt.d as f64,
-        }
-    }
+    sparse_format_answers!();
 
     fn encode(&mut self, x: &[f64], rng: &mut Rng, out: &mut [u8]) -> Result<(), EncodeError> {
         check_encode_args(self, x, out)?;
@@ -408,14 +395,6 @@ impl Compressor for RandK {
         self.idx.clear();
         self.idx.extend_from_slice(&self.perm[..self.fmt.k]);
         self.idx.sort_unstable();
-        let idx = std::mem::take(&mut self.idx);
-        let r = self.fmt.write(x, &idx, out);
-        self.idx = idx;
-        r
-    }
-
-    fn decode(&self, bytes: &[u8], out: &mut [f64]) -> Result<(), DecodeError> {
-        check_decode_args(self, bytes, out)?;
-        self.fmt.read(bytes, out)
+        self.fmt.write(x, &self.idx, out)
     }
 }

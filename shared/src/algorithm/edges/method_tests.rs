@@ -4,10 +4,9 @@
 //! misses nothing, an edge that misses a round keeps its own copy at both
 //! ends, and the methods that reach `x*` still do through outages.
 
-use crate::config::{Config, Plan};
+use crate::algorithm::test_support::{F64, each_trace, exact};
 use crate::dynamics::RoundGraph;
-use crate::engine::{Instance, run_experiment};
-use std::ops::ControlFlow;
+use crate::engine::Instance;
 
 const TOP2: &str = "compressor = { kind = \"top-k\", k = 2 }";
 
@@ -47,31 +46,16 @@ fn experiments(names: &[&str], compressor: &str) -> String {
         .collect()
 }
 
-/// Exact gradients on the paper's problem; `graph` and `extra` keys.
+/// Exact gradients on the paper's problem, f64 on the wire; `graph` and
+/// `extra` keys.
 fn instance(rounds: u64, graph: &str, extra: &str, experiments: &str) -> Instance {
-    let c = Config::parse(&format!(
-        "rounds = {rounds}\nseed = 1\nwire_float = \"f64\"\n\n[problem]\nkind = \"logistic-nonconvex\"\n\
-         dim = 10\nsamples_per_agent = 200\nnoise_variance = 0.0\n\n[graph]\n{graph}\n\n\
-         {extra}\n{experiments}"
-    ))
-    .unwrap();
-    Instance::new(Plan::resolve(c).unwrap()).unwrap()
+    exact(F64, rounds, graph, &format!("{extra}\n{experiments}"))
 }
 
 /// Every experiment's residual (as bits) and nominal bits sent, after
 /// each round.
 fn residuals(inst: &Instance) -> Vec<Vec<(u64, u64)>> {
-    (0..inst.plan.experiments.len())
-        .map(|e| {
-            let mut rows = Vec::new();
-            run_experiment(inst, e, &mut |r| {
-                rows.push((r.residual.to_bits(), r.bits));
-                ControlFlow::Continue(())
-            })
-            .unwrap();
-            rows
-        })
-        .collect()
+    each_trace(inst, |r| (r.residual.to_bits(), r.bits))
 }
 
 /// CP-SGD is left out: on a changing graph its Laplacian is written

@@ -1,10 +1,9 @@
 //! The algorithms on graphs that change: convergence to `x*` itself (which
 //! needs consistent copies and an exact dual sum), and the ledger.
 
-use crate::config::{Config, Plan};
-use crate::engine::{Instance, run_experiment};
+use crate::algorithm::test_support::{each_trace, exact};
+use crate::engine::Instance;
 use crate::metrics::TraceRow;
-use std::ops::ControlFlow;
 
 const CP_SGD: &str = r#"
 [[experiment]]
@@ -38,29 +37,11 @@ gamma = 0.2
 eta = 0.05
 "#;
 
-/// Exact gradients on the paper's problem, `graph` and `extra` keys.
-fn config(rounds: u64, graph: &str, extra: &str, experiments: &str) -> Config {
-    Config::parse(&format!(
-        "rounds = {rounds}\nseed = 1\n\n[problem]\nkind = \"logistic-nonconvex\"\n\
-         dim = 10\nsamples_per_agent = 200\nnoise_variance = 0.0\n\n[graph]\n{graph}\n\
-         {extra}\n{experiments}"
-    ))
-    .unwrap()
-}
-
-fn run(c: Config) -> (Instance, Vec<Vec<TraceRow>>) {
-    let inst = Instance::new(Plan::resolve(c).unwrap()).unwrap();
-    let traces = (0..inst.plan.experiments.len())
-        .map(|e| {
-            let mut rows = Vec::new();
-            run_experiment(&inst, e, &mut |r| {
-                rows.push(*r);
-                ControlFlow::Continue(())
-            })
-            .unwrap();
-            rows
-        })
-        .collect();
+/// Exact gradients on the paper's problem, `graph` and `extra` keys:
+/// the instance and every experiment's rows.
+fn run(rounds: u64, graph: &str, extra: &str, experiments: &str) -> (Instance, Vec<Vec<TraceRow>>) {
+    let inst = exact("", rounds, graph, &format!("{extra}\n{experiments}"));
+    let traces = each_trace(&inst, |r| *r);
     (inst, traces)
 }
 
@@ -70,7 +51,7 @@ const ONE_PEER: &str = "kind = \"hypercube\"\nagents = 8\ntime_varying = \"one-p
 fn cp_sgd_reaches_x_star_on_a_one_peer_hypercube() {
     // Σ_i v_i = 0 is what makes x* the fixed point: a copy that drifted or
     // a dual sum off zero would stall the residual far above this
-    let (_, t) = run(config(3000, ONE_PEER, "", CP_SGD));
+    let (_, t) = run(3000, ONE_PEER, "", CP_SGD);
     let end = t[0].last().unwrap();
     assert!(end.residual < 1e-7, "r_3000 = {:e}", end.residual);
     assert!(end.residual < 1e-3 * t[0][1000].residual);
@@ -82,7 +63,7 @@ fn cp_sgd_reaches_x_star_through_an_outage() {
     // third round of [800, 1100): both ends split it off in round 100
     let outages = "[[dynamics.link_down]]\nbetween = [0, 1]\nrounds = [100, 600]\n\n\
                    [[dynamics.link_down]]\nbetween = [0, 1]\nrounds = [800, 1100]\nevery = 3\n";
-    let (_, t) = run(config(2000, "kind = \"paper\"", outages, CP_SGD));
+    let (_, t) = run(2000, "kind = \"paper\"", outages, CP_SGD);
     let end = t[0].last().unwrap();
     assert!(end.residual < 1e-7, "r_2000 = {:e}", end.residual);
 }
@@ -94,7 +75,7 @@ fn every_algorithm_converges_on_a_one_peer_hypercube_and_random_edges() {
         // some agents are left without an edge in some rounds
         "kind = \"hypercube\"\nagents = 8\ntime_varying = { edge_probability = 0.3 }".into(),
     ] {
-        let (_, t) = run(config(1500, &graph, "", OTHERS));
+        let (_, t) = run(1500, &graph, "", OTHERS);
         for (e, rows) in t.iter().enumerate() {
             let (r0, end) = (rows[0].residual, rows.last().unwrap().residual);
             assert!(
@@ -109,7 +90,7 @@ fn every_algorithm_converges_on_a_one_peer_hypercube_and_random_edges() {
 fn a_one_peer_round_sends_one_message_per_agent() {
     // round 0: each agent's one edge still uses the shared message; from
     // round 1 each edge up has missed a round and gets its own message
-    let (inst, t) = run(config(12, ONE_PEER, "", &format!("{CP_SGD}{OTHERS}")));
+    let (inst, t) = run(12, ONE_PEER, "", &format!("{CP_SGD}{OTHERS}"));
     let msg = |e: usize| {
         let a = &inst.agents(e).unwrap()[0];
         (
@@ -135,7 +116,7 @@ fn an_outage_removes_exactly_its_messages() {
     // edge off and from round 5 send it a message of its own
     let outage = "[[dynamics.link_down]]\nbetween = [1, 2]\nrounds = [3, 5]\n";
     let exps = format!("{CP_SGD}{OTHERS}");
-    let (inst, t) = run(config(8, "kind = \"ring\"\nagents = 4", outage, &exps));
+    let (inst, t) = run(8, "kind = \"ring\"\nagents = 4", outage, &exps);
     let unit = inst.agents(0).unwrap()[0].nominal_bits();
     let dsgd = &t[1];
     let cp = &t[0];
