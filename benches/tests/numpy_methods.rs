@@ -7,12 +7,9 @@
 //! The residuals are the in-process engine's (its round driver skips the
 //! rounds without messages and sends both sections of BEER's and C-GT's).
 
-use benches::python::numpy_python;
-use benches::reference::reference_trace;
-use shared::config::{Config, Plan};
-use shared::engine::{Instance, run_experiment};
-use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+mod support;
+
+use support::{each_experiment, worst};
 
 const ROUNDS: u64 = 400;
 
@@ -102,79 +99,22 @@ const FLOOR: f64 = 1e-12;
 /// Largest relative difference of `r_t` allowed.
 const TOLERANCE: f64 = 1e-9;
 
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos());
-        let p = std::env::temp_dir().join(format!(
-            "cpsgd-numpy-methods-{tag}-{}-{nanos}",
-            std::process::id()
-        ));
-        std::fs::create_dir_all(&p).expect("temp dir");
-        Self(p)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-/// `r_0 … r_T` of experiment `index`, from the engine's trace.
-fn residuals(inst: &Instance, index: usize) -> Vec<f64> {
-    let mut out = Vec::new();
-    run_experiment(inst, index, &mut |row| {
-        out.push(row.residual);
-        ControlFlow::Continue(())
-    })
-    .expect("the experiment runs");
-    out
-}
-
-/// Checks every experiment of the config but those named in `skip`.
+/// Checks every experiment of the config but those named in `skip`: the
+/// residuals agree while numpy's is above [`FLOOR`].
 fn check(wire: &str, skip: &[&str]) {
-    let plan = Plan::resolve(Config::parse(&config(wire)).expect("config")).expect("plan");
-    let inst = Instance::new(plan).expect("optimum");
-    let python =
-        numpy_python(Path::new(env!("CARGO_TARGET_TMPDIR"))).unwrap_or_else(|e| panic!("{e}"));
-    let dir = TempDir::new(wire);
-    for (index, spec) in inst.plan.experiments.iter().enumerate() {
-        if skip.contains(&spec.name.as_str()) {
-            continue;
-        }
-        let ours = residuals(&inst, index);
-        let theirs =
-            reference_trace(&python, &inst, index, &dir.0).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(theirs.len(), ours.len(), "{}: numpy rows", spec.name);
-        let (first, last) = (ours[0], ours[ours.len() - 1]);
-        assert!(last < 1e-2 * first, "{}: r {first} -> {last}", spec.name);
-        let mut worst = (0.0f64, 0);
-        for (t, (a, p)) in ours.iter().zip(&theirs).enumerate() {
-            assert_eq!(p.round, t as u64, "{}: round numbers", spec.name);
-            if p.residual <= FLOOR {
-                break;
-            }
-            let rel = (a - p.residual).abs() / a.abs().max(p.residual.abs());
-            if rel > worst.0 {
-                worst = (rel, t);
-            }
-        }
+    let tag = format!("methods-{wire}");
+    each_experiment(&config(wire), &tag, skip, |_, name, pairs| {
+        let above = pairs.iter().take_while(|(_, p)| p.residual > FLOOR);
+        let (rel, round) = worst(above, |r, p| (r.residual, p.residual));
+        let last = pairs[pairs.len() - 1].0.residual;
         eprintln!(
-            "{wire} {}: residual max relative difference {:.2e} (round {}), r_{ROUNDS} = {last:.3e}",
-            spec.name, worst.0, worst.1
+            "{wire} {name}: residual max relative difference {rel:.2e} (round {round}), r_{ROUNDS} = {last:.3e}"
         );
         assert!(
-            worst.0 <= TOLERANCE,
-            "{wire} {}: r_t differs from numpy by {:.2e} (relative) in round {}",
-            spec.name,
-            worst.0,
-            worst.1
+            rel <= TOLERANCE,
+            "{wire} {name}: r_t differs from numpy by {rel:.2e} (relative) in round {round}"
         );
-    }
+    });
 }
 
 /// Choco-SGD (SPARQ-SGD with `H = 1`) with Top-2 and f64 on the wire

@@ -7,13 +7,12 @@
 //! that it makes under the target directory on first use; when neither
 //! can be had the test fails and says why.
 
-use benches::python::numpy_python;
-use benches::reference::{ReferenceRow, reference_trace};
+mod support;
+
+use benches::reference::ReferenceRow;
 use shared::config::{Config, Plan};
-use shared::engine::{Instance, run_experiment};
 use shared::metrics::TraceRow;
-use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use support::{TempDir, each_experiment, python, worst};
 
 /// The paper's problem and graph with exact gradients: the F row with
 /// Top-2 and with no compression, and the tuned time-varying row.
@@ -71,78 +70,9 @@ const TOLERANCE: f64 = 1e-10;
 
 type Column = fn(&TraceRow, &ReferenceRow, f64) -> (f64, f64);
 
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos());
-        let p =
-            std::env::temp_dir().join(format!("cpsgd-numpy-{tag}-{}-{nanos}", std::process::id()));
-        std::fs::create_dir_all(&p).expect("temp dir");
-        Self(p)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn engine_trace(inst: &Instance, index: usize) -> Vec<TraceRow> {
-    let mut rows = Vec::new();
-    run_experiment(inst, index, &mut |row| {
-        rows.push(*row);
-        ControlFlow::Continue(())
-    })
-    .expect("the experiment runs");
-    rows
-}
-
-/// Largest `|a − b| / max(|a|, |b|)` of one column, and its round.
-fn worst(
-    rows: &[(TraceRow, ReferenceRow)],
-    col: impl Fn(&TraceRow, &ReferenceRow) -> (f64, f64),
-) -> (f64, u64) {
-    rows.iter()
-        .map(|(r, p)| {
-            let (a, b) = col(r, p);
-            let scale = a.abs().max(b.abs());
-            let rel = if scale == 0.0 {
-                0.0
-            } else {
-                (a - b).abs() / scale
-            };
-            (rel, r.round)
-        })
-        .fold((0.0, 0), |m, x| if x.0 > m.0 { x } else { m })
-}
-
 fn check(wire: &str) {
-    let plan = Plan::resolve(Config::parse(&config(wire)).expect("config")).expect("plan");
-    let inst = Instance::new(plan).expect("optimum");
-    let python =
-        numpy_python(Path::new(env!("CARGO_TARGET_TMPDIR"))).unwrap_or_else(|e| panic!("{e}"));
-    let dir = TempDir::new(wire);
-    for (index, spec) in inst.plan.experiments.iter().enumerate() {
-        let ours = engine_trace(&inst, index);
-        let theirs =
-            reference_trace(&python, &inst, index, &dir.0).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(ours.len(), 401, "{}: rows", spec.name);
-        assert_eq!(theirs.len(), ours.len(), "{}: numpy rows", spec.name);
-        let pairs: Vec<(TraceRow, ReferenceRow)> = ours.into_iter().zip(theirs).collect();
-        for (r, p) in &pairs {
-            assert_eq!(r.round, p.round, "{}: round numbers", spec.name);
-        }
-        // the run must go somewhere: from R_0 well down, not stay put
-        let (first, last) = (pairs[0].0.residual, pairs[pairs.len() - 1].0.residual);
-        assert!(
-            last < 1e-2 * first,
-            "{}: residual {first} -> {last}",
-            spec.name
-        );
+    each_experiment(&config(wire), wire, &[], |inst, name, pairs| {
+        assert_eq!(pairs.len(), 401, "{name}: rows");
         // f(x̄) rather than f(x̄) − f*: the difference cancels digits
         let f_star = inst.optimum.f_star;
         let columns: [(&str, Column); 4] = [
@@ -155,19 +85,15 @@ fn check(wire: &str) {
                 (r.suboptimality + f, p.suboptimality + f)
             }),
         ];
-        for (name, col) in columns {
-            let (rel, round) = worst(&pairs, |r, p| col(r, p, f_star));
-            eprintln!(
-                "{wire} {}: {name} max relative difference {rel:.2e} (round {round})",
-                spec.name
-            );
+        for (column, col) in columns {
+            let (rel, round) = worst(pairs, |r, p| col(r, p, f_star));
+            eprintln!("{wire} {name}: {column} max relative difference {rel:.2e} (round {round})");
             assert!(
                 rel <= TOLERANCE,
-                "{wire} {}: {name} differs from numpy by {rel:.2e} (relative) in round {round}, more than {TOLERANCE:e}",
-                spec.name
+                "{wire} {name}: {column} differs from numpy by {rel:.2e} (relative) in round {round}, more than {TOLERANCE:e}"
             );
         }
-    }
+    });
 }
 
 #[test]
@@ -187,8 +113,7 @@ fn engine_matches_numpy_with_f64_wire() {
 #[test]
 fn classifier_gradients_match_numpy() {
     use benches::reference::classifier_reference;
-    let python =
-        numpy_python(Path::new(env!("CARGO_TARGET_TMPDIR"))).unwrap_or_else(|e| panic!("{e}"));
+    let python = python();
     let dir = TempDir::new("classifier");
     for (problem, lambda) in [
         ("kind = \"softmax\"", 0.0),

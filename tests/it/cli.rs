@@ -1,6 +1,6 @@
 //! The command line: run, check, exit codes, output files.
 
-use crate::support::{Scratch, run_cpsgd, stderr};
+use crate::support::{Scratch, run_cfg, run_cpsgd, run_ok, stderr};
 use serde_json::Value;
 
 const SMALL: &str = r#"
@@ -35,16 +35,7 @@ fn in_process_run_writes_traces_and_summary() {
     let s = Scratch::new("run");
     let cfg = s.write("small.toml", SMALL);
     let out = s.path().join("out");
-    let o = run_cpsgd(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--engine",
-        "in-process",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    run_ok(&cfg, &out, &["--engine", "in-process"]);
     for name in ["cp", "choco"] {
         let trace = std::fs::read_to_string(out.join(name).join("trace.csv")).unwrap();
         let mut lines = trace.lines();
@@ -86,18 +77,7 @@ fn the_same_seed_gives_byte_identical_traces() {
     let cfg = s.write("small.toml", SMALL);
     let run = |dir: &str, seed: &str| {
         let out = s.path().join(dir);
-        let o = run_cpsgd(&[
-            "run",
-            cfg.to_str().unwrap(),
-            "--engine",
-            "in-process",
-            "--out",
-            out.to_str().unwrap(),
-            "--seed",
-            seed,
-            "-q",
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
+        run_ok(&cfg, &out, &["--engine", "in-process", "--seed", seed]);
         crate::support::convergence(&out, "cp")
     };
     let (a, b, c) = (run("a", "3"), run("b", "3"), run("c", "4"));
@@ -127,15 +107,7 @@ fn a_diverging_experiment_fails_the_run_but_keeps_the_others() {
     let text = SMALL.replace("eta = 0.05\nalpha_x", "eta = 80.0\nalpha_x");
     let cfg = s.write("div.toml", &text);
     let out = s.path().join("out");
-    let o = run_cpsgd(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--engine",
-        "in-process",
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    let o = run_cfg(&cfg, &out, &["--engine", "in-process"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(

@@ -6,7 +6,7 @@
 //! Without the launchers (or without root, which slurmd needs here) a
 //! test says it did not run; with `CI` set it fails instead.
 
-use crate::external::{free_port, join_env};
+use crate::external::{free_port, join_env, orchestrator};
 use crate::support::{
     KillOnDrop, Scratch, WATCHDOG, assert_clean, bin_dir, convergence, cpsgd, finish,
     in_process_reference, stderr, summary,
@@ -198,15 +198,7 @@ fn paper_through(tag: &str, launch: &Launcher<'_>) {
     let reference = in_process_reference(&s, &cfg, &["--rounds", "200"]);
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let out = s.path().join("out");
-    let mut c = cpsgd();
-    c.arg("run")
-        .arg(&cfg)
-        .args(["--transport", "zenoh", "--external", "--listen", &endpoint])
-        .args(["--rounds", "200", "-q", "--out"])
-        .arg(&out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    let run = KillOnDrop(Some(c.spawn().expect("spawn cpsgd")));
+    let run = orchestrator(&cfg, &endpoint, &out, &["--rounds", "200"]);
     let env = join_env(&out);
     let started = Instant::now();
     let mut l = launch(&endpoint, &env);

@@ -1,7 +1,7 @@
 //! Graphs that change from round to round, on real processes: the same
 //! trajectory and ledger as in-process, and no message on a down edge.
 
-use crate::support::{Scratch, assert_clean, run_cpsgd, stderr, summary};
+use crate::support::{Scratch, assert_clean, run_ok as run, summary};
 use std::path::Path;
 
 /// CP-SGD, PD-SGD, DSGD and Choco-SGD on `graph`, with `extra` keys.
@@ -16,19 +16,6 @@ pub fn config(graph: &str, extra: &str, rounds: u64) -> String {
          [[experiment]]\nname = \"choco\"\nalgorithm = \"choco-sgd\"\ncompressor = {{ kind = \"rand-k\", k = 3 }}\n\
          gamma = 0.2\neta = 0.05\n"
     )
-}
-
-fn run(cfg: &Path, out: &Path, extra: &[&str]) {
-    let mut args = vec![
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ];
-    args.extend_from_slice(extra);
-    let o = run_cpsgd(&args);
-    assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
 }
 
 fn assert_same_convergence(a: &Path, b: &Path) {

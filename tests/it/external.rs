@@ -4,8 +4,8 @@
 //! `SLURM_PROCID` and no stdin.
 
 use crate::support::{
-    KillOnDrop, Scratch, assert_clean, bin_dir, convergence, cpsgd, finish, in_process_reference,
-    stderr, summary,
+    KillOnDrop, Scratch, assert_clean, bin_dir, convergence, finish, in_process_reference, stderr,
+    summary,
 };
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -18,18 +18,9 @@ pub fn free_port() -> u16 {
 }
 
 /// `cpsgd run CFG --transport zenoh --external --listen ENDPOINT`.
-fn orchestrator(cfg: &Path, endpoint: &str, out: &Path, extra: &[&str]) -> KillOnDrop {
-    let mut c = cpsgd();
-    c.arg("run")
-        .arg(cfg)
-        .args(["--transport", "zenoh", "--external", "--listen", endpoint])
-        .arg("--out")
-        .arg(out)
-        .arg("-q")
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    KillOnDrop(Some(c.spawn().expect("spawn cpsgd")))
+pub(crate) fn orchestrator(cfg: &Path, endpoint: &str, out: &Path, extra: &[&str]) -> KillOnDrop {
+    let listen = ["--transport", "zenoh", "--external", "--listen", endpoint];
+    crate::support::spawn_run(cfg, out, &[&listen[..], extra].concat())
 }
 
 /// The `NAME=value` lines of `OUT/join.env`, once the orchestrator has

@@ -199,17 +199,7 @@ fn an_agent_killed_during_start_up_is_reported() {
         &SHORT.replace("rounds = 200", "rounds = 100000"),
     );
     let out = s.path().join("out");
-    let mut c = cpsgd();
-    c.args([
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ])
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped());
-    let child = KillOnDrop(Some(c.spawn().unwrap()));
+    let child = crate::support::spawn_run(&cfg, &out, &[]);
     let start = Instant::now();
     let victim = loop {
         if let Some(p) = agent_pid(&out, 5) {

@@ -15,18 +15,7 @@ use std::time::{Duration, Instant};
 
 /// A hosts file placing `agents[k]` on host `k` of `net`.
 pub(crate) fn hosts_file(net: &TestNet, agents: &[&[usize]], orchestrator: bool) -> String {
-    let mut s = String::new();
-    if orchestrator {
-        s += "orchestrator = \"10.77.0.254\"\n";
-    }
-    for (k, a) in agents.iter().enumerate() {
-        s += &format!(
-            "[[host]]\nname = \"h{k}\"\nlaunch = [\"ip\", \"netns\", \"exec\", \"{}\"]\naddress = \"{}\"\nagents = {a:?}\n",
-            net.hosts[k],
-            net.address(k)
-        );
-    }
-    s
+    net.hosts_file(agents, orchestrator, None)
 }
 
 /// `cpsgd run CFG --hosts HOSTS --out OUT -q EXTRA…` in the orchestrator's
@@ -38,18 +27,10 @@ pub(crate) fn run_in(
     out: &Path,
     extra: &[&str],
 ) -> std::process::Output {
-    let mut c = net.in_orchestrator(&cpsgd_bin());
-    c.args(["run"])
-        .arg(cfg)
-        .arg("--hosts")
-        .arg(hosts)
-        .arg("--out")
-        .arg(out)
-        .arg("-q")
-        .args(extra)
-        .env_remove("RUST_LOG")
-        .stdin(Stdio::null());
-    run_with_watchdog(c, crate::support::WATCHDOG)
+    run_with_watchdog(
+        net.cpsgd_run(cfg, hosts, out, extra),
+        crate::support::WATCHDOG,
+    )
 }
 
 /// Every experiment's trace, in every column but the measured time.
@@ -165,19 +146,7 @@ fn an_agent_killed_on_another_host_fails_the_run_naming_it() {
     );
     let hosts = s.write("hosts.toml", &hosts_file(&net, &[&[0, 1], &[2, 3]], true));
     let out = s.path().join("out");
-    let mut c = net.in_orchestrator(&cpsgd_bin());
-    c.arg("run")
-        .arg(&cfg)
-        .arg("--hosts")
-        .arg(&hosts)
-        .args(["--transport", "auto", "--out"])
-        .arg(&out)
-        .arg("-q")
-        .env_remove("RUST_LOG")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    let child = crate::support::KillOnDrop(Some(c.spawn().expect("spawn cpsgd")));
+    let child = net.start_cpsgd_run(&cfg, &hosts, &out, &["--transport", "auto"]);
     // bounded wait until rounds are logged
     let trace = out.join("cp/trace.csv");
     let start = Instant::now();

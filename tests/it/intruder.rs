@@ -12,10 +12,7 @@
 //! process would have its sockets in the namespace the test runs in.
 
 use crate::netns::TestNet;
-use crate::support::{
-    KillOnDrop, Scratch, WATCHDOG, assert_clean, cpsgd_bin, finish, in_process_reference,
-    run_prefix, stderr,
-};
+use crate::support::{KillOnDrop, WATCHDOG, assert_clean, finish, run_prefix, stderr};
 use std::io::{BufRead as _, Write as _};
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -32,21 +29,6 @@ const ORDERS: &str = "CPSGD_TEST_INTRUDER";
 /// where to dial before the run starts).
 fn port_of(k: usize) -> u16 {
     40000 + 10 * k as u16
-}
-
-/// A hosts file placing `agents[k]` on host `k` of `net`, from
-/// [`port_of`]`(k)` on.
-fn hosts_file(net: &TestNet, agents: &[&[usize]]) -> String {
-    let mut s = "orchestrator = \"10.77.0.254\"\n".to_string();
-    for (k, a) in agents.iter().enumerate() {
-        s += &format!(
-            "[[host]]\nname = \"h{k}\"\nlaunch = [\"ip\", \"netns\", \"exec\", \"{}\"]\naddress = \"{}\"\nport = {}\nagents = {a:?}\n",
-            net.hosts[k],
-            net.address(k),
-            port_of(k)
-        );
-    }
-    s
 }
 
 /// What an intruder saw, as it prints it when its stdin closes.
@@ -132,21 +114,10 @@ fn wait_for_prefix(out: &Path, run: &mut KillOnDrop) -> String {
     }
 }
 
-/// `cpsgd run` in the orchestrator's namespace, started.
+/// `cpsgd run` over zenoh in the orchestrator's namespace, started.
 fn start_run(net: &TestNet, cfg: &Path, hosts: &Path, out: &Path, extra: &[&str]) -> KillOnDrop {
-    let mut c = net.in_orchestrator(&cpsgd_bin());
-    c.arg("run")
-        .arg(cfg)
-        .arg("--hosts")
-        .arg(hosts)
-        .args(["--transport", "zenoh", "-q", "--out"])
-        .arg(out)
-        .args(extra)
-        .env_remove("RUST_LOG")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    KillOnDrop(Some(c.spawn().expect("spawn cpsgd")))
+    let extra = [&["--transport", "zenoh"][..], extra].concat();
+    net.start_cpsgd_run(cfg, hosts, out, &extra)
 }
 
 /// The agents' endpoints: `per_host[k]` agents on host `k`.
@@ -163,24 +134,20 @@ fn endpoints(net: &TestNet, per_host: &[usize]) -> Vec<String> {
 #[test]
 fn sessions_without_credentials_in_client_and_peer_mode_get_nothing_and_change_nothing() {
     // hosts 0 and 1 run the agents, host 2 is the intruders'
-    let Some(net) = TestNet::new("intruder", 3) else {
+    let ring = "rounds = 3000\nlog_every = 10";
+    let Some(ring) = crate::security::RingAcross::new("intruder", 3, ring, Some(port_of)) else {
         return;
     };
-    let s = Scratch::new("intruder");
-    let cfg = s.write(
-        "ring.toml",
-        &crate::security::RING.replace("rounds = 200", "rounds = 3000\nlog_every = 10"),
-    );
-    let reference = in_process_reference(&s, &cfg, &[]);
-    let hosts = s.write("hosts.toml", &hosts_file(&net, &[&[0, 1], &[2, 3]]));
-    let dial = endpoints(&net, &[2, 2]).join(",");
+    let reference = ring.reference();
+    let crate::security::RingAcross { s, net, cfg, hosts } = &ring;
+    let dial = endpoints(net, &[2, 2]).join(",");
     for (tls, extra, watch) in [(true, &[][..], ""), (false, &["--insecure"][..], " watch")] {
         let out = s.path().join(if tls { "tls" } else { "insecure" });
         let intruders: Vec<KillOnDrop> = ["client", "peer"]
             .iter()
             .map(|mode| start_intruder(&net.hosts[2], &format!("{mode} {dial}{watch}")))
             .collect();
-        let mut run = start_run(&net, &cfg, &hosts, &out, extra);
+        let mut run = start_run(net, cfg, hosts, &out, extra);
         let prefix = wait_for_prefix(&out, &mut run);
         let mut intruders = intruders;
         for i in &mut intruders {

@@ -4,7 +4,9 @@
 //! process, with every algorithm, a Dirichlet split and a modelled link;
 //! over seeds, in a sweep, on a graph that changes and across hosts.
 
-use crate::support::{Scratch, assert_clean, convergence, run_cpsgd, stderr, summary};
+use crate::support::{
+    Scratch, assert_clean, convergence, run_cpsgd, run_ok as run, stderr, summary,
+};
 use serde_json::Value;
 use std::path::Path;
 
@@ -37,17 +39,12 @@ fn classifier(kind: &str, extra: &str, graph: &str, experiments: &str) -> String
     )
 }
 
-fn run(cfg: &Path, out: &Path, extra: &[&str]) {
-    let mut args = vec![
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ];
-    args.extend_from_slice(extra);
-    let o = run_cpsgd(&args);
-    assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+/// The mlp's own keys: one hidden layer of 5, a Dirichlet split.
+const MLP: &str = "hidden = [5]\nsplit = { dirichlet = 0.5 }";
+
+/// [`classifier`] of the mlp.
+fn mlp(graph: &str, experiments: &str) -> String {
+    classifier("mlp", MLP, graph, experiments)
 }
 
 /// The trace's `column`, as numbers.
@@ -89,10 +86,7 @@ fn experiment(out: &Path, name: &str) -> Value {
 #[test]
 fn classifiers_give_the_same_convergence_columns_on_both_engines() {
     let s = Scratch::new("learning");
-    for (kind, extra, has_x_star) in [
-        ("mlp", "hidden = [5]\nsplit = { dirichlet = 0.5 }", false),
-        ("softmax", "lambda = 0.01", true),
-    ] {
+    for (kind, extra, has_x_star) in [("mlp", MLP, false), ("softmax", "lambda = 0.01", true)] {
         let cfg = classifier(kind, extra, "kind = \"paper\"", EVERY_ALGORITHM);
         let plain = s.write(&format!("{kind}.toml"), &cfg);
         let linked = s.write(&format!("{kind}-net.toml"), &format!("{cfg}{NETWORK}"));
@@ -136,15 +130,7 @@ fn classifiers_give_the_same_convergence_columns_on_both_engines() {
 #[test]
 fn a_classifier_over_seeds_is_each_seed_run_alone() {
     let s = Scratch::new("learning-seeds");
-    let cfg = s.write(
-        "mlp.toml",
-        &classifier(
-            "mlp",
-            "hidden = [5]\nsplit = { dirichlet = 0.5 }",
-            "kind = \"paper\"",
-            EVERY_ALGORITHM,
-        ),
-    );
+    let cfg = s.write("mlp.toml", &mlp("kind = \"paper\"", EVERY_ALGORITHM));
     let (seeds, alone) = (s.path().join("seeds"), s.path().join("seed6"));
     run(&cfg, &seeds, &["--engine", "in-process", "--seeds", "2"]);
     run(&cfg, &alone, &["--engine", "in-process", "--seed", "6"]);
@@ -239,18 +225,7 @@ fn a_classifier_on_a_changing_graph_is_the_same_in_both_engines() {
     let s = Scratch::new("learning-dynamics");
     let graph = "kind = \"ring\"\nagents = 5\ntime_varying = { edge_probability = 0.6 }";
     let outage = "[[dynamics.link_down]]\nbetween = [1, 2]\nrounds = [5, 15]\n";
-    let cfg = s.write(
-        "ring.toml",
-        &format!(
-            "{}{outage}",
-            classifier(
-                "mlp",
-                "hidden = [5]\nsplit = { dirichlet = 0.5 }",
-                graph,
-                CHANGING
-            )
-        ),
-    );
+    let cfg = s.write("ring.toml", &format!("{}{outage}", mlp(graph, CHANGING)));
     let (p, i) = (s.path().join("p"), s.path().join("i"));
     run(&cfg, &p, &["--engine", "processes"]);
     run(&cfg, &i, &["--engine", "in-process"]);
@@ -266,15 +241,7 @@ fn a_classifier_across_hosts_matches_the_in_process_engine() {
         return;
     };
     let s = Scratch::new("learning-hosts");
-    let cfg = s.write(
-        "mlp.toml",
-        &classifier(
-            "mlp",
-            "hidden = [5]\nsplit = { dirichlet = 0.5 }",
-            "kind = \"paper\"",
-            EVERY_ALGORITHM,
-        ),
-    );
+    let cfg = s.write("mlp.toml", &mlp("kind = \"paper\"", EVERY_ALGORITHM));
     let reference = crate::support::in_process_reference(&s, &cfg, &[]);
     // each host gets its agents' shares; the test samples stay with the
     // orchestrator, which scores x̄

@@ -1,7 +1,7 @@
 //! Modelled links: the process engine's gate, the in-process engine's
 //! modelled clock, and that neither changes the math.
 
-use crate::support::{Scratch, assert_clean, convergence, run_cpsgd, stderr, summary};
+use crate::support::{Scratch, assert_clean, convergence, run_cpsgd, run_ok, stderr, summary};
 use serde_json::Value;
 use std::path::Path;
 
@@ -32,17 +32,9 @@ eta = 0.05
 // 10 Mbit/s and 2 ms: a round takes milliseconds of modelled link time
 const NETWORK: &str = "[network]\nlatency_us = 2000\nbandwidth_mbps = 10\ncompute_us = 40\n";
 
+/// [`run_ok`], and the run's summary.
 fn run(cfg: &Path, out: &Path, extra: &[&str]) -> Value {
-    let mut args = vec![
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ];
-    args.extend_from_slice(extra);
-    let o = run_cpsgd(&args);
-    assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+    run_ok(cfg, out, extra);
     summary(out)
 }
 

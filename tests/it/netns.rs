@@ -10,6 +10,7 @@
 //! elsewhere, and a test then says it did not run (with `CI` set, it
 //! fails instead).
 
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 
@@ -164,10 +165,64 @@ impl TestNet {
     }
 
     /// A command run in the orchestrator's namespace.
-    pub fn in_orchestrator(&self, program: &std::path::Path) -> Command {
+    pub fn in_orchestrator(&self, program: &Path) -> Command {
         let mut c = Command::new("ip");
         c.args(["netns", "exec", &self.orchestrator]).arg(program);
         c
+    }
+
+    /// A hosts file placing `agents[k]` on host `k`, from port
+    /// `first_port(k)` on where given; `orchestrator`: the orchestrator's
+    /// address stated (else found by route).
+    pub fn hosts_file(
+        &self,
+        agents: &[&[usize]],
+        orchestrator: bool,
+        first_port: Option<fn(usize) -> u16>,
+    ) -> String {
+        let mut s = String::new();
+        if orchestrator {
+            s += "orchestrator = \"10.77.0.254\"\n";
+        }
+        for (k, a) in agents.iter().enumerate() {
+            let port = first_port.map_or(String::new(), |p| format!("port = {}\n", p(k)));
+            s += &format!(
+                "[[host]]\nname = \"h{k}\"\nlaunch = [\"ip\", \"netns\", \"exec\", \"{}\"]\naddress = \"{}\"\n{port}agents = {a:?}\n",
+                self.hosts[k],
+                self.address(k)
+            );
+        }
+        s
+    }
+
+    /// `cpsgd run CFG --hosts HOSTS --out OUT -q EXTRA…` in the
+    /// orchestrator's namespace, stdin closed, `RUST_LOG` unset.
+    pub fn cpsgd_run(&self, cfg: &Path, hosts: &Path, out: &Path, extra: &[&str]) -> Command {
+        let mut c = self.in_orchestrator(&crate::support::cpsgd_bin());
+        c.arg("run")
+            .arg(cfg)
+            .arg("--hosts")
+            .arg(hosts)
+            .arg("--out")
+            .arg(out)
+            .arg("-q")
+            .args(extra)
+            .env_remove("RUST_LOG")
+            .stdin(Stdio::null());
+        c
+    }
+
+    /// [`TestNet::cpsgd_run`], started, its output piped.
+    pub fn start_cpsgd_run(
+        &self,
+        cfg: &Path,
+        hosts: &Path,
+        out: &Path,
+        extra: &[&str],
+    ) -> crate::support::KillOnDrop {
+        let mut c = self.cpsgd_run(cfg, hosts, out, extra);
+        c.stdout(Stdio::piped()).stderr(Stdio::piped());
+        crate::support::KillOnDrop(Some(c.spawn().expect("spawn cpsgd")))
     }
 
     /// Pids of processes still running in this network's namespaces.

@@ -3,11 +3,8 @@
 //! (what `iox2 service subscribe` is) changes nothing the agents see and
 //! cannot stall the run, even when it stops reading.
 
-use crate::support::{
-    KillOnDrop, Scratch, cpsgd, in_process_reference, run_cpsgd, run_prefix, stderr,
-};
+use crate::support::{Scratch, in_process_reference, run_cpsgd, run_prefix, stderr};
 use std::path::Path;
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 const RUN: &str = r#"
@@ -64,17 +61,7 @@ fn observers_change_nothing_and_one_that_stops_reading_stalls_nothing() {
     let reference = in_process_reference(&s, &cfg, &[]);
     for reads in [true, false] {
         let out = s.path().join(format!("observed-{reads}"));
-        let mut c = cpsgd();
-        c.args([
-            "run",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-        let mut child = KillOnDrop(Some(c.spawn().unwrap()));
+        let mut child = crate::support::spawn_run(&cfg, &out, &[]);
         let (ionode, sub) = attach(&out, 0);
         let mut seen = 0u64;
         let mut last_round = None;

@@ -1,8 +1,8 @@
 //! The process engine: one OS process per agent over iceoryx2.
 
 use crate::support::{
-    Scratch, agent_pid, assert_clean, cpsgd, run_cpsgd, run_prefix, run_with_watchdog, stderr,
-    summary,
+    Scratch, agent_pid, assert_clean, cpsgd, run_cpsgd, run_ok, run_prefix, run_with_watchdog,
+    stderr, summary,
 };
 use serde_json::Value;
 use std::path::Path;
@@ -38,20 +38,7 @@ fn all_kinds(graph: &str, wire: &str) -> String {
 }
 
 fn run(cfg: &Path, out: &Path, engine: &str) {
-    run_with(cfg, out, &["--engine", engine]);
-}
-
-fn run_with(cfg: &Path, out: &Path, extra: &[&str]) {
-    let mut args = vec![
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ];
-    args.extend_from_slice(extra);
-    let o = run_cpsgd(&args);
-    assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+    run_ok(cfg, out, &["--engine", engine]);
 }
 
 fn assert_same_traces(a: &Path, b: &Path) {
@@ -91,14 +78,14 @@ fn processes_and_in_process_traces_are_byte_identical() {
         assert_clean(&p);
         // the Unix-socket baseline: same protocol, same trajectory
         let u = s.path().join(format!("{tag}-u"));
-        run_with(&cfg, &u, &["--transport", "uds"]);
+        run_ok(&cfg, &u, &["--transport", "uds"]);
         assert_same_traces(&u, &i);
         assert_eq!(summary(&u)["transport"], "uds");
         assert_clean(&u);
         if tag == "paper" {
             // zenoh over loopback TCP: same protocol, same trajectory
             let z = s.path().join(format!("{tag}-z"));
-            run_with(&cfg, &z, &["--transport", "zenoh"]);
+            run_ok(&cfg, &z, &["--transport", "zenoh"]);
             assert_same_traces(&z, &i);
             assert_eq!(summary(&z)["transport"], "zenoh");
             assert_clean(&z);
@@ -387,8 +374,8 @@ fn the_related_methods_give_the_same_traces_on_both_engines() {
     let s = Scratch::new("related");
     let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/related.toml");
     let (p, i) = (s.path().join("p"), s.path().join("i"));
-    run_with(&cfg, &p, &["--engine", "processes", "--rounds", "150"]);
-    run_with(&cfg, &i, &["--engine", "in-process", "--rounds", "150"]);
+    run_ok(&cfg, &p, &["--engine", "processes", "--rounds", "150"]);
+    run_ok(&cfg, &i, &["--engine", "in-process", "--rounds", "150"]);
     assert_same_traces(&p, &i);
     assert_clean(&p);
     let sp = summary(&p);

@@ -7,11 +7,10 @@
 
 use crate::netns::TestNet;
 use crate::support::{
-    KillOnDrop, Scratch, WATCHDOG, agent_pid, assert_clean, cpsgd, cpsgd_bin, finish, run_prefix,
-    run_with_watchdog, stderr, summary,
+    Scratch, WATCHDOG, agent_pid, assert_clean, cpsgd, finish, run_prefix, run_with_watchdog,
+    stderr, summary,
 };
 use std::path::{Path, PathBuf};
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 pub const RING: &str = "rounds = 200\nseed = 1\n[problem]\nkind = \"logistic-nonconvex\"\nsamples_per_agent = 20\n[graph]\nkind = \"ring\"\nagents = 4\n[[experiment]]\nname = \"cp\"\nalgorithm = \"cp-sgd\"\ncompressor = { kind = \"top-k\", k = 2 }\ngamma = 4.0\nomega = 0.5\neta = 0.05\nalpha_x = 0.2\n";
@@ -165,24 +164,8 @@ fn a_second_interrupt_exits_at_once_and_leaves_nothing_behind() {
         &RING.replace("rounds = 200", "rounds = 100000000\nlog_every = 100"),
     );
     let out = s.path().join("out");
-    let mut c = cpsgd();
-    c.arg("run")
-        .arg(&cfg)
-        .arg("--out")
-        .arg(&out)
-        .arg("-q")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    let child = KillOnDrop(Some(c.spawn().expect("spawn cpsgd")));
-    let trace = out.join("cp/trace.csv");
-    let start = Instant::now();
-    while std::fs::read_to_string(&trace).map_or(0, |t| t.lines().count()) < 3 {
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "the run never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    // bounded wait until rounds are logged and every agent is listed
+    let child = crate::support::start_run(&cfg, &out, &[], "cp", 3, 4);
     let pids: Vec<u32> = (0..4).filter_map(|i| agent_pid(&out, i)).collect();
     let pid = child.0.as_ref().unwrap().id() as i32;
     // two different signals: a second SIGINT sent before the first is
@@ -212,19 +195,6 @@ fn a_second_interrupt_exits_at_once_and_leaves_nothing_behind() {
     assert_clean(&out);
 }
 
-/// A hosts file placing `agents[k]` on host `k` of `net`.
-fn hosts_file(net: &TestNet, agents: &[&[usize]]) -> String {
-    let mut s = "orchestrator = \"10.77.0.254\"\n".to_string();
-    for (k, a) in agents.iter().enumerate() {
-        s += &format!(
-            "[[host]]\nname = \"h{k}\"\nlaunch = [\"ip\", \"netns\", \"exec\", \"{}\"]\naddress = \"{}\"\nagents = {a:?}\n",
-            net.hosts[k],
-            net.address(k)
-        );
-    }
-    s
-}
-
 /// `cpsgd run CFG --hosts HOSTS --transport zenoh --out OUT -q EXTRA…` in
 /// the orchestrator's namespace, with `CPSGD_FAULT=fault`.
 fn run_in(
@@ -233,28 +203,51 @@ fn run_in(
     extra: &[&str],
     fault: &str,
 ) -> std::process::Output {
-    let mut c = net.in_orchestrator(&cpsgd_bin());
-    c.arg("run")
-        .arg(cfg)
-        .arg("--hosts")
-        .arg(hosts)
-        .args(["--transport", "zenoh", "-q", "--out"])
-        .arg(out)
-        .args(extra)
-        .env("CPSGD_FAULT", fault)
-        .env_remove("RUST_LOG")
-        .stdin(Stdio::null());
+    let extra = [&["--transport", "zenoh"][..], extra].concat();
+    let mut c = net.cpsgd_run(cfg, hosts, out, &extra);
+    c.env("CPSGD_FAULT", fault);
     run_with_watchdog(c, WATCHDOG)
+}
+
+/// [`RING`] across two hosts of a fresh network of `namespaces` hosts
+/// (agents 0 and 1 on host 0, 2 and 3 on host 1), with `rounds` in place
+/// of its `rounds = 200`, agents from `first_port` on where given.
+pub(crate) struct RingAcross {
+    pub s: Scratch,
+    pub net: TestNet,
+    pub cfg: PathBuf,
+    pub hosts: PathBuf,
+}
+
+impl RingAcross {
+    /// `None` where network namespaces cannot be made (see `netns`).
+    pub fn new(
+        tag: &str,
+        namespaces: usize,
+        rounds: &str,
+        first_port: Option<fn(usize) -> u16>,
+    ) -> Option<Self> {
+        let net = TestNet::new(tag, namespaces)?;
+        let s = Scratch::new(&format!("sec-{tag}"));
+        let cfg = s.write("ring.toml", &RING.replace("rounds = 200", rounds));
+        let layout = net.hosts_file(&[&[0, 1], &[2, 3]], true, first_port);
+        let hosts = s.write("hosts.toml", &layout);
+        Some(Self { s, net, cfg, hosts })
+    }
+
+    /// The in-process engine's run of the config.
+    pub fn reference(&self) -> PathBuf {
+        crate::support::in_process_reference(&self.s, &self.cfg, &[])
+    }
 }
 
 #[test]
 fn forged_telemetry_from_another_host_is_refused_naming_the_sender() {
-    let Some(net) = TestNet::new("forged", 2) else {
+    let Some(RingAcross { s, net, cfg, hosts }) =
+        RingAcross::new("forged", 2, "rounds = 200", None)
+    else {
         return;
     };
-    let s = Scratch::new("sec-forged");
-    let cfg = s.write("ring.toml", RING);
-    let hosts = s.write("hosts.toml", &hosts_file(&net, &[&[0, 1], &[2, 3]]));
     let out = s.path().join("out");
     let o = run_in(&net, (&cfg, &hosts, &out), &[], "2:0:forged-telemetry");
     let err = stderr(&o);
@@ -273,19 +266,14 @@ fn an_agent_trespassing_with_valid_credentials_is_refused_by_access_control() {
     // ring 0-1-2-3 over two hosts, zenoh on every edge: agent 2 keeps
     // putting on the others' outboxes (0's for 1, for one) and telemetry,
     // declaring 0's token, subscribing to everything (transport::trespass)
-    let Some(net) = TestNet::new("trespass", 2) else {
+    let Some(ring) = RingAcross::new("trespass", 2, "rounds = 1000\nlog_every = 5", None) else {
         return;
     };
-    let s = Scratch::new("sec-trespass");
-    let cfg = s.write(
-        "ring.toml",
-        &RING.replace("rounds = 200", "rounds = 1000\nlog_every = 5"),
-    );
-    let reference = crate::support::in_process_reference(&s, &cfg, &[]);
-    let hosts = s.write("hosts.toml", &hosts_file(&net, &[&[0, 1], &[2, 3]]));
+    let reference = ring.reference();
+    let RingAcross { s, net, cfg, hosts } = &ring;
     // over TLS the access control drops all of it: the in-process trace
     let out = s.path().join("tls");
-    let o = run_in(&net, (&cfg, &hosts, &out), &[], "2:0:trespass");
+    let o = run_in(net, (cfg, hosts, &out), &[], "2:0:trespass");
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         crate::support::convergence(&out, "cp") == crate::support::convergence(&reference, "cp"),
@@ -294,7 +282,7 @@ fn an_agent_trespassing_with_valid_credentials_is_refused_by_access_control() {
     assert_clean(&out);
     // without it (--insecure) the same agent breaks the run
     let out = s.path().join("insecure");
-    let o = run_in(&net, (&cfg, &hosts, &out), &["--insecure"], "2:0:trespass");
+    let o = run_in(net, (cfg, hosts, &out), &["--insecure"], "2:0:trespass");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert_clean(&out);
     assert!(net.pids().is_empty(), "processes left: {:?}", net.pids());

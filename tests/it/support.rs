@@ -140,6 +140,25 @@ pub fn run_cpsgd(args: &[&str]) -> Output {
     run_with_watchdog(c, WATCHDOG)
 }
 
+/// `cpsgd run CFG --out OUT -q EXTRA…` under the watchdog.
+pub fn run_cfg(cfg: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ];
+    args.extend_from_slice(extra);
+    run_cpsgd(&args)
+}
+
+/// [`run_cfg`]; panics with cpsgd's stderr when the run fails.
+pub fn run_ok(cfg: &Path, out: &Path, extra: &[&str]) {
+    let o = run_cfg(cfg, out, extra);
+    assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+}
+
 /// Runs `cfg` with the in-process engine (plus `extra` arguments) into
 /// `s`'s `in-process` folder, the reference a process-engine run is
 /// compared with; panics with cpsgd's stderr when it fails.
@@ -239,6 +258,20 @@ pub fn finish(mut guard: KillOnDrop, limit: Duration) -> Output {
     }
 }
 
+/// `cpsgd run CONFIG --out OUT -q EXTRA…`, started, its output piped.
+pub fn spawn_run(config: &Path, out: &Path, extra: &[&str]) -> KillOnDrop {
+    let mut c = cpsgd();
+    c.arg("run")
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .arg("-q")
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    KillOnDrop(Some(c.spawn().expect("spawn cpsgd")))
+}
+
 /// Starts `cpsgd run CONFIG --out OUT -q EXTRA…` in the background and waits
 /// (bounded) until its trace `experiment/trace.csv` has `rows` lines and,
 /// for the process engine, the roster lists `agents` agents.
@@ -250,18 +283,7 @@ pub fn start_run(
     rows: usize,
     agents: usize,
 ) -> KillOnDrop {
-    let mut c = cpsgd();
-    c.args([
-        "run",
-        config.to_str().expect("utf-8 path"),
-        "--out",
-        out.to_str().expect("utf-8 path"),
-        "-q",
-    ])
-    .args(extra)
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped());
-    let child = KillOnDrop(Some(c.spawn().expect("spawn cpsgd")));
+    let child = spawn_run(config, out, extra);
     let trace = out.join(experiment).join("trace.csv");
     let start = Instant::now();
     loop {
