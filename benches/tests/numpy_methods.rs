@@ -9,30 +9,14 @@
 
 mod support;
 
-use support::{each_experiment, worst};
+use support::{each_experiment, paper, worst};
 
 const ROUNDS: u64 = 400;
 
 fn config(wire: &str) -> String {
     let top2 = "compressor = { kind = \"top-k\", k = 2 }";
-    format!(
+    let experiments = format!(
         r#"
-rounds = {ROUNDS}
-seed = 3
-wire_float = "{wire}"
-log_every = 1
-
-[problem]
-kind = "logistic-nonconvex"
-dim = 10
-samples_per_agent = 200
-lambda = 0.001
-alpha = 1.0
-noise_variance = 0.0
-
-[graph]
-kind = "paper"
-
 [[experiment]]
 name = "LEAD"
 algorithm = "lead"
@@ -91,7 +75,8 @@ algorithm = "choco-sgd"
 eta = 0.05
 gamma = 0.5
 "#
-    )
+    );
+    paper(ROUNDS, wire, &experiments)
 }
 
 /// Below this `r_t` the comparison stops: the digits left are rounding.

@@ -12,33 +12,16 @@ mod support;
 use benches::reference::ReferenceRow;
 use shared::config::{Config, Plan};
 use shared::metrics::TraceRow;
-use support::{TempDir, each_experiment, python, worst};
+use support::{TempDir, each_experiment, paper, python, worst};
 
 /// The paper's problem and graph with exact gradients: the F row with
 /// Top-2 and with no compression, and the tuned time-varying row.
 fn config(wire: &str) -> String {
-    format!(
-        r#"
-rounds = 400
-seed = 3
-wire_float = "{wire}"
-log_every = 1
-
-[problem]
-kind = "logistic-nonconvex"
-dim = 10
-samples_per_agent = 200
-lambda = 0.001
-alpha = 1.0
-noise_variance = 0.0
-
-[graph]
-kind = "paper"
-
+    let experiments = r#"
 [[experiment]]
 name = "F-top2"
 algorithm = "cp-sgd"
-compressor = {{ kind = "top-k", k = 2 }}
+compressor = { kind = "top-k", k = 2 }
 gamma = 4.0
 omega = 0.5
 eta = 0.05
@@ -47,7 +30,7 @@ alpha_x = 0.2
 [[experiment]]
 name = "F-identity"
 algorithm = "cp-sgd"
-compressor = {{ kind = "identity" }}
+compressor = { kind = "identity" }
 gamma = 4.0
 omega = 0.5
 eta = 0.05
@@ -56,13 +39,13 @@ alpha_x = 0.2
 [[experiment]]
 name = "T-tuned-top3"
 algorithm = "cp-sgd"
-compressor = {{ kind = "top-k", k = 3 }}
-gamma = {{ scale = 2.0, power = 0.25 }}
-omega = {{ scale = 0.25, power = 0.25 }}
-eta = {{ scale = 0.1, power = -0.25 }}
+compressor = { kind = "top-k", k = 3 }
+gamma = { scale = 2.0, power = 0.25 }
+omega = { scale = 0.25, power = 0.25 }
+eta = { scale = 0.1, power = -0.25 }
 alpha_x = 0.2
-"#
-    )
+"#;
+    paper(400, wire, experiments)
 }
 
 /// Largest relative difference allowed in any metric of any round.

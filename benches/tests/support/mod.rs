@@ -10,6 +10,16 @@ use shared::metrics::TraceRow;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
+/// The paper's problem and graph with exact gradients, every round
+/// logged, seed 3, `wire` on the wire, and `experiments`.
+pub fn paper(rounds: u64, wire: &str, experiments: &str) -> String {
+    format!(
+        "rounds = {rounds}\nseed = 3\nwire_float = \"{wire}\"\nlog_every = 1\n\n\
+         [problem]\nkind = \"logistic-nonconvex\"\ndim = 10\nsamples_per_agent = 200\n\
+         lambda = 0.001\nalpha = 1.0\nnoise_variance = 0.0\n\n[graph]\nkind = \"paper\"\n{experiments}"
+    )
+}
+
 /// A scratch folder removed on drop.
 pub struct TempDir(pub PathBuf);
 
