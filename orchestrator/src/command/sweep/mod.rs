@@ -325,7 +325,7 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
         String::new()
     };
     Err(Failure::Run(anyhow::anyhow!(
-        "{} of {} grid points failed{stopped}: {}{more}; the first: {}; details in {}",
+        "{} of {} grid points failed or did not finish{stopped}: {}{more}; the first: {}; details in {}",
         ids.len(),
         view.points.len(),
         ids[..ids.len().min(5)].join(", "),

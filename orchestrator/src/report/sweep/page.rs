@@ -106,7 +106,7 @@ fn spread_cell(s: Option<Spread>, f: impl Fn(f64) -> String) -> String {
         None => "—".into(),
         Some(s) if s.n == 1 || s.min == s.max => f(s.mean),
         Some(s) => format!(
-            "{} <span class=\"err\">({} – {})</span>",
+            "{}<br><span class=\"err\">({} – {})</span>",
             f(s.mean),
             f(s.min),
             f(s.max)
