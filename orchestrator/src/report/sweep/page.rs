@@ -93,7 +93,8 @@ fn spread_cell(s: Option<Spread>, f: impl Fn(f64) -> String) -> Markup {
     match s {
         None => html! { "—" },
         Some(s) if s.n == 1 || s.min == s.max => html! { (f(s.mean)) },
-        Some(s) => html! { (f(s.mean)) " " span.err { "(" (f(s.min)) " – " (f(s.max)) ")" } },
+        // the spread on a line of its own keeps the frontier table within a page
+        Some(s) => html! { (f(s.mean)) br; span.err { "(" (f(s.min)) " – " (f(s.max)) ")" } },
     }
 }
 
