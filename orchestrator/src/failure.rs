@@ -20,6 +20,16 @@ impl Failure {
         }
     }
 
+    /// How a failed run exits: agents of another build than this one are
+    /// a bad installation (exit 2), anything else a failed run (exit 1).
+    pub fn of_run(e: anyhow::Error) -> Failure {
+        if e.chain().any(|c| c.is::<node::version::VersionMismatch>()) {
+            Failure::Usage(e)
+        } else {
+            Failure::Run(e)
+        }
+    }
+
     /// The underlying error.
     pub fn error(&self) -> &anyhow::Error {
         match self {

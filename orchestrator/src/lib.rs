@@ -11,6 +11,7 @@ mod say;
 mod claims;
 mod cli;
 mod command;
+mod engine;
 mod failure;
 mod features;
 mod outdir;

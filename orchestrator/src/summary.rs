@@ -250,22 +250,6 @@ pub enum RunStatus {
     Failed,
 }
 
-impl RunStatus {
-    /// The status of a run whose summary says this: `failure` when
-    /// something outside the experiments failed it.
-    pub fn of(summary: &Summary, failure: bool) -> RunStatus {
-        if failure {
-            RunStatus::Failed
-        } else if summary.partial {
-            RunStatus::Partial
-        } else if summary.experiments.iter().all(|e| e.status.finished()) {
-            RunStatus::Ok
-        } else {
-            RunStatus::Failed
-        }
-    }
-}
-
 /// The whole file.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 pub struct Summary {

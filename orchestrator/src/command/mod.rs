@@ -75,3 +75,14 @@ pub fn load_config(path: Option<&Path>) -> CmdResult<Loaded> {
 pub fn resolve(loaded: &Loaded) -> CmdResult<Plan> {
     Plan::resolve(loaded.config.clone()).usage_ctx(format!("config {}", loaded.source))
 }
+
+/// Checks every further seed's plan: another seed may draw, say, a graph
+/// that is not connected. A bad one is bad usage.
+pub fn check_seed_plans(plan: &Plan, source: &str) -> CmdResult {
+    for s in plan.seeds().skip(1) {
+        crate::seeds::plan(plan, s).map_err(|e| {
+            crate::failure::Failure::Usage(anyhow::anyhow!("config {source}, seed {s}: {e}"))
+        })?;
+    }
+    Ok(())
+}

@@ -16,9 +16,11 @@ mod point_id;
 mod tests;
 
 use super::run::{Job, execute};
-use crate::cli::{Engine, SweepArgs, TransportKind};
+use crate::cli::{Engine as EngineKind, SweepArgs};
+use crate::engine::{Engine, InProcess, Processes};
 use crate::failure::{Classify, CmdResult, Failure};
 use crate::report::sweep::{KeyView, PointState, PointView, SweepView};
+use crate::stop::StopToken;
 use crate::summary::Status;
 use grid::value_text;
 use plan::{Point, Sweep, one_line, prepare};
@@ -32,7 +34,7 @@ use std::time::Instant;
 /// True when `dir` holds a finished run of `point` by `engine`: its
 /// `config.toml` is the point's, and its `summary.json` is complete, every
 /// experiment ok or diverged (a re-run would diverge again).
-fn finished(dir: &Path, point: &Point, engine: Engine) -> bool {
+fn finished(dir: &Path, point: &Point, engine: EngineKind) -> bool {
     let same_config =
         std::fs::read_to_string(dir.join("config.toml")).is_ok_and(|t| t == point.toml);
     if !same_config {
@@ -61,7 +63,7 @@ fn run_point(
     sweep: &Sweep,
     point: &Point,
     dir: &Path,
-    node_bin: Option<&Path>,
+    engine: &dyn Engine,
     bars: bool,
 ) -> Result<(), String> {
     if dir.exists() {
@@ -77,14 +79,9 @@ fn run_point(
             path: dir.to_path_buf(),
             force: false,
         },
-        node_bin: node_bin.map(Path::to_path_buf),
-        transport: TransportKind::Iceoryx2,
-        hosts: None,
-        external: None,
-        insecure: false,
+        engine,
         quiet: true,
         bars,
-        clean_dead_runs: false,
     })
     .map_err(|f| one_line(&format!("{:#}", f.error())))
 }
@@ -120,31 +117,16 @@ pub fn check(path: &Path) -> CmdResult {
 /// `cpsgd sweep`.
 pub fn sweep(args: SweepArgs) -> CmdResult {
     let sweep = prepare(&args.sweep)?;
-    let node_bin = match args.engine {
-        Engine::Processes => Some(
-            crate::process::spawn::node_binary(args.node_bin.as_deref()).map_err(Failure::Usage)?,
-        ),
-        Engine::InProcess => None,
+    let engine: Box<dyn Engine> = match args.engine {
+        EngineKind::Processes => Box::new(Processes::new(args.node_bin.as_deref())?),
+        EngineKind::InProcess => Box::new(InProcess),
     };
-    let engine = args.engine;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stem = args
-            .sweep
-            .file_stem()
-            .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
-        // `sweep-compressors.toml` sweeps into runs/sweep-compressors
-        let name = if stem.starts_with("sweep") {
-            stem
-        } else {
-            format!("sweep-{stem}")
-        };
-        PathBuf::from("runs").join(name)
-    });
+    let out = args.out.clone().unwrap_or_else(|| default_out(&args.sweep));
     let runs = out.join("runs");
     let done: Vec<bool> = sweep
         .points
         .iter()
-        .map(|p| finished(&runs.join(&p.id), p, engine))
+        .map(|p| finished(&runs.join(&p.id), p, engine.kind()))
         .collect();
     let todo: Vec<usize> = (0..sweep.points.len()).filter(|&i| !done[i]).collect();
     std::fs::create_dir_all(&runs).run_ctx(format!("cannot create {}", runs.display()))?;
@@ -152,31 +134,120 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
         .map_err(Failure::Run)?;
     let jobs = usize::from(args.jobs).min(todo.len()).max(1);
     if !args.quiet {
-        let experiments: usize = sweep.points.iter().map(|p| p.experiments.len()).sum();
+        announce(&sweep, todo.len(), jobs, engine.kind());
+    }
+    if engine.kind() == EngineKind::Processes {
+        Processes::clean_dead_runs(args.quiet);
+    }
+    let stop = StopToken::install();
+    let points = Points {
+        sweep: &sweep,
+        runs: &runs,
+        engine: engine.as_ref(),
+        todo: &todo,
+        jobs,
+        quiet: args.quiet,
+    };
+    let results = points.run(stop);
+    let views = point_views(&sweep, &runs, states(&done, &todo, results));
+    let csv_path = out.join("sweep.csv");
+    crate::output::write_atomic(&csv_path, csv::text(&sweep, &views).as_bytes())
+        .map_err(Failure::Run)?;
+    let view = sweep_view(&sweep, engine.kind(), views);
+    let report = crate::report::sweep::write(&out, &view);
+    if !args.quiet {
         say!(
-            "sweep {}: {} grid points, {experiments} experiment runs, engine {engine}",
-            sweep.source,
-            sweep.points.len()
+            "wrote {} (and {}, {})",
+            csv_path.display(),
+            crate::report::sweep::FRONTIER,
+            crate::report::INDEX
         );
-        let skipped = sweep.points.len() - todo.len();
-        if skipped > 0 {
-            say!("skipped {skipped} finished runs");
-        }
-        if !todo.is_empty() {
-            say!("running {} grid points, {jobs} at a time", todo.len());
-        }
+        say!("report: {}", out.join(crate::report::INDEX).display());
     }
-    if args.engine == Engine::Processes {
-        let removed = crate::command::clean::remove_dead_runs();
-        if !args.quiet {
-            crate::command::clean::report(&removed);
-        }
+    let report_error = report
+        .err()
+        .map(|e| e.context(format!("cannot draw the sweep report in {}", out.display())));
+    outcome(&view, report_error, stop, &out)
+}
+
+/// The sweep's folder when `--out` names none: `runs/sweep-<stem>`.
+fn default_out(sweep_file: &Path) -> PathBuf {
+    let stem = sweep_file
+        .file_stem()
+        .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+    // `sweep-compressors.toml` sweeps into runs/sweep-compressors
+    let name = if stem.starts_with("sweep") {
+        stem
+    } else {
+        format!("sweep-{stem}")
+    };
+    PathBuf::from("runs").join(name)
+}
+
+/// Says what the sweep is about to run of `todo` points.
+fn announce(sweep: &Sweep, todo: usize, jobs: usize, engine: EngineKind) {
+    let experiments: usize = sweep.points.iter().map(|p| p.experiments.len()).sum();
+    say!(
+        "sweep {}: {} grid points, {experiments} experiment runs, engine {engine}",
+        sweep.source,
+        sweep.points.len()
+    );
+    let skipped = sweep.points.len() - todo;
+    if skipped > 0 {
+        say!("skipped {skipped} finished runs");
     }
-    let stop = crate::stop::StopToken::install();
-    // one run at a time draws its own bars; several at once share one bar
-    let many = jobs > 1;
-    let bar = if many && !args.quiet && std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(todo.len() as u64);
+    if todo > 0 {
+        say!("running {todo} grid points, {jobs} at a time");
+    }
+}
+
+/// The points left to run, and how.
+struct Points<'a> {
+    sweep: &'a Sweep,
+    runs: &'a Path,
+    engine: &'a dyn Engine,
+    /// Indexes into `sweep.points`, in order.
+    todo: &'a [usize],
+    /// How many run at once.
+    jobs: usize,
+    quiet: bool,
+}
+
+/// A point's run: `None` when it did not start.
+type PointResult = Option<Result<(), String>>;
+
+impl Points<'_> {
+    /// Runs the points, `jobs` at once, until done or stopped; one result
+    /// per point of `todo`.
+    fn run(&self, stop: StopToken) -> Vec<PointResult> {
+        let bar = self.bar();
+        let next = AtomicUsize::new(0);
+        let count = AtomicUsize::new(0);
+        let results: Mutex<Vec<PointResult>> = Mutex::new(vec![None; self.todo.len()]);
+        std::thread::scope(|s| {
+            for _ in 0..self.jobs {
+                s.spawn(|| {
+                    while !stop.requested() {
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(r) = self.run_one(k, &bar, &count) else {
+                            break;
+                        };
+                        results.lock().expect("no worker panics holding it")[k] = Some(r);
+                    }
+                });
+            }
+        });
+        bar.finish_and_clear();
+        results.into_inner().expect("no worker panicked")
+    }
+
+    /// One run at a time draws its own bars; several at once share one
+    /// bar of points.
+    fn bar(&self) -> indicatif::ProgressBar {
+        if self.jobs == 1 || self.quiet || !std::io::stderr().is_terminal() {
+            return indicatif::ProgressBar::hidden();
+        }
+        let b = indicatif::ProgressBar::new(self.todo.len() as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template(
                 "sweep [{bar:30}] {pos}/{len} grid points  {elapsed_precise}  ETA {eta}",
@@ -185,53 +256,44 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
             .progress_chars("=> "),
         );
         b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    let next = AtomicUsize::new(0);
-    let finished_count = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<(), String>>>> = Mutex::new(vec![None; todo.len()]);
-    std::thread::scope(|s| {
-        for _ in 0..jobs {
-            s.spawn(|| {
-                loop {
-                    if stop.requested() {
-                        break;
-                    }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&pi) = todo.get(k) else {
-                        break;
-                    };
-                    let point = &sweep.points[pi];
-                    let started = Instant::now();
-                    let r = run_point(
-                        &sweep,
-                        point,
-                        &runs.join(&point.id),
-                        node_bin.as_deref(),
-                        !many && !args.quiet,
-                    );
-                    let n = finished_count.fetch_add(1, Ordering::Relaxed) + 1;
-                    if !args.quiet {
-                        let secs = started.elapsed().as_secs_f64();
-                        let line = match &r {
-                            Ok(()) => format!("[{n}/{}] {}  ok  {secs:.2} s", todo.len(), point.id),
-                            Err(e) => format!(
-                                "[{n}/{}] {}  FAILED  {secs:.2} s: {e}",
-                                todo.len(),
-                                point.id
-                            ),
-                        };
-                        bar.suspend(|| say!("{line}"));
-                    }
-                    bar.inc(1);
-                    results.lock().expect("no worker panics holding it")[k] = Some(r);
-                }
-            });
+    }
+
+    /// Runs the `k`th point to do and says how it went (`None`: there is
+    /// none left); `count` counts the points done.
+    fn run_one(
+        &self,
+        k: usize,
+        bar: &indicatif::ProgressBar,
+        count: &AtomicUsize,
+    ) -> Option<Result<(), String>> {
+        let point = &self.sweep.points[*self.todo.get(k)?];
+        let started = Instant::now();
+        let bars = self.jobs == 1 && !self.quiet;
+        let r = run_point(
+            self.sweep,
+            point,
+            &self.runs.join(&point.id),
+            self.engine,
+            bars,
+        );
+        let n = count.fetch_add(1, Ordering::Relaxed) + 1;
+        if !self.quiet {
+            let secs = started.elapsed().as_secs_f64();
+            let total = self.todo.len();
+            let line = match &r {
+                Ok(()) => format!("[{n}/{total}] {}  ok  {secs:.2} s", point.id),
+                Err(e) => format!("[{n}/{total}] {}  FAILED  {secs:.2} s: {e}", point.id),
+            };
+            bar.suspend(|| say!("{line}"));
         }
-    });
-    bar.finish_and_clear();
-    let results = results.into_inner().expect("no worker panicked");
+        bar.inc(1);
+        Some(r)
+    }
+}
+
+/// Every point's state: skipped as finished before, or as `results`
+/// (one per point of `todo`) says.
+fn states(done: &[bool], todo: &[usize], results: Vec<PointResult>) -> Vec<PointState> {
     let mut state: Vec<PointState> = done
         .iter()
         .map(|&d| {
@@ -249,7 +311,12 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
             Some(Err(e)) => PointState::Failed(e),
         };
     }
-    let views: Vec<PointView> = sweep
+    state
+}
+
+/// What the report shows of each point: its state and its run's summary.
+fn point_views(sweep: &Sweep, runs: &Path, state: Vec<PointState>) -> Vec<PointView> {
+    sweep
         .points
         .iter()
         .zip(state)
@@ -267,11 +334,11 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
                 has_page: dir.join(crate::report::INDEX).is_file(),
             }
         })
-        .collect();
-    let csv_path = out.join("sweep.csv");
-    crate::output::write_atomic(&csv_path, csv::text(&sweep, &views).as_bytes())
-        .map_err(Failure::Run)?;
-    let view = SweepView {
+        .collect()
+}
+
+fn sweep_view(sweep: &Sweep, engine: EngineKind, points: Vec<PointView>) -> SweepView {
+    SweepView {
         source: sweep.source.clone(),
         base: sweep.base.clone(),
         engine: engine.name().to_string(),
@@ -286,22 +353,19 @@ pub fn sweep(args: SweepArgs) -> CmdResult {
                 seed: k.seed(),
             })
             .collect(),
-        points: views,
-    };
-    let report = crate::report::sweep::write(&out, &view);
-    let failed: Vec<String> = view.points.iter().filter_map(PointView::failure).collect();
-    if !args.quiet {
-        say!(
-            "wrote {} (and {}, {})",
-            csv_path.display(),
-            crate::report::sweep::FRONTIER,
-            crate::report::INDEX
-        );
-        say!("report: {}", out.join(crate::report::INDEX).display());
+        points,
     }
-    let report_error = report
-        .err()
-        .map(|e| e.context(format!("cannot draw the sweep report in {}", out.display())));
+}
+
+/// The sweep's result: failed points fail it, naming the first five; a
+/// report that could not be drawn fails it too.
+fn outcome(
+    view: &SweepView,
+    report_error: Option<anyhow::Error>,
+    stop: StopToken,
+    out: &Path,
+) -> CmdResult {
+    let failed: Vec<String> = view.points.iter().filter_map(PointView::failure).collect();
     if failed.is_empty() {
         return report_error.map_or(Ok(()), |e| Err(Failure::Run(e)));
     }
