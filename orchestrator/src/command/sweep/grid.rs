@@ -138,120 +138,158 @@ pub(super) fn set(
     let Some((first, rest)) = segs.split_first() else {
         return Ok(());
     };
+    let mut place = Place {
+        value,
+        at,
+        set_paths,
+    };
     match node {
-        Value::Table(t) => {
-            let Seg::Key(k) = first else {
-                let keys: Vec<&str> = t.keys().map(String::as_str).collect();
-                return Err(format!(
-                    "{} is a table, not a list; its keys are {}",
-                    dotted(at),
-                    if keys.is_empty() {
-                        "none".to_string()
-                    } else {
-                        keys.join(", ")
-                    }
-                ));
-            };
-            at.push(k.clone());
-            if rest.is_empty() {
-                t.insert(k.clone(), value.clone());
-                set_paths.push(at.clone());
-            } else {
-                if !t.contains_key(k) {
-                    if !matches!(rest[0], Seg::Key(_)) {
-                        return Err(format!("{}: the config has no such list", dotted(at)));
-                    }
-                    t.insert(k.clone(), Value::Table(toml::Table::new()));
-                }
-                let keep_below = if at.len() == 1 && k == "experiment" {
-                    keep
-                } else {
-                    None
-                };
-                let child = t.get_mut(k).expect("present or just added");
-                set(child, rest, value, at, keep_below, set_paths)?;
-            }
-            at.pop();
-            Ok(())
-        }
-        Value::Array(a) => {
-            let list = dotted(at);
-            let kept = |v: &Value| {
-                keep.is_none_or(|k| element_name(v).is_some_and(|n| k.iter().any(|x| x == n)))
-            };
-            let not_kept = |i: usize| {
-                format!(
-                    "{list}.{i} ({}) is not among the [sweep] experiments",
-                    element_name(&a[i]).unwrap_or("unnamed")
-                )
-            };
-            let picked: Vec<usize> = match first {
-                Seg::Index(i) => {
-                    if *i >= a.len() {
-                        return Err(if a.is_empty() {
-                            format!("{list}.{i}: {list} is an empty list")
-                        } else {
-                            format!(
-                                "{list}.{i}: there is no {list} {i}; the config has {} (indexes 0 to {})",
-                                a.len(),
-                                a.len() - 1
-                            )
-                        });
-                    }
-                    if !kept(&a[*i]) {
-                        return Err(not_kept(*i));
-                    }
-                    vec![*i]
-                }
-                Seg::All => {
-                    let all: Vec<usize> = (0..a.len()).filter(|&i| kept(&a[i])).collect();
-                    if all.is_empty() {
-                        return Err(format!("{list}.*: {list} is an empty list"));
-                    }
-                    all
-                }
-                Seg::Name(n) => {
-                    let found: Vec<usize> = (0..a.len())
-                        .filter(|&i| element_name(&a[i]) == Some(n.as_str()))
-                        .collect();
-                    if found.is_empty() {
-                        let names: Vec<&str> = a.iter().filter_map(element_name).collect();
-                        return Err(format!(
-                            "{list}[{n}]: no {list} is named {n:?}; the names are {}",
-                            if names.is_empty() {
-                                "none".to_string()
-                            } else {
-                                names.join(", ")
-                            }
-                        ));
-                    }
-                    if let Some(&i) = found.iter().find(|&&i| !kept(&a[i])) {
-                        return Err(not_kept(i));
-                    }
-                    found
-                }
-                Seg::Key(k) => {
-                    return Err(format!(
-                        "{list} is a list, not a table: select its elements with {list}.N, {list}.* or {list}[name], not .{k}"
-                    ));
-                }
-            };
-            for i in picked {
-                at.push(i.to_string());
-                if rest.is_empty() {
-                    a[i] = value.clone();
-                    set_paths.push(at.clone());
-                } else {
-                    set(&mut a[i], rest, value, at, None, set_paths)?;
-                }
-                at.pop();
-            }
-            Ok(())
-        }
+        Value::Table(t) => place.in_table(t, first, rest, keep),
+        Value::Array(a) => place.in_list(a, first, rest, keep),
         other => Err(format!(
             "{} is {}, not a table or a list",
-            dotted(at),
+            dotted(place.at),
             kind_of(other)
+        )),
+    }
+}
+
+/// Where [`set`] is, and what it sets.
+struct Place<'a> {
+    value: &'a Value,
+    at: &'a mut Vec<String>,
+    set_paths: &'a mut Vec<Vec<String>>,
+}
+
+impl Place<'_> {
+    /// At key `first` of table `t` (added when missing).
+    fn in_table(
+        &mut self,
+        t: &mut toml::Table,
+        first: &Seg,
+        rest: &[Seg],
+        keep: Option<&[String]>,
+    ) -> Result<(), String> {
+        let Seg::Key(k) = first else {
+            let keys: Vec<&str> = t.keys().map(String::as_str).collect();
+            return Err(format!(
+                "{} is a table, not a list; its keys are {}",
+                dotted(self.at),
+                if keys.is_empty() {
+                    "none".to_string()
+                } else {
+                    keys.join(", ")
+                }
+            ));
+        };
+        self.at.push(k.clone());
+        if rest.is_empty() {
+            t.insert(k.clone(), self.value.clone());
+            self.set_paths.push(self.at.clone());
+        } else {
+            if !t.contains_key(k) {
+                if !matches!(rest[0], Seg::Key(_)) {
+                    return Err(format!("{}: the config has no such list", dotted(self.at)));
+                }
+                t.insert(k.clone(), Value::Table(toml::Table::new()));
+            }
+            let keep_below = if self.at.len() == 1 && k == "experiment" {
+                keep
+            } else {
+                None
+            };
+            let child = t.get_mut(k).expect("present or just added");
+            set(child, rest, self.value, self.at, keep_below, self.set_paths)?;
+        }
+        self.at.pop();
+        Ok(())
+    }
+
+    /// At the elements of list `a` that `first` selects.
+    fn in_list(
+        &mut self,
+        a: &mut [Value],
+        first: &Seg,
+        rest: &[Seg],
+        keep: Option<&[String]>,
+    ) -> Result<(), String> {
+        for i in picked(a, first, &dotted(self.at), keep)? {
+            self.at.push(i.to_string());
+            if rest.is_empty() {
+                a[i] = self.value.clone();
+                self.set_paths.push(self.at.clone());
+            } else {
+                set(&mut a[i], rest, self.value, self.at, None, self.set_paths)?;
+            }
+            self.at.pop();
+        }
+        Ok(())
+    }
+}
+
+/// The indexes of the elements of `list` (`a`) that `seg` selects, each
+/// among `keep` when given.
+fn picked(
+    a: &[Value],
+    seg: &Seg,
+    list: &str,
+    keep: Option<&[String]>,
+) -> Result<Vec<usize>, String> {
+    let kept =
+        |v: &Value| keep.is_none_or(|k| element_name(v).is_some_and(|n| k.iter().any(|x| x == n)));
+    let not_kept = |i: usize| {
+        format!(
+            "{list}.{i} ({}) is not among the [sweep] experiments",
+            element_name(&a[i]).unwrap_or("unnamed")
+        )
+    };
+    match seg {
+        Seg::Index(i) => {
+            if *i >= a.len() {
+                return Err(if a.is_empty() {
+                    format!("{list}.{i}: {list} is an empty list")
+                } else {
+                    format!(
+                        "{list}.{i}: there is no {list} {i}; the config has {} (indexes 0 to {})",
+                        a.len(),
+                        a.len() - 1
+                    )
+                });
+            }
+            if !kept(&a[*i]) {
+                return Err(not_kept(*i));
+            }
+            Ok(vec![*i])
+        }
+        Seg::All => {
+            let all: Vec<usize> = (0..a.len()).filter(|&i| kept(&a[i])).collect();
+            if all.is_empty() {
+                return Err(format!("{list}.*: {list} is an empty list"));
+            }
+            Ok(all)
+        }
+        Seg::Name(n) => {
+            let found: Vec<usize> = (0..a.len())
+                .filter(|&i| element_name(&a[i]) == Some(n.as_str()))
+                .collect();
+            if found.is_empty() {
+                let names: Vec<&str> = a.iter().filter_map(element_name).collect();
+                return Err(format!(
+                    "{list}[{n}]: no {list} is named {n:?}; the names are {}",
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ));
+            }
+            if let Some(&i) = found.iter().find(|&&i| !kept(&a[i])) {
+                return Err(not_kept(i));
+            }
+            Ok(found)
+        }
+        Seg::Key(k) => Err(format!(
+            "{list} is a list, not a table: select its elements with {list}.N, {list}.* or {list}[name], not .{k}"
         )),
     }
 }

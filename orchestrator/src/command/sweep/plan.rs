@@ -199,40 +199,62 @@ pub(super) fn prepare(path: &Path) -> CmdResult<Sweep> {
     let usage = |m: String| Failure::Usage(anyhow::anyhow!("sweep file {source}: {m}"));
     let keep = file.sweep.experiments.clone();
     if let Some(k) = &keep {
-        let names: Vec<&str> = base
-            .get("experiment")
-            .and_then(Value::as_array)
-            .map(|a| a.iter().filter_map(element_name).collect())
-            .unwrap_or_default();
-        if k.is_empty() {
-            return Err(usage(
-                "sweep.experiments is empty: name at least one experiment".into(),
-            ));
-        }
-        if let Some(bad) = k.iter().find(|n| !names.contains(&n.as_str())) {
-            return Err(usage(format!(
-                "sweep.experiments: {base_name} has no experiment named {bad:?}; its experiments are {}",
-                names.join(", ")
-            )));
-        }
+        check_kept(k, &base, &base_name).map_err(usage)?;
     }
-    let mut entries: Vec<(String, toml::Spanned<Value>)> = file.grid.into_iter().collect();
+    let keys = grid_keys(file.grid).map_err(usage)?;
+    let grid = Grid {
+        base: &base,
+        base_name: &base_name,
+        keys: &keys,
+        keep: keep.as_deref(),
+        dir: &dir,
+    };
+    let points = grid.points().map_err(usage)?;
+    refuse_seeded(&points).map_err(usage)?;
+    Ok(Sweep {
+        source,
+        text,
+        base: base_name,
+        keys,
+        points,
+    })
+}
+
+/// `[sweep] experiments`: at least one, each an experiment of the base.
+fn check_kept(keep: &[String], base: &Value, base_name: &str) -> Result<(), String> {
+    let names: Vec<&str> = base
+        .get("experiment")
+        .and_then(Value::as_array)
+        .map(|a| a.iter().filter_map(element_name).collect())
+        .unwrap_or_default();
+    if keep.is_empty() {
+        return Err("sweep.experiments is empty: name at least one experiment".into());
+    }
+    if let Some(bad) = keep.iter().find(|n| !names.contains(&n.as_str())) {
+        return Err(format!(
+            "sweep.experiments: {base_name} has no experiment named {bad:?}; its experiments are {}",
+            names.join(", ")
+        ));
+    }
+    Ok(())
+}
+
+/// The grid's keys in the order the file gives them, each with its list
+/// of values and its short name.
+fn grid_keys(grid: BTreeMap<String, toml::Spanned<Value>>) -> Result<Vec<GridKey>, String> {
+    let mut entries: Vec<(String, toml::Spanned<Value>)> = grid.into_iter().collect();
     entries.sort_by_key(|(_, v)| v.span().start);
     let mut keys = Vec::new();
     for (k, v) in entries {
-        let segs = parse_key(&k).map_err(|m| usage(format!("grid key {k:?}: {m}")))?;
+        let segs = parse_key(&k).map_err(|m| format!("grid key {k:?}: {m}"))?;
         let values = match v.into_inner() {
             Value::Array(a) if !a.is_empty() => a,
-            Value::Array(_) => {
-                return Err(usage(format!(
-                    "grid key {k:?}: the list of values is empty"
-                )));
-            }
+            Value::Array(_) => return Err(format!("grid key {k:?}: the list of values is empty")),
             other => {
-                return Err(usage(format!(
+                return Err(format!(
                     "grid key {k:?}: give a list of values, e.g. [{}]",
                     other
-                )));
+                ));
             }
         };
         keys.push(GridKey {
@@ -246,113 +268,148 @@ pub(super) fn prepare(path: &Path) -> CmdResult<Sweep> {
     for (k, s) in keys.iter_mut().zip(shorts) {
         k.short = s;
     }
-    let lens: Vec<usize> = keys.iter().map(|k| k.values.len()).collect();
-    let total = lens
+    Ok(keys)
+}
+
+/// A point's own seeds would hide in its summary: the sweep's table and
+/// frontier read one figure per point and experiment, and group over a
+/// `seed` grid key instead.
+fn refuse_seeded(points: &[Point]) -> Result<(), String> {
+    let Some(p) = points
         .iter()
-        .try_fold(1usize, |a, &b| a.checked_mul(b))
-        .filter(|&n| n <= MAX_POINTS)
-        .ok_or_else(|| {
-            usage(format!(
-                "the grid has more than {MAX_POINTS} points ({}); split the sweep",
-                lens.iter()
-                    .map(usize::to_string)
-                    .collect::<Vec<_>>()
-                    .join(" x ")
-            ))
-        })?;
-    let width = (total.saturating_sub(1)).to_string().len().max(4);
-    let mut points = Vec::with_capacity(total);
-    let mut first_error: Option<String> = None;
-    let mut invalid = 0usize;
-    for p in 0..total {
-        let c = choice(p, &lens);
-        let parts: Vec<(String, String)> = keys
-            .iter()
-            .zip(&c)
-            .filter(|(k, _)| k.values.len() > 1)
-            .map(|(k, &i)| (k.short.clone(), slug(&k.values[i])))
-            .collect();
-        let id = point_id(p, width, &parts);
-        let outcome = if first_error.is_none() {
-            point_plan(&base, &keys, &c, keep.as_deref(), &dir)
-        } else {
-            build(&base, &keys, &c, keep.as_deref(), keys.len())
-                .map_err(|(i, m)| (Some(i), m))
-                .and_then(|t| to_plan(&t, &dir).map_err(|m| (None, m)))
-        };
-        match outcome {
-            Ok(plan) => {
-                let experiments = plan
-                    .experiments
-                    .iter()
-                    .map(|e| {
-                        (
-                            e.name.clone(),
-                            e.kind().name().to_string(),
-                            e.compressor.label(),
-                        )
-                    })
-                    .collect();
-                points.push(Point {
-                    id,
-                    choice: c,
-                    toml: plan.config.to_toml(),
-                    plan,
-                    experiments,
-                });
-            }
-            Err((key, m)) => {
-                invalid += 1;
-                if first_error.is_none() {
-                    let values: Vec<String> = keys
-                        .iter()
-                        .zip(&c)
-                        .filter(|(k, _)| k.values.len() > 1)
-                        .map(|(k, &i)| format!("{} = {}", k.text, k.values[i]))
-                        .collect();
-                    let at = if values.is_empty() {
-                        format!("grid point {id}")
-                    } else {
-                        format!("grid point {id} ({})", values.join(", "))
-                    };
-                    first_error = Some(match key {
-                        Some(i) => format!(
-                            "{at}: key {:?} = {}: {m}",
-                            keys[i].text, keys[i].values[c[i]]
-                        ),
-                        None => format!("{at}: the base config {base_name}: {m}"),
-                    });
+        .find(|p| p.plan.config.report.seeds.is_some_and(|n| n > 1))
+    else {
+        return Ok(());
+    };
+    Err(format!(
+        "grid point {}: report.seeds = {}: a sweep does not repeat its points over seeds; \
+         give it a grid key `seed = [1, 2, 3]` instead (the frontier groups the seeds); nothing was run",
+        p.id,
+        p.plan.config.report.seeds.unwrap_or(1)
+    ))
+}
+
+/// The grid over the base config: what every point is built from.
+struct Grid<'a> {
+    base: &'a Value,
+    base_name: &'a str,
+    keys: &'a [GridKey],
+    keep: Option<&'a [String]>,
+    /// The sweep file's folder.
+    dir: &'a Path,
+}
+
+impl Grid<'_> {
+    /// Every point, built and resolved; an error names the first invalid
+    /// one and counts them all.
+    fn points(&self) -> Result<Vec<Point>, String> {
+        let lens: Vec<usize> = self.keys.iter().map(|k| k.values.len()).collect();
+        let total = point_count(&lens)?;
+        let width = (total.saturating_sub(1)).to_string().len().max(4);
+        let mut points = Vec::with_capacity(total);
+        let mut first_error: Option<String> = None;
+        let mut invalid = 0usize;
+        for p in 0..total {
+            let c = choice(p, &lens);
+            let id = point_id(
+                p,
+                width,
+                &self.varied(&c, |k, v| (k.short.clone(), slug(v))),
+            );
+            match self.plan(&c, first_error.is_none()) {
+                Ok(plan) => points.push(point(id, c, plan)),
+                Err((key, m)) => {
+                    invalid += 1;
+                    first_error.get_or_insert_with(|| self.error_at(&id, &c, key, &m));
                 }
             }
         }
-    }
-    if let Some(e) = first_error {
+        let Some(e) = first_error else {
+            return Ok(points);
+        };
         let more = if invalid > 1 {
             format!(" ({invalid} of {total} grid points are invalid)")
         } else {
             String::new()
         };
-        return Err(usage(format!("{e}{more}; nothing was run")));
+        Err(format!("{e}{more}; nothing was run"))
     }
-    // a point's own seeds would hide in its summary: the sweep's table
-    // and frontier read one figure per point and experiment, and group
-    // over a `seed` grid key instead
-    if let Some(p) = points
+
+    /// What of each key that takes several values the point at `c` has.
+    fn varied<T>(&self, c: &[usize], f: impl Fn(&GridKey, &Value) -> T) -> Vec<T> {
+        self.keys
+            .iter()
+            .zip(c)
+            .filter(|(k, _)| k.values.len() > 1)
+            .map(|(k, &i)| f(k, &k.values[i]))
+            .collect()
+    }
+
+    /// The plan of the point at `c`; with `blame`, an error names the key
+    /// at fault (the search for it is only worth it for the first).
+    fn plan(&self, c: &[usize], blame: bool) -> Result<Plan, (Option<usize>, String)> {
+        let (base, keys, keep, dir) = (self.base, self.keys, self.keep, self.dir);
+        if blame {
+            return point_plan(base, keys, c, keep, dir);
+        }
+        build(base, keys, c, keep, keys.len())
+            .map_err(|(i, m)| (Some(i), m))
+            .and_then(|t| to_plan(&t, dir).map_err(|m| (None, m)))
+    }
+
+    /// The error of the point `id` at `c`, naming its values and the key
+    /// at fault (`None`: the base config).
+    fn error_at(&self, id: &str, c: &[usize], key: Option<usize>, m: &str) -> String {
+        let values = self.varied(c, |k, v| format!("{} = {v}", k.text));
+        let at = if values.is_empty() {
+            format!("grid point {id}")
+        } else {
+            format!("grid point {id} ({})", values.join(", "))
+        };
+        match key {
+            Some(i) => format!(
+                "{at}: key {:?} = {}: {m}",
+                self.keys[i].text, self.keys[i].values[c[i]]
+            ),
+            None => format!("{at}: the base config {}: {m}", self.base_name),
+        }
+    }
+}
+
+/// How many points a grid of these lists has, at most [`MAX_POINTS`].
+fn point_count(lens: &[usize]) -> Result<usize, String> {
+    lens.iter()
+        .try_fold(1usize, |a, &b| a.checked_mul(b))
+        .filter(|&n| n <= MAX_POINTS)
+        .ok_or_else(|| {
+            format!(
+                "the grid has more than {MAX_POINTS} points ({}); split the sweep",
+                lens.iter()
+                    .map(usize::to_string)
+                    .collect::<Vec<_>>()
+                    .join(" x ")
+            )
+        })
+}
+
+/// A valid point.
+fn point(id: String, choice: Vec<usize>, plan: Plan) -> Point {
+    let experiments = plan
+        .experiments
         .iter()
-        .find(|p| p.plan.config.report.seeds.is_some_and(|n| n > 1))
-    {
-        return Err(usage(format!(
-            "grid point {}: report.seeds = {}: a sweep does not repeat its points over seeds; \
-             give it a grid key `seed = [1, 2, 3]` instead (the frontier groups the seeds); nothing was run",
-            p.id,
-            p.plan.config.report.seeds.unwrap_or(1)
-        )));
+        .map(|e| {
+            (
+                e.name.clone(),
+                e.kind().name().to_string(),
+                e.compressor.label(),
+            )
+        })
+        .collect();
+    Point {
+        id,
+        choice,
+        toml: plan.config.to_toml(),
+        plan,
+        experiments,
     }
-    Ok(Sweep {
-        source,
-        text,
-        base: base_name,
-        keys,
-        points,
-    })
 }
