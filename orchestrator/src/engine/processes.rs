@@ -129,3 +129,32 @@ fn cut_of(partial: Option<String>, failure: Option<anyhow::Error>) -> Option<Cut
         (None, None) => None,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reason(cut: Option<Cut>) -> Option<(bool, String)> {
+        cut.map(|c| match c {
+            Cut::Failed { reason, .. } => (true, reason),
+            Cut::Interrupted(why) => (false, why),
+        })
+    }
+
+    #[test]
+    fn a_failure_decides_over_a_stop_and_keeps_what_stopped() {
+        let both = cut_of(
+            Some("interrupted by SIGINT".into()),
+            Some(anyhow::anyhow!("bad telemetry")),
+        );
+        assert_eq!(reason(both), Some((true, "interrupted by SIGINT".into())));
+        let failed = cut_of(None, Some(anyhow::anyhow!("agent 1 exited")));
+        assert_eq!(reason(failed), Some((true, "an agent failed".into())));
+        let stopped = cut_of(Some("interrupted by SIGTERM".into()), None);
+        assert_eq!(
+            reason(stopped),
+            Some((false, "interrupted by SIGTERM".into()))
+        );
+        assert!(cut_of(None, None).is_none());
+    }
+}
