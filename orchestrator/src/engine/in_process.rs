@@ -7,7 +7,7 @@ use crate::output::TraceWriter;
 use crate::progress::Bars;
 use crate::stop::StopToken;
 use crate::summary::{self, ExperimentSummary, Status, experiment_summary};
-use node::transport::TransportKind;
+use node::protocol::TransportKind;
 use shared::engine::{EngineError, Instance, run_experiment};
 use shared::metrics::Progress;
 use std::ops::ControlFlow;

@@ -13,7 +13,7 @@ use crate::output::Layout;
 use crate::progress::Bars;
 use crate::stop::StopToken;
 use crate::summary::{self, AgentClock, ExperimentSummary};
-use node::transport::TransportKind;
+use node::protocol::TransportKind;
 use shared::config::Plan;
 use shared::engine::Instance;
 

@@ -6,7 +6,7 @@ use super::{Cut, Engine, SeedOutcome, SeedTask};
 use crate::failure::{CmdResult, Failure};
 use crate::process;
 use crate::summary;
-use node::transport::TransportKind;
+use node::protocol::TransportKind;
 use shared::config::Plan;
 use std::path::{Path, PathBuf};
 
