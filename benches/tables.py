@@ -3,12 +3,15 @@
 `cpsgd bench --out` writes) and benches/results/*.json (measured tables
 with their commit, command and machine: their rows, or a `source` report
 of `cpsgd bench`, or `sources`, several read as one, and which `table` of
-it, `transports`, `mpi` or `tls`).
+it, `transports`, `mpi` or `tls`, or the `runs` of `cpsgd run` and `cpsgd
+sweep` that benches/summaries.py stores, and which `table` of them,
+`related`, `dynamics` or `classifier`).
 `--check` exits 1 when the committed BENCHMARKS.md differs from what this
 script writes."""
 
 import json
 import sys
+from fractions import Fraction
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -167,6 +170,162 @@ def tls_rows(bench):
 TABLES = {"transports": transport_rows, "mpi": mpi_rows, "tls": tls_rows}
 
 
+def count(n):
+    return "–" if n is None else f"{n:,}"
+
+
+def residual(v):
+    return "–" if v is None else f"{v:.4f}"
+
+
+def agreed(show, values):
+    """One figure when every run gave the same (a deterministic column),
+    else each distinct one, so that drift between runs shows."""
+    shown = list(dict.fromkeys(show(v) for v in values))
+    return " / ".join(shown)
+
+
+def messages(e):
+    """Messages per round × vectors per message, as the run page writes it."""
+    per_round = Fraction(e["messages_per_round"]).limit_denominator(64)
+    return f"{per_round}×{e['vectors_per_message']}"
+
+
+def ms(seconds):
+    return "–" if seconds is None else f"{seconds * 1000:.1f}"
+
+
+RELATED_COLUMNS = [
+    "experiment",
+    "status (in process / processes)",
+    "R_K",
+    "messages per round × vectors",
+    "outside the analysis",
+    "rounds to target",
+    "nominal bits to target",
+    "wire bytes to target",
+    "ms to target, in process",
+    "ms to target, processes",
+    "wall s, in process",
+    "wall s, processes",
+]
+
+
+def related_rows(meta):
+    """One config's experiments on both engines, side by side: the
+    deterministic columns once (both if they differ), the times of each."""
+    (inproc,), (procs,) = meta["runs"]["in-process"], meta["runs"]["processes"]
+    rows = []
+    for a, b in zip(inproc["experiments"], procs["experiments"]):
+        both = [a, b]
+        rows.append(
+            [
+                a["name"],
+                f"{a['status']} / {b['status']}",
+                agreed(residual, [e["min_residual"] for e in both]),
+                agreed(messages, both),
+                "yes" if a.get("outside_theory") else "no",
+                agreed(count, [e.get("rounds_to_target") for e in both]),
+                agreed(count, [e.get("bits_to_target") for e in both]),
+                agreed(count, [e.get("wire_bytes_to_target") for e in both]),
+                ms(a.get("seconds_to_target")),
+                ms(b.get("seconds_to_target")),
+                f"{a['wall_seconds']:.1f}",
+                f"{b['wall_seconds']:.1f}",
+            ]
+        )
+    return RELATED_COLUMNS, rows
+
+
+def dynamics_name(run):
+    """What changes in a run, from its summary's `dynamics`."""
+    d = run.get("dynamics") or {}
+    parts = (["straggler"] if d.get("stragglers") else []) + (
+        ["outage"] if d.get("graph_changes") else []
+    )
+    return " and ".join(parts) or "none"
+
+
+def seconds_range(values):
+    return f"{min(values):.2f}–{max(values):.2f} s" if values else "–"
+
+
+DYNAMICS_COLUMNS = [
+    "dynamics",
+    "row",
+    "R_K",
+    "first k with R_k < 1",
+    "nominal bits",
+    "wire bytes",
+    "suppressed",
+    "time_s (processes)",
+]
+
+
+def dynamics_rows(meta):
+    """Each point of a sweep over dynamics: its convergence columns, the
+    same in every run of either engine (else each value), and the process
+    engine's time_s, smallest to largest over its repeats."""
+    runs = meta["runs"]["in-process"] + meta["runs"]["processes"]
+    by_point = {}
+    for run in runs:
+        for e in run["experiments"]:
+            by_point.setdefault((run["point"], e["name"]), []).append((run["engine"], e))
+    rows = []
+    for run in meta["runs"]["in-process"]:
+        for e in run["experiments"]:
+            seen = [x for _, x in by_point[(run["point"], e["name"])]]
+            timed = [x["time_s"] for eng, x in by_point[(run["point"], e["name"])]
+                     if eng == "processes"]
+            rows.append(
+                [
+                    dynamics_name(run),
+                    e["name"],
+                    agreed(residual, [x["min_residual"] for x in seen]),
+                    agreed(count, [x.get("rounds_to_target") for x in seen]),
+                    agreed(count, [x["bits"] for x in seen]),
+                    agreed(count, [x["wire_bytes"] for x in seen]),
+                    agreed(count, [x.get("messages_skipped", 0) for x in seen]),
+                    seconds_range(timed),
+                ]
+            )
+    return DYNAMICS_COLUMNS, rows
+
+
+def split_name(value):
+    return "iid" if value == "iid" else f"`{value}`"
+
+
+def classifier_rows(meta):
+    """A classifier sweep's points: each experiment's final test accuracy
+    and its figures to the target accuracy; then the centralised baseline."""
+    runs = meta["runs"]["in-process"]
+    target = runs[0]["target_test_accuracy"]
+    rows = []
+    for run in runs:
+        for e in run["experiments"]:
+            rows.append(
+                [
+                    split_name(run["grid"]["problem.split"]),
+                    e["name"],
+                    f"{e['test_accuracy']:.4f}",
+                    count(e.get("rounds_to_target")),
+                    "–" if e.get("seconds_to_target") is None else f"{e['seconds_to_target']:.3f}",
+                    count(e.get("wire_bytes_to_target")),
+                ]
+            )
+    base = meta.get("centralised")
+    if base:
+        rows.append([base["split"], base["method"], f"{base['test_accuracy']:.4f}", "", "", ""])
+    columns = ["split", "method", "final test accuracy"] + [
+        f"{what} to {target}" for what in ("rounds", "seconds", "wire bytes")
+    ]
+    return columns, rows
+
+
+RUN_TABLES = {"related": related_rows, "dynamics": dynamics_rows, "classifier": classifier_rows}
+
+
 def merged(paths):
     """The cases, ratios and OpenMPI cases of several reports, as one."""
     reports = [json.loads((ROOT / p).read_text()) for p in paths]
@@ -176,6 +335,8 @@ def merged(paths):
 def measured(meta):
     """A results file's columns and rows: its own, or those of its source
     report (or reports, `sources`)."""
+    if "runs" in meta:
+        return RUN_TABLES[meta["table"]](meta)
     if "source" not in meta and "sources" not in meta:
         return meta["columns"], meta["rows"]
     bench = merged(meta.get("sources", [meta.get("source")]))
