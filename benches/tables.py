@@ -10,6 +10,7 @@ sweep` that benches/summaries.py stores, and which `table` of them,
 script writes."""
 
 import json
+import re
 import sys
 from fractions import Fraction
 from pathlib import Path
@@ -293,7 +294,9 @@ def dynamics_rows(meta):
 
 
 def split_name(value):
-    return "iid" if value == "iid" else f"`{value}`"
+    """A sweep's `problem.split` value as the guide names it."""
+    found = re.fullmatch(r"\{ dirichlet = ([0-9.e+-]+) \}", value)
+    return f"Dirichlet({found.group(1)})" if found else value
 
 
 def classifier_rows(meta):
