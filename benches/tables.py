@@ -275,9 +275,9 @@ def dynamics_rows(meta):
     rows = []
     for run in meta["runs"]["in-process"]:
         for e in run["experiments"]:
-            seen = [x for _, x in by_point[(run["point"], e["name"])]]
-            timed = [x["time_s"] for eng, x in by_point[(run["point"], e["name"])]
-                     if eng == "processes"]
+            runs_of_row = by_point[(run["point"], e["name"])]
+            seen = [x for _, x in runs_of_row]
+            timed = [x["time_s"] for engine, x in runs_of_row if engine == "processes"]
             rows.append(
                 [
                     dynamics_name(run),
@@ -291,6 +291,10 @@ def dynamics_rows(meta):
                 ]
             )
     return DYNAMICS_COLUMNS, rows
+
+
+def seconds(v):
+    return "–" if v is None else f"{v:.3f}"
 
 
 def split_name(value):
@@ -313,7 +317,7 @@ def classifier_rows(meta):
                     e["name"],
                     f"{e['test_accuracy']:.4f}",
                     count(e.get("rounds_to_target")),
-                    "–" if e.get("seconds_to_target") is None else f"{e['seconds_to_target']:.3f}",
+                    seconds(e.get("seconds_to_target")),
                     count(e.get("wire_bytes_to_target")),
                 ]
             )
