@@ -2,12 +2,13 @@
 """Stores what a measured table of BENCHMARKS.md needs from `cpsgd run`
 and `cpsgd sweep` folders in its results file, for benches/tables.py.
 
-    python3 benches/summaries.py benches/results/NAME.json LABEL=FOLDER ...
+    python3 benches/summaries.py [--commit SHA] benches/results/NAME.json LABEL=FOLDER ...
 
 FOLDER is a run folder (its summary.json) or a sweep folder (its
 sweep.csv, then each point's summary.json); a LABEL given several times
 (repeats of one command) keeps every run. The file's `runs` becomes
-{LABEL: [run, ...]} and its `commit` the checkout's HEAD; its title,
+{LABEL: [run, ...]} and its `commit` SHA (default: the checkout's HEAD,
+which should be the commit the binary was built from); its title,
 command, machine and note are left as they are (write them by hand)."""
 
 import csv
@@ -91,6 +92,9 @@ def head_commit():
 
 
 def main(argv):
+    commit = None
+    if argv[:1] == ["--commit"] and len(argv) > 1:
+        commit, argv = argv[1], argv[2:]
     if len(argv) < 2 or any("=" not in a for a in argv[1:]):
         print(__doc__, file=sys.stderr)
         return 2
@@ -100,7 +104,7 @@ def main(argv):
     for arg in argv[1:]:
         label, folder = arg.split("=", 1)
         runs.setdefault(label, []).extend(runs_of(Path(folder)))
-    meta["commit"] = head_commit()
+    meta["commit"] = commit or head_commit()
     meta["runs"] = runs
     target.write_text(json.dumps(meta, indent=2, ensure_ascii=False) + "\n")
     return 0
