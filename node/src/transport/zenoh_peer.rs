@@ -212,12 +212,14 @@ impl ZenohTransport {
                 .map_err(|e| zerr("cannot watch the neighbours' liveliness", e))?
         };
         let mut publishers = Vec::with_capacity(neighbors.len());
+        let (express, priority) = zenoh_session::publisher_experiment();
         for &j in neighbors {
             publishers.push(
                 session
                     .declare_publisher(outbox_key(prefix, id, j))
                     .congestion_control(CongestionControl::Block)
-                    .express(true)
+                    .express(express)
+                    .priority(priority)
                     .wait()
                     .map_err(|e| zerr(&format!("cannot declare the publisher to agent {j}"), e))?,
             );

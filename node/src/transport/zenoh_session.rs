@@ -183,12 +183,49 @@ pub fn open(
         "timestamping/enabled",
         "{router:false,peer:false,client:false}",
     )?;
+    experiment(&mut c)?;
     ::zenoh::open(c).wait().map_err(|e| {
         TransportError::refused(
             format!("cannot open a zenoh session (listen {listen:?}, connect {connect:?})"),
             e,
         )
     })
+}
+
+/// EXPERIMENT (issue 29, to be removed or documented): extra config keys
+/// from `CPSGD_ZENOH_SET="key=json5;key=json5"`, applied last.
+#[cfg(feature = "zenoh")]
+fn experiment(c: &mut ::zenoh::Config) -> Result<(), TransportError> {
+    let Ok(extra) = std::env::var("CPSGD_ZENOH_SET") else {
+        return Ok(());
+    };
+    for kv in extra.split(';').filter(|kv| !kv.trim().is_empty()) {
+        let (k, v) = kv
+            .split_once('=')
+            .ok_or_else(|| TransportError::Failed(format!("CPSGD_ZENOH_SET: {kv:?}")))?;
+        set(c, k.trim(), v.trim())?;
+    }
+    Ok(())
+}
+
+/// EXPERIMENT (issue 29): publisher options from
+/// `CPSGD_ZENOH_PUB="express=0|1,priority=1..7"`.
+#[cfg(feature = "zenoh")]
+pub fn publisher_experiment() -> (bool, ::zenoh::qos::Priority) {
+    let mut out = (true, ::zenoh::qos::Priority::Data);
+    let v = std::env::var("CPSGD_ZENOH_PUB").unwrap_or_default();
+    for kv in v.split(',') {
+        match kv.split_once('=') {
+            Some(("express", e)) => out.0 = e != "0",
+            Some(("priority", p)) => {
+                if let Some(p) = p.parse::<u8>().ok().and_then(|p| p.try_into().ok()) {
+                    out.1 = p;
+                }
+            }
+            _ => {}
+        }
+    }
+    out
 }
 
 /// Closes `session` gracefully: what is queued is sent, and peers see it
