@@ -13,7 +13,7 @@
 //! and `CPSGD_ZENOH_PUB` apply to the zenoh sessions and publishers as in
 //! an agent. Run it under `strace -f -c` for the system calls per round.
 
-use node::transport::zenoh_session::{self, Options};
+use node::testing::zenoh_session::{self, Options};
 use std::io::{Read as _, Write as _};
 use std::net::{IpAddr, Ipv4Addr, TcpListener, TcpStream};
 use std::process::{Child, Command};

@@ -58,5 +58,8 @@ pub use crate::transport::uds::socket_dir as uds_socket_dir;
 /// zenoh sessions as a run opens them.
 #[cfg(feature = "zenoh")]
 pub mod zenoh_session {
-    pub use crate::transport::zenoh_session::{Options, close, key, open};
+    pub use crate::transport::zenoh_session::{
+        Options, close, free_ports, key, one_runtime_thread, open, publisher_experiment,
+        tcp_endpoint,
+    };
 }
