@@ -184,7 +184,7 @@ fn zenoh_side(size: usize, rounds: usize, port: u16, is_ping: bool) -> anyhow::R
         .with(FifoChannel::new(16))
         .wait()
         .map_err(anyhow::Error::msg)?;
-    let (express, priority) = zenoh_session::publisher_experiment();
+    let (express, priority) = zenoh_session::publisher_options()?;
     let p = s
         .declare_publisher(mine)
         .congestion_control(CongestionControl::Block)

@@ -440,174 +440,279 @@ fn zenoh_layout(
     Ok((remote, dial))
 }
 
+/// An agent's iceoryx2 node.
+type IoxNode = iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>;
+
+/// What every part of an agent's set-up reads.
+struct Setup<'a> {
+    plan: &'a Plan,
+    id: usize,
+    args: &'a Args,
+    control: &'a Control,
+    fault: Option<Fault>,
+    max_payload: usize,
+    /// The neighbours reached over zenoh.
+    remote: Vec<usize>,
+    /// The neighbours reached over iceoryx2 (or Unix sockets).
+    local: Vec<usize>,
+}
+
 fn run(plan: &Plan, id: usize, args: &Args, control: &Control) -> Result<(), NodeError> {
-    let (prefix, kind, bench) = (args.prefix.as_str(), args.transport, args.bench_payload);
-    let stop = control.stop();
-    let max_payload = max_payload(plan, bench)?;
-    let wait = match plan.config.runtime.wait {
-        WaitKind::Block => WaitStrategy::Block,
-        WaitKind::Spin => WaitStrategy::Spin,
-        WaitKind::SpinThenBlock => {
-            WaitStrategy::SpinThenBlock(Duration::from_micros(plan.config.runtime.spin_us))
-        }
-    };
-    let fault = Fault::from_env(id).map_err(NodeError::Fault)?;
-    let nb = plan.graph.neighbors(id);
     let (remote, dial) = zenoh_layout(plan, id, args)?;
-    let local: Vec<usize> = nb.iter().copied().filter(|j| !remote.contains(j)).collect();
-    // zenoh when a neighbour or the orchestrator is reached over it
-    #[cfg(feature = "zenoh")]
-    let mut dial_all = dial;
-    #[cfg(feature = "zenoh")]
-    dial_all.extend(args.orchestrator.iter().cloned());
-    #[cfg(feature = "zenoh")]
-    let session = if !remote.is_empty() || args.orchestrator.is_some() {
-        let listen: Vec<String> = args.zenoh_listen.iter().cloned().collect();
-        if !remote.is_empty() && listen.is_empty() {
-            return Err(NodeError::NoZenohListen);
-        }
-        let options =
-            receiving(plan, max_payload).with_tls(args.tls.clone(), Some((prefix, plan.agents())));
-        Some(zenoh_session::open(&listen, &dial_all, &options)?)
-    } else {
-        None
+    let local = (plan.graph.neighbors(id).iter().copied())
+        .filter(|j| !remote.contains(j))
+        .collect();
+    let setup = Setup {
+        plan,
+        id,
+        args,
+        control,
+        fault: Fault::from_env(id).map_err(NodeError::Fault)?,
+        max_payload: max_payload(plan, args.bench_payload)?,
+        remote,
+        local,
     };
-    // a test's trespasser: beside its rounds, on the run's session
-    #[cfg(feature = "zenoh")]
-    let _trespass = match (&session, fault.map(|f| f.kind)) {
-        (Some(s), Some(crate::fault::Kind::Trespass)) => Some(
-            crate::transport::trespass::Trespass::start(s, prefix, id, plan.agents(), |i| {
-                plan.graph.neighbors(i).to_vec()
-            })?,
-        ),
-        _ => None,
-    };
-    // without zenoh, what would need a session was refused at the start
-    // (`needs_zenoh`): no neighbour is remote, none is dialled
-    #[cfg(not(feature = "zenoh"))]
-    let session: Option<zenoh_session::Session> = {
-        debug_assert!(remote.is_empty() && dial.is_empty());
-        None
-    };
-    // an agent that joined hears from the orchestrator over zenoh; the
-    // watch is declared before anything is sent, so it is known to the
-    // orchestrator by the time this agent reports ready
-    #[cfg(feature = "zenoh")]
-    let _control = match (&session, &args.join) {
-        (Some(s), Some(_)) => Some(crate::transport::join::ControlWatch::open(
-            s, prefix, id, control,
-        )?),
-        _ => None,
-    };
-    // on another host than the orchestrator: answer its clock queries
-    // (declared before ready is reported, like the watch)
-    #[cfg(feature = "zenoh")]
-    let _clock = match (&session, &args.orchestrator) {
-        (Some(s), Some(_)) => Some(crate::transport::clock_zenoh::ClockServer::open(
-            s, prefix, id,
-        )?),
-        _ => None,
-    };
-    // iceoryx2 when a neighbour or the orchestrator is reached over it
-    let needs_iox = kind == TransportKind::Iceoryx2
-        || (kind == TransportKind::Auto && !local.is_empty())
-        || args.orchestrator.is_none();
-    let node = if needs_iox {
-        let cfg = iox::config(prefix)?;
-        Some(iox::node(&cfg, &format!("agent{id}"))?)
-    } else {
-        None
-    };
-    let mut telemetry: Box<dyn TelemetrySink> = match (&session, &node) {
-        #[cfg(feature = "zenoh")]
-        (Some(s), _) if args.orchestrator.is_some() => {
-            Box::new(ZenohTelemetry::open(s, prefix, id, stop)?)
-        }
-        (_, Some(n)) => Box::new(IoxTelemetry::open(
-            n,
-            plan.agents(),
-            crate::telemetry::max_sample_len(plan.problem.dim),
-            stop,
-        )?),
-        _ => return Err(NodeError::NoOrchestrator),
-    };
+    let zenoh = ZenohSide::open(&setup, dial)?;
+    let node = iox_node(&setup)?;
+    let mut telemetry = open_telemetry(&setup, zenoh.session.as_ref(), node.as_ref())?;
     let mut versioned = crate::telemetry::Versioned(telemetry.as_mut());
     let mut faulty;
     let telemetry: &mut dyn TelemetrySink =
-        match fault.and_then(|f| FaultySink::new(&mut versioned, f)) {
+        match setup.fault.and_then(|f| FaultySink::new(&mut versioned, f)) {
             Some(f) => {
                 faulty = f;
                 &mut faulty
             }
             None => &mut versioned,
         };
+    let result = exchange(&setup, node.as_ref(), zenoh.session.as_ref(), telemetry);
+    if let Err(e) = &result {
+        report_failure(telemetry, id, e);
+    }
+    zenoh.close();
+    result
+}
+
+fn wait_strategy(plan: &Plan) -> WaitStrategy {
+    match plan.config.runtime.wait {
+        WaitKind::Block => WaitStrategy::Block,
+        WaitKind::Spin => WaitStrategy::Spin,
+        WaitKind::SpinThenBlock => {
+            WaitStrategy::SpinThenBlock(Duration::from_micros(plan.config.runtime.spin_us))
+        }
+    }
+}
+
+/// The agent's zenoh session, when a neighbour or the orchestrator is
+/// reached over it, and what lives on it for the whole run.
+struct ZenohSide {
+    session: Option<zenoh_session::Session>,
+    /// A test's trespasser, the orchestrator's control watch and the
+    /// clock server, as the run needs them.
+    #[cfg(feature = "zenoh")]
+    _on_it: (
+        Option<crate::transport::trespass::Trespass>,
+        Option<crate::transport::join::ControlWatch>,
+        Option<crate::transport::clock_zenoh::ClockServer>,
+    ),
+}
+
+impl ZenohSide {
+    /// Opens the session (dialling `dial` and the orchestrator) and what
+    /// lives on it; none without a remote neighbour or orchestrator.
+    #[cfg(feature = "zenoh")]
+    fn open(setup: &Setup, mut dial: Vec<String>) -> Result<Self, NodeError> {
+        let Setup { plan, id, args, .. } = *setup;
+        if setup.remote.is_empty() && args.orchestrator.is_none() {
+            return Ok(Self {
+                session: None,
+                _on_it: (None, None, None),
+            });
+        }
+        let listen: Vec<String> = args.zenoh_listen.iter().cloned().collect();
+        if !setup.remote.is_empty() && listen.is_empty() {
+            return Err(NodeError::NoZenohListen);
+        }
+        dial.extend(args.orchestrator.iter().cloned());
+        let options = receiving(plan, setup.max_payload)
+            .with_tls(args.tls.clone(), Some((&args.prefix, plan.agents())));
+        let s = zenoh_session::open(&listen, &dial, &options)?;
+        let prefix = args.prefix.as_str();
+        let trespass = match setup.fault.map(|f| f.kind) {
+            Some(crate::fault::Kind::Trespass) => Some(
+                crate::transport::trespass::Trespass::start(&s, prefix, id, plan.agents(), |i| {
+                    plan.graph.neighbors(i).to_vec()
+                })?,
+            ),
+            _ => None,
+        };
+        // an agent that joined hears from the orchestrator over zenoh; the
+        // watch is declared before anything is sent, so it is known to the
+        // orchestrator by the time this agent reports ready
+        let watch = match args.join {
+            Some(_) => Some(crate::transport::join::ControlWatch::open(
+                &s,
+                prefix,
+                id,
+                setup.control,
+            )?),
+            None => None,
+        };
+        // on another host than the orchestrator: answer its clock queries
+        // (declared before ready is reported, like the watch)
+        let clock = match args.orchestrator {
+            Some(_) => Some(crate::transport::clock_zenoh::ClockServer::open(
+                &s, prefix, id,
+            )?),
+            None => None,
+        };
+        Ok(Self {
+            session: Some(s),
+            _on_it: (trespass, watch, clock),
+        })
+    }
+
+    /// Without zenoh, what would need a session was refused at the start
+    /// (`needs_zenoh`): no neighbour is remote, none is dialled.
+    #[cfg(not(feature = "zenoh"))]
+    fn open(setup: &Setup, dial: Vec<String>) -> Result<Self, NodeError> {
+        debug_assert!(setup.remote.is_empty() && dial.is_empty());
+        Ok(Self { session: None })
+    }
+
+    /// A graceful close delivers what is queued (a failure notice, the
+    /// last telemetry) and tells the peers at once.
+    fn close(self) {
+        if let Some(s) = self.session {
+            zenoh_session::close(s);
+        }
+    }
+}
+
+/// The agent's iceoryx2 node, when a neighbour or the orchestrator is
+/// reached over iceoryx2.
+fn iox_node(setup: &Setup) -> Result<Option<IoxNode>, NodeError> {
+    let (kind, args) = (setup.args.transport, setup.args);
+    let needs_iox = kind == TransportKind::Iceoryx2
+        || (kind == TransportKind::Auto && !setup.local.is_empty())
+        || args.orchestrator.is_none();
+    if !needs_iox {
+        return Ok(None);
+    }
+    let cfg = iox::config(&args.prefix)?;
+    Ok(Some(iox::node(&cfg, &format!("agent{}", setup.id))?))
+}
+
+/// Telemetry to the orchestrator: over zenoh when it is on another host,
+/// else over iceoryx2.
+fn open_telemetry(
+    setup: &Setup,
+    session: Option<&zenoh_session::Session>,
+    node: Option<&IoxNode>,
+) -> Result<Box<dyn TelemetrySink>, NodeError> {
+    let (plan, stop) = (setup.plan, setup.control.stop());
+    match (session, node) {
+        #[cfg(feature = "zenoh")]
+        (Some(s), _) if setup.args.orchestrator.is_some() => Ok(Box::new(ZenohTelemetry::open(
+            s,
+            &setup.args.prefix,
+            setup.id,
+            stop,
+        )?)),
+        (_, Some(n)) => Ok(Box::new(IoxTelemetry::open(
+            n,
+            plan.agents(),
+            crate::telemetry::max_sample_len(plan.problem.dim),
+            stop,
+        )?)),
+        _ => Err(NodeError::NoOrchestrator),
+    }
+}
+
+/// Opens the transport to the neighbours and runs the rounds over it.
+fn exchange(
+    setup: &Setup,
+    node: Option<&IoxNode>,
+    session: Option<&zenoh_session::Session>,
+    telemetry: &mut dyn TelemetrySink,
+) -> Result<(), NodeError> {
+    let Setup {
+        plan,
+        id,
+        args,
+        control,
+        fault,
+        max_payload,
+        ..
+    } = *setup;
+    let (prefix, bench, stop) = (args.prefix.as_str(), args.bench_payload, control.stop());
+    let local = &setup.local;
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     let yield_core = plan.agents() > cores;
     let buffer = crate::transport::names::outbox_buffer(plan);
-    let result = match (kind, &node, &session) {
+    match (args.transport, node, session) {
         (TransportKind::Uds, _, _) => {
             let mut transport = UdsTransport::open(prefix, &plan.graph, id, max_payload, stop)?;
             drive(plan, id, bench, fault, control, &mut transport, telemetry)
         }
         #[cfg(feature = "zenoh")]
-        (TransportKind::Auto, Some(node), Some(s)) if !remote.is_empty() && !local.is_empty() => {
-            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload, buffer, stop)?;
-            let zen = ZenohTransport::open(s, prefix, id, &remote, buffer, stop)?;
-            let routes = crate::transport::mixed::routes(nb, &remote);
+        (TransportKind::Auto, Some(node), Some(s))
+            if !setup.remote.is_empty() && !local.is_empty() =>
+        {
+            let remote = &setup.remote;
+            let ports = IoxPorts::open(node, &plan.graph, id, local, max_payload, buffer, stop)?;
+            let zen = ZenohTransport::open(s, prefix, id, remote, buffer, stop)?;
+            let routes = crate::transport::mixed::routes(plan.graph.neighbors(id), remote);
             let iox_side = ports.transport(WaitStrategy::Block, yield_core)?;
             let mut transport = MixedTransport::new(iox_side, zen, routes);
             drive(plan, id, bench, fault, control, &mut transport, telemetry)
         }
         #[cfg(feature = "zenoh")]
-        (TransportKind::Zenoh | TransportKind::Auto, _, Some(s)) if !remote.is_empty() => {
-            let mut transport = ZenohTransport::open(s, prefix, id, &remote, buffer, stop)?;
+        (TransportKind::Zenoh | TransportKind::Auto, _, Some(s)) if !setup.remote.is_empty() => {
+            let remote = &setup.remote;
+            let mut transport = ZenohTransport::open(s, prefix, id, remote, buffer, stop)?;
             drive(plan, id, bench, fault, control, &mut transport, telemetry)
         }
         (_, Some(node), _) => {
-            let ports = IoxPorts::open(node, &plan.graph, id, &local, max_payload, buffer, stop)?;
-            let mut transport = ports.transport(wait, yield_core)?;
+            let ports = IoxPorts::open(node, &plan.graph, id, local, max_payload, buffer, stop)?;
+            let mut transport = ports.transport(wait_strategy(plan), yield_core)?;
             drive(plan, id, bench, fault, control, &mut transport, telemetry)
         }
         _ => Err(NodeError::NoTransport(id)),
-    };
-    if let Err(e) = &result {
-        // best effort: the orchestrator also reads our stderr. A timeout
-        // goes as data too, so the orchestrator can tell whom every agent
-        // waited for without reading text.
-        if let NodeError::Timeout {
-            missing,
-            experiment,
-            round,
-            ..
-        } = e
-        {
-            let head = Head {
-                kind: kind::TIMEOUT,
-                agent: id as u32,
-                experiment: *experiment as u32,
-                round: *round,
-                ..Head::default()
-            };
-            let _ = telemetry.send(head, missing.len() * 4, &mut |out| {
-                crate::telemetry::write_missing(missing, out)
-            });
-        }
-        let text = e.to_string();
+    }
+}
+
+/// Tells the orchestrator why this agent failed (best effort: it also
+/// reads our stderr). A timeout goes as data too, so the orchestrator can
+/// tell whom every agent waited for without reading text.
+fn report_failure(telemetry: &mut dyn TelemetrySink, id: usize, e: &NodeError) {
+    if let NodeError::Timeout {
+        missing,
+        experiment,
+        round,
+        ..
+    } = e
+    {
         let head = Head {
-            kind: kind::FAILED,
+            kind: kind::TIMEOUT,
             agent: id as u32,
+            experiment: *experiment as u32,
+            round: *round,
             ..Head::default()
         };
-        let _ = telemetry.send(head, text.len(), &mut |out| {
-            out.copy_from_slice(text.as_bytes())
+        let _ = telemetry.send(head, missing.len() * 4, &mut |out| {
+            crate::telemetry::write_missing(missing, out)
         });
     }
-    if let Some(s) = session {
-        // a graceful close delivers what is queued (a failure notice, the
-        // last telemetry) and tells the peers at once
-        zenoh_session::close(s);
-    }
-    result
+    let text = e.to_string();
+    let head = Head {
+        kind: kind::FAILED,
+        agent: id as u32,
+        ..Head::default()
+    };
+    let _ = telemetry.send(head, text.len(), &mut |out| {
+        out.copy_from_slice(text.as_bytes())
+    });
 }
 
 #[cfg(test)]

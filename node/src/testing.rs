@@ -59,7 +59,6 @@ pub use crate::transport::uds::socket_dir as uds_socket_dir;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_session {
     pub use crate::transport::zenoh_session::{
-        Options, close, free_ports, key, one_runtime_thread, open, publisher_experiment,
-        tcp_endpoint,
+        Options, close, free_ports, key, one_runtime_thread, open, publisher_options, tcp_endpoint,
     };
 }

@@ -212,7 +212,7 @@ impl ZenohTransport {
                 .map_err(|e| zerr("cannot watch the neighbours' liveliness", e))?
         };
         let mut publishers = Vec::with_capacity(neighbors.len());
-        let (express, priority) = zenoh_session::publisher_experiment();
+        let (express, priority) = zenoh_session::publisher_options()?;
         for &j in neighbors {
             publishers.push(
                 session

@@ -177,6 +177,11 @@ pub fn open(
         "transport/link/tx/queue/congestion_control/block/wait_before_close",
         &BLOCK_BEFORE_CLOSE.as_micros().to_string(),
     )?;
+    // a 1 MiB message is 17 batches: with zenoh's 2 batches in the data
+    // queue its sender waits on the send task for each; 16, the most zenoh
+    // takes, measured faster at 1 MiB and no slower below (BENCHMARKS.md,
+    // zenoh's knobs)
+    set(&mut c, "transport/link/tx/queue/size/data", "16")?;
     // the admin space and timestamps are not used
     set(
         &mut c,
@@ -192,40 +197,61 @@ pub fn open(
     })
 }
 
-/// EXPERIMENT (issue 29, to be removed or documented): extra config keys
-/// from `CPSGD_ZENOH_SET="key=json5;key=json5"`, applied last.
+/// Measurement knob (docs/guide/zenoh-tuning.md): zenoh configuration
+/// keys from `CPSGD_ZENOH_SET="key=json5;key=json5"`, applied after
+/// cpsgd's own, so one binary can be measured with and without a setting.
 #[cfg(feature = "zenoh")]
 fn experiment(c: &mut ::zenoh::Config) -> Result<(), TransportError> {
-    let Ok(extra) = std::env::var("CPSGD_ZENOH_SET") else {
+    let Ok(extra) = std::env::var(SET_ENV) else {
         return Ok(());
     };
     for kv in extra.split(';').filter(|kv| !kv.trim().is_empty()) {
         let (k, v) = kv
             .split_once('=')
-            .ok_or_else(|| TransportError::Failed(format!("CPSGD_ZENOH_SET: {kv:?}")))?;
+            .ok_or_else(|| TransportError::Failed(format!("{SET_ENV}: no `=` in {kv:?}")))?;
         set(c, k.trim(), v.trim())?;
     }
     Ok(())
 }
 
-/// EXPERIMENT (issue 29): publisher options from
-/// `CPSGD_ZENOH_PUB="express=0|1,priority=1..7"`.
+/// The variable of [`experiment`]'s configuration keys.
 #[cfg(feature = "zenoh")]
-pub fn publisher_experiment() -> (bool, ::zenoh::qos::Priority) {
-    let mut out = (true, ::zenoh::qos::Priority::Data);
-    let v = std::env::var("CPSGD_ZENOH_PUB").unwrap_or_default();
-    for kv in v.split(',') {
-        match kv.split_once('=') {
-            Some(("express", e)) => out.0 = e != "0",
+const SET_ENV: &str = "CPSGD_ZENOH_SET";
+/// The variable of [`publisher_options`].
+#[cfg(feature = "zenoh")]
+const PUB_ENV: &str = "CPSGD_ZENOH_PUB";
+
+/// Measurement knob (docs/guide/zenoh-tuning.md): the data publishers'
+/// express flag and priority, from
+/// `CPSGD_ZENOH_PUB="express=0|1,priority=1..7"`; unset, cpsgd's own:
+/// express off (measured faster than on for the paper exchange at 64 B and
+/// 4 KiB, and no slower at 1 MiB: BENCHMARKS.md) and the data priority. A malformed value
+/// is refused, not ignored: a typo would otherwise measure the default
+/// under another name.
+#[cfg(feature = "zenoh")]
+pub fn publisher_options() -> Result<(bool, ::zenoh::qos::Priority), TransportError> {
+    let v = std::env::var(PUB_ENV).unwrap_or_default();
+    parse_publisher_options(&v).map_err(|what| TransportError::Failed(format!("{PUB_ENV}: {what}")))
+}
+
+#[cfg(feature = "zenoh")]
+fn parse_publisher_options(v: &str) -> Result<(bool, ::zenoh::qos::Priority), String> {
+    let mut out = (false, ::zenoh::qos::Priority::Data);
+    for kv in v.split(',').filter(|kv| !kv.trim().is_empty()) {
+        match kv.trim().split_once('=') {
+            Some(("express", "0")) => out.0 = false,
+            Some(("express", "1")) => out.0 = true,
             Some(("priority", p)) => {
-                if let Some(p) = p.parse::<u8>().ok().and_then(|p| p.try_into().ok()) {
-                    out.1 = p;
-                }
+                out.1 = p
+                    .parse::<u8>()
+                    .ok()
+                    .and_then(|p| p.try_into().ok())
+                    .ok_or_else(|| format!("priority {p:?} is not 1..7"))?;
             }
-            _ => {}
+            _ => return Err(format!("{kv:?} is not express=0|1 or priority=1..7")),
         }
     }
-    out
+    Ok(out)
 }
 
 /// Closes `session` gracefully: what is queued is sent, and peers see it
@@ -289,4 +315,30 @@ pub fn endpoint_towards(towards: &str) -> Result<String, TransportError> {
     let here = route_source(ip)?;
     let port = free_ports(here, 1)?[0];
     Ok(tcp_endpoint(here, port))
+}
+
+#[cfg(all(test, feature = "zenoh"))]
+mod tests {
+    use super::parse_publisher_options;
+    use ::zenoh::qos::Priority;
+
+    #[test]
+    fn publisher_options_default_to_data_without_express() {
+        assert_eq!(parse_publisher_options(""), Ok((false, Priority::Data)));
+    }
+
+    #[test]
+    fn publisher_options_read_both_keys() {
+        assert_eq!(
+            parse_publisher_options("express=1, priority=1"),
+            Ok((true, Priority::RealTime))
+        );
+    }
+
+    #[test]
+    fn publisher_options_refuse_typos_and_out_of_range() {
+        for bad in ["expres=0", "express=yes", "priority=0", "priority=8", "x"] {
+            assert!(parse_publisher_options(bad).is_err(), "{bad}");
+        }
+    }
 }
