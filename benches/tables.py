@@ -3,7 +3,8 @@
 `cpsgd bench --out` writes) and benches/results/*.json (measured tables
 with their commit, command and machine: their rows, or a `source` report
 of `cpsgd bench`, or `sources`, several read as one, and which `table` of
-it, `transports`, `mpi` or `tls`, or the `runs` of `cpsgd run` and `cpsgd
+it, `transports`, `mpi` or `tls`, or `variants`, one report per setting
+of one transport side by side, or the `runs` of `cpsgd run` and `cpsgd
 sweep` that benches/summaries.py stores, and which `table` of them,
 `related`, `dynamics` or `classifier`).
 `--check` exits 1 when the committed BENCHMARKS.md differs from what this
@@ -166,6 +167,56 @@ def tls_rows(bench):
             ]
         )
     return ["topology", "payload", "zenoh over TLS", "zenoh over plain TCP", "TLS / TCP"], rows
+
+
+def median(values):
+    v = sorted(values)
+    n = len(v)
+    return v[n // 2] if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2
+
+
+def repeats_cell(cases):
+    """The median over repeats of the median round time, their range in
+    brackets, and the median cores busy; – when not run."""
+    if not cases:
+        return "–"
+    p50 = [c["round_time_p50_us"] for c in cases]
+    text = num(median(p50))
+    if len(p50) > 1:
+        text += f" ({num(min(p50))}–{num(max(p50))})"
+    busy = [c["cores_busy"] for c in cases if c.get("cores_busy") is not None]
+    return text + (f" · {median(busy):.2f}" if busy else "")
+
+
+def variant_rows(meta):
+    """One transport's cases under several settings side by side: each
+    setting's reports (`sources`, repeats run alternating with the other
+    settings' in one hour), and each setting against the first."""
+    want = (meta["transport"], meta["wait"])
+    variants = []
+    for v in meta["variants"]:
+        cases = {}
+        for source in v["sources"]:
+            bench = json.loads((ROOT / source).read_text())
+            for k, c in local_cases(bench).items():
+                if k[2:] == want:
+                    cases.setdefault(k[:2], []).append(c)
+        variants.append(cases)
+    keys = sorted({k for r in variants for k in r}, key=lambda k: (k[0] != "pingpong", k[1]))
+    rows = []
+    for key in keys:
+        row = [TOPOLOGIES.get(key[0], key[0]), payload(key[1])]
+        row += [repeats_cell(r.get(key)) for r in variants]
+        first = variants[0].get(key)
+        for r in variants[1:]:
+            c = r.get(key)
+            ok = first and c
+            p50 = lambda cs: median([x["round_time_p50_us"] for x in cs])
+            row.append(num(p50(c) / p50(first)) if ok else "–")
+        rows.append(row)
+    labels = [v["label"] for v in meta["variants"]]
+    columns = ["topology", "payload"] + labels + [f"{l} / {labels[0]}" for l in labels[1:]]
+    return columns, rows
 
 
 TABLES = {"transports": transport_rows, "mpi": mpi_rows, "tls": tls_rows}
@@ -344,6 +395,8 @@ def measured(meta):
     report (or reports, `sources`)."""
     if "runs" in meta:
         return RUN_TABLES[meta["table"]](meta)
+    if "variants" in meta:
+        return variant_rows(meta)
     if "source" not in meta and "sources" not in meta:
         return meta["columns"], meta["rows"]
     bench = merged(meta.get("sources", [meta.get("source")]))
