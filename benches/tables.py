@@ -3,8 +3,9 @@
 `cpsgd bench --out` writes) and benches/results/*.json (measured tables
 with their commit, command and machine: their rows, or a `source` report
 of `cpsgd bench`, or `sources`, several read as one, and which `table` of
-it, `transports`, `mpi` or `tls`, or `variants`, one report per setting
-of one transport side by side, or the `runs` of `cpsgd run` and `cpsgd
+it, `transports`, `mpi` or `tls`, or `variants`, the reports of several
+settings of one transport side by side (`"hosts": true`: zenoh's cases
+across hosts), or the `runs` of `cpsgd run` and `cpsgd
 sweep` that benches/summaries.py stores, and which `table` of them,
 `related`, `dynamics` or `classifier`).
 `--check` exits 1 when the committed BENCHMARKS.md differs from what this
@@ -188,19 +189,27 @@ def repeats_cell(cases):
     return text + (f" · {median(busy):.2f}" if busy else "")
 
 
+def variant_cases(bench, meta):
+    """A report's cases of the meta's `transport` and `wait` on this host,
+    or with `"hosts": true` its zenoh cases across hosts, by topology and
+    payload."""
+    if meta.get("hosts"):
+        return {(t, size): c for (t, size, _), c in across_hosts(bench).items()}
+    want = (meta["transport"], meta["wait"])
+    return {k[:2]: c for k, c in local_cases(bench).items() if k[2:] == want}
+
+
 def variant_rows(meta):
     """One transport's cases under several settings side by side: each
     setting's reports (`sources`, repeats run alternating with the other
     settings' in one hour), and each setting against the first."""
-    want = (meta["transport"], meta["wait"])
     variants = []
     for v in meta["variants"]:
         cases = {}
         for source in v["sources"]:
             bench = json.loads((ROOT / source).read_text())
-            for k, c in local_cases(bench).items():
-                if k[2:] == want:
-                    cases.setdefault(k[:2], []).append(c)
+            for k, c in variant_cases(bench, meta).items():
+                cases.setdefault(k, []).append(c)
         variants.append(cases)
     keys = sorted({k for r in variants for k in r}, key=lambda k: (k[0] != "pingpong", k[1]))
     rows = []
