@@ -224,10 +224,10 @@ const PUB_ENV: &str = "CPSGD_ZENOH_PUB";
 /// Measurement knob (docs/guide/zenoh-tuning.md): the data publishers'
 /// express flag and priority, from
 /// `CPSGD_ZENOH_PUB="express=0|1,priority=1..7"`; unset, cpsgd's own:
-/// express off (measured faster than on for the paper exchange at 64 B and
-/// 4 KiB, and no slower at 1 MiB: BENCHMARKS.md) and the data priority. A malformed value
-/// is refused, not ignored: a typo would otherwise measure the default
-/// under another name.
+/// the data priority, and express off (with it on, the paper exchange
+/// measured slower at 64 B and 4 KiB, and no faster at 1 MiB:
+/// BENCHMARKS.md, zenoh's knobs). A malformed value is refused, not
+/// ignored: a typo would otherwise measure the default under another name.
 #[cfg(feature = "zenoh")]
 pub fn publisher_options() -> Result<(bool, ::zenoh::qos::Priority), TransportError> {
     let v = std::env::var(PUB_ENV).unwrap_or_default();
