@@ -68,7 +68,7 @@ fn connect_and_wait_for_start<T: Transport>(
 }
 
 /// A telemetry head of agent `id` in `experiment`.
-fn head(id: usize, kind: u32, experiment: usize) -> Head {
+pub(crate) fn head(id: usize, kind: u32, experiment: usize) -> Head {
     Head {
         kind,
         agent: id as u32,
