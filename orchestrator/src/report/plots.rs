@@ -3,7 +3,7 @@
 //! distributions.
 
 use super::chart::{
-    self, Axis, Figure, LegendEntry, LineStyle, Panel, Series, decimate, duplicates, truncate,
+    self, Axis, Figure, LegendEntry, LineStyle, Mark, Panel, Series, decimate, duplicates, truncate,
 };
 use super::format::sci;
 use super::goal;
@@ -275,6 +275,36 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
         lines.extend(notes);
         return chart::message(x.title(), lines);
     };
+    let marks = first_below_target(run, x, shown);
+    let mut hlines = Vec::new();
+    if target.is_finite() && target > 0.0 {
+        let (line, entry) = goal::target_line(target, target_label(run));
+        hlines.push(line);
+        legend.push(entry);
+    }
+    legend.extend(residual_keys(run, !pale.is_empty(), !marks.is_empty()));
+    let mut all = bands;
+    all.extend(pale);
+    all.append(&mut series);
+    chart::render(&Figure {
+        title: x.title().to_string(),
+        panels: vec![Panel {
+            title: String::new(),
+            x: xa,
+            y,
+            series: all,
+            hlines,
+            marks,
+        }],
+        legend,
+        notes,
+    })
+}
+
+/// A dot where each experiment's R_k first falls below the target, when
+/// that point is on the figure.
+fn first_below_target(run: &Run, x: ResidualAxis, shown: impl Fn(f64, f64) -> bool) -> Vec<Mark> {
+    let target = run.summary.target_residual;
     let mut marks = Vec::new();
     for (i, e) in run.experiments.iter().enumerate() {
         if let Some(hit) = e.trace.iter().find(|r| r.min_residual < target)
@@ -292,14 +322,15 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             marks.push(goal::first_reached(i, x.of(hit), hit.min_residual, hover));
         }
     }
-    let mut hlines = Vec::new();
-    if target.is_finite() && target > 0.0 {
-        let (line, entry) = goal::target_line(target, target_label(run));
-        hlines.push(line);
-        legend.push(entry);
-    }
+    marks
+}
+
+/// The residual figure's keys beyond its curves: the seeds' bands, the
+/// pale raw r_k and the dots, each when drawn.
+fn residual_keys(run: &Run, pale: bool, dots: bool) -> Vec<LegendEntry> {
+    let mut keys = Vec::new();
     if let Some(n) = run.experiments.iter().find_map(|e| e.spread.as_ref()) {
-        legend.push(LegendEntry {
+        keys.push(LegendEntry {
             label: format!(
                 "lines: medians over {} seeds; band: their smallest to largest R_k",
                 n.seeds
@@ -308,32 +339,17 @@ pub fn residual(run: &Run, x: ResidualAxis) -> Result<String> {
             mark: None,
         });
     }
-    if !pale.is_empty() {
-        legend.push(LegendEntry {
+    if pale {
+        keys.push(LegendEntry {
             label: "pale: the raw r_k of the same colour".to_string(),
             style: LineStyle::nth(7).lighter(),
             mark: None,
         });
     }
-    if !marks.is_empty() {
-        legend.push(goal::dot_legend("R_k first falls below the target"));
+    if dots {
+        keys.push(goal::dot_legend("R_k first falls below the target"));
     }
-    let mut all = bands;
-    all.extend(pale);
-    all.append(&mut series);
-    chart::render(&Figure {
-        title: x.title().to_string(),
-        panels: vec![Panel {
-            title: String::new(),
-            x: xa,
-            y,
-            series: all,
-            hlines,
-            marks,
-        }],
-        legend,
-        notes,
-    })
+    keys
 }
 
 /// `target R_k = 0.5`, or `target R_k = 0.01 r_0 = 0.17` for a relative one.
