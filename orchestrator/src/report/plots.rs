@@ -547,18 +547,7 @@ pub fn latency(run: &Run) -> Result<String> {
         .map(|e| e.summary.name.clone())
         .collect();
     if !run.has_process_engine() {
-        let mut lines = vec![
-            format!(
-                "There are no latency figures for an in-process run (engine {}): every agent",
-                run.summary.engine
-            ),
-            "ran inside cpsgd, so no round, exchange or message latency was measured.".to_string(),
-            "Run with --engine processes to measure them.".to_string(),
-            String::new(),
-            "Experiments of this run:".to_string(),
-        ];
-        lines.extend(names.iter().map(|n| format!("  {n}")));
-        return chart::message(title, lines);
+        return chart::message(title, in_process_latency_note(run, &names));
     }
     let round_curves = curves(run, |e| {
         e.latency
@@ -572,31 +561,7 @@ pub fn latency(run: &Run) -> Result<String> {
             .map(|l| percentile_axis::curve(&l.message))
             .unwrap_or_default()
     });
-    let mut legend = Vec::new();
-    let mut notes = Vec::new();
-    for (i, e) in run.experiments.iter().enumerate() {
-        if e.latency.is_some() {
-            legend.push(LegendEntry {
-                label: e.summary.legend_label(),
-                style: LineStyle::nth(i),
-                mark: None,
-            });
-        } else {
-            let why = e
-                .notes
-                .iter()
-                .find(|n| n.contains("latency"))
-                .cloned()
-                .unwrap_or_else(|| "no latency histograms".to_string());
-            notes.push(truncate(
-                &format!(
-                    "no latency curves for {} ({}): {why}",
-                    e.summary.name, e.summary.status
-                ),
-                240,
-            ));
-        }
-    }
+    let (legend, notes) = latency_legend(run);
     // one latency range for both panels, so their heights compare
     let all_y: Vec<f64> = round_curves
         .iter()
@@ -644,6 +609,53 @@ pub fn latency(run: &Run) -> Result<String> {
         legend,
         notes,
     })
+}
+
+/// What the latency figure says for a run of the in-process engine.
+fn in_process_latency_note(run: &Run, names: &[String]) -> Vec<String> {
+    let mut lines = vec![
+        format!(
+            "There are no latency figures for an in-process run (engine {}): every agent",
+            run.summary.engine
+        ),
+        "ran inside cpsgd, so no round, exchange or message latency was measured.".to_string(),
+        "Run with --engine processes to measure them.".to_string(),
+        String::new(),
+        "Experiments of this run:".to_string(),
+    ];
+    lines.extend(names.iter().map(|n| format!("  {n}")));
+    lines
+}
+
+/// A legend entry per experiment with latency histograms, and a note for
+/// each one without, saying why.
+fn latency_legend(run: &Run) -> (Vec<LegendEntry>, Vec<String>) {
+    let mut legend = Vec::new();
+    let mut notes = Vec::new();
+    for (i, e) in run.experiments.iter().enumerate() {
+        if e.latency.is_some() {
+            legend.push(LegendEntry {
+                label: e.summary.legend_label(),
+                style: LineStyle::nth(i),
+                mark: None,
+            });
+        } else {
+            let why = e
+                .notes
+                .iter()
+                .find(|n| n.contains("latency"))
+                .cloned()
+                .unwrap_or_else(|| "no latency histograms".to_string());
+            notes.push(truncate(
+                &format!(
+                    "no latency curves for {} ({}): {why}",
+                    e.summary.name, e.summary.status
+                ),
+                240,
+            ));
+        }
+    }
+    (legend, notes)
 }
 
 #[cfg(test)]
