@@ -251,38 +251,7 @@ impl Agents {
             let log = logs.join(format!("agent-{i}.log"));
             let err =
                 File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
-            let mut cmd = match launch.wrapper.split_first() {
-                None => {
-                    let mut c = Command::new(bin);
-                    // `cpsgd` itself becomes the agent when started under its name
-                    c.arg0(AGENT_NAME);
-                    c
-                }
-                Some((first, rest)) => {
-                    let mut c = Command::new(first);
-                    c.args(rest).arg(bin);
-                    if bin.file_name().is_none_or(|n| n != AGENT_NAME) {
-                        c.arg(AGENT_ARG);
-                    }
-                    c
-                }
-            };
-            // zenoh's thread layout comes with the orchestrator's
-            // environment (`zenoh_session::one_runtime_thread`)
-            if let Some(b) = opts.bench_payload {
-                cmd.arg("--bench-payload").arg(b.to_string());
-            }
-            if let Some(s) = opts.seed {
-                cmd.arg("--seed").arg(s.to_string());
-            }
-            let spawned = cmd
-                .arg("--agent")
-                .arg(i.to_string())
-                .arg("--prefix")
-                .arg(prefix)
-                .arg("--transport")
-                .arg(opts.transport.name())
-                .args(launch.command_args())
+            let spawned = agent_command(bin, launch, opts, i, prefix)
                 .stdin(Stdio::piped())
                 .stdout(Stdio::null())
                 .stderr(err)
@@ -539,4 +508,47 @@ fn signal_name(sig: i32) -> String {
         libc::SIGABRT => "SIGABRT".into(),
         s => format!("signal {s}"),
     }
+}
+
+/// The command that starts agent `i` of run `prefix` through its launch
+/// prefix (none: `bin` itself, under the agent's name).
+fn agent_command(
+    bin: &Path,
+    launch: &AgentLaunch,
+    opts: &Options,
+    i: usize,
+    prefix: &str,
+) -> Command {
+    let mut cmd = match launch.wrapper.split_first() {
+        None => {
+            let mut c = Command::new(bin);
+            // `cpsgd` itself becomes the agent when started under its name
+            c.arg0(AGENT_NAME);
+            c
+        }
+        Some((first, rest)) => {
+            let mut c = Command::new(first);
+            c.args(rest).arg(bin);
+            if bin.file_name().is_none_or(|n| n != AGENT_NAME) {
+                c.arg(AGENT_ARG);
+            }
+            c
+        }
+    };
+    // zenoh's thread layout comes with the orchestrator's environment
+    // (`zenoh_session::one_runtime_thread`)
+    if let Some(b) = opts.bench_payload {
+        cmd.arg("--bench-payload").arg(b.to_string());
+    }
+    if let Some(s) = opts.seed {
+        cmd.arg("--seed").arg(s.to_string());
+    }
+    cmd.arg("--agent")
+        .arg(i.to_string())
+        .arg("--prefix")
+        .arg(prefix)
+        .arg("--transport")
+        .arg(opts.transport.name())
+        .args(launch.command_args());
+    cmd
 }
