@@ -126,7 +126,10 @@ fn sentence(text: &str) -> String {
     {
         text = first.to_uppercase() + &text[1..];
     }
-    text + "."
+    if !text.ends_with('.') {
+        text.push('.');
+    }
+    text
 }
 
 /// The banners under the facts: the optimum's remarks, a partial run,
@@ -160,7 +163,7 @@ fn banners(s: &Summary) -> Markup {
             p.banner {
                 strong { "Partial run:" }
                 " it stopped before every experiment finished. "
-                (s.reason.as_deref().unwrap_or("No reason was recorded."))
+                (sentence(s.reason.as_deref().unwrap_or("no reason was recorded")))
             }
         }
         @if !failed.is_empty() {

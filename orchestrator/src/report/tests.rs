@@ -288,7 +288,9 @@ fn check_page(html: &str, names: &[String]) {
     let words = page.text();
     assert!(words.contains("holds only in part"));
     assert!(words.contains("a tuned row, not in the paper"));
-    assert!(words.contains("stopped by <SIGINT>"));
+    assert!(words.contains(
+        "Partial run: it stopped before every experiment finished. Stopped by <SIGINT>."
+    ));
     assert!(words.contains("failed went <wrong> & stopped"));
 }
 
